@@ -1,0 +1,254 @@
+"""PyFlyt's QuadX gates task under hidden, switching wind (the paper's quadrotor study).
+
+Built on :class:`PyFlyt.gym_envs.quadx_envs.quadx_gates_env.QuadXGatesEnv`; gate generation,
+reward and termination are PyFlyt's, unchanged. What this subclass changes, and why:
+
+- **Wind, registered at every reset.** PyFlyt rebuilds its ``Aviary`` (a fresh pybullet world
+  with no wind) inside ``begin_reset``, so :meth:`reset` is overridden to register one
+  :class:`~sa_envs.quadx.wind.SwitchableWind` on the new Aviary *before* ``end_reset``'s
+  settle steps. The parent calls ``begin_reset`` by name, so that method is left alone.
+- **Hidden switching.** A :class:`~sa_envs.core.latent.SwitchingSchedule`, seeded by the
+  env's ``np_random``, picks which wind condition is active and switches it after a random
+  number of agent steps (each switch to a different condition).
+- **Drag scale.** PyFlyt's body drag is ``F = -0.5 * rho * Cd * A * |v_rel| * v_rel`` per body
+  axis, with ``v_rel`` the air-relative velocity in the body frame and, for the crazyflie,
+  ``0.5 * 1.225 * 3.0 * 4e-4 = 7.35e-4 N s^2/m^2``. With that constant the paper's winds
+  move the 27 g drone by only ~0.01-0.25 m/s^2, below the motor noise. ``drag_scale``
+  multiplies this translational drag constant (the wind force *and* the drone's own air
+  drag, since both come from the same relative-velocity term); rotational damping is not
+  changed. ``drag_scale=1`` gives PyFlyt's raw constants. See ``examples/measure_quadx_wind.py``
+  for the measured effect of each condition.
+- **Flat observation.** PyFlyt's Dict/Sequence observation cannot be used by SB3; the
+  observation here is a float32 ``Box(15)``: the 12-D state (layout
+  :data:`~sa_envs.core.state.QUADX_STATE_LAYOUT`) followed by the next gate's position
+  relative to the drone, in the body frame (PyFlyt's ``target_deltas[0]``).
+- **Fixes for PyFlyt 0.29.0.** The gate URDF path (``gym_envs/models/`` does not exist; the
+  file is ``PyFlyt/models/race_gate.urdf``); gate colouring through the env's own pybullet
+  client instead of the global one (which points at whichever world was opened first); the
+  camera is off unless asked for (it costs ~10x in speed and is not in the observation).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from typing import Any, Literal
+
+import numpy as np
+import pybullet
+import PyFlyt
+from gymnasium import spaces
+from PyFlyt.gym_envs.quadx_envs.quadx_gates_env import QuadXGatesEnv
+
+from sa_envs.core.latent import ConditionSet, SwitchingSchedule
+from sa_envs.core.state import QUADX_STATE_LAYOUT
+from sa_envs.quadx.scenarios import SCENARIOS
+from sa_envs.quadx.wind import SwitchableWind, make_field
+
+#: Default multiplier on PyFlyt's translational drag constant (see module docstring and
+#: ``examples/measure_quadx_wind.py`` for the measurement behind this choice).
+DEFAULT_DRAG_SCALE: float = 20.0
+
+GATE_URDF: str = os.path.join(os.path.dirname(PyFlyt.__file__), "models", "race_gate.urdf")
+
+#: Observation entries: the 12-D state, then the next gate in the body frame.
+OBS_NAMES: tuple[str, ...] = (*QUADX_STATE_LAYOUT.names, "gate_dx", "gate_dy", "gate_dz")
+
+
+class QuadXGatesWindEnv(QuadXGatesEnv):
+    """Fly through five gates while the wind switches, unannounced, between conditions.
+
+    Args:
+        scenario: ``"E1"``, ``"E2"`` or ``"E3"`` (see :mod:`sa_envs.quadx.scenarios`).
+        drag_scale: multiplier (>= 0) on PyFlyt's translational body-drag constant.
+        switch_interval: ``(low, high)`` agent steps between switches; default: the scenario's.
+        initial_condition: index or name of the first condition of every episode; default:
+            drawn from the seeded generator. ``reset(options={"condition": ...})`` overrides
+            it for one episode.
+        use_camera: attach PyFlyt's drone camera (not part of the observation; slow).
+        Other arguments are PyFlyt's ``QuadXGatesEnv`` arguments. Flight mode is fixed to 0
+        (body rates and thrust) and angles are Euler angles.
+
+    Actions: float32 ``[p, q, r, T]`` (body rates in rad/s within ``[-pi, pi]``, thrust in
+    ``[0, 0.8]``), as in PyFlyt. Out-of-bounds actions are clipped to the box; an action with
+    a NaN or infinite entry raises ``ValueError``.
+
+    ``info`` keeps PyFlyt's entries (``out_of_bounds``, ``collision``, ``env_complete``) and
+    adds ``num_targets_reached``, ``state`` (12-D float64), ``latent`` and ``latent_name``
+    (the wind condition that acted during the step just taken; after ``reset``, the one
+    active for the first step).
+    """
+
+    def __init__(
+        self,
+        scenario: str = "E1",
+        *,
+        drag_scale: float = DEFAULT_DRAG_SCALE,
+        switch_interval: tuple[int, int] | None = None,
+        initial_condition: int | str | None = None,
+        use_camera: bool = False,
+        num_targets: int = 5,
+        goal_reach_distance: float = 0.21,
+        min_gate_height: float = 1.0,
+        max_gate_angles: Sequence[float] = (0.0, 0.3, 1.0),
+        min_gate_distance: float = 1.0,
+        max_gate_distance: float = 4.0,
+        camera_resolution: tuple[int, int] = (128, 128),
+        max_duration_seconds: float = 10.0,
+        agent_hz: int = 40,
+        render_mode: None | Literal["human", "rgb_array"] = None,
+        render_resolution: tuple[int, int] = (480, 480),
+    ):
+        if scenario not in SCENARIOS:
+            raise ValueError(f"unknown scenario {scenario!r}; choose one of {sorted(SCENARIOS)}")
+        drag_scale = float(drag_scale)
+        if not (math.isfinite(drag_scale) and drag_scale >= 0.0):
+            raise ValueError(f"drag_scale must be finite and >= 0, got {drag_scale}")
+        super().__init__(
+            num_targets=num_targets,
+            flight_mode=0,
+            goal_reach_distance=goal_reach_distance,
+            min_gate_height=min_gate_height,
+            max_gate_angles=list(max_gate_angles),
+            min_gate_distance=min_gate_distance,
+            max_gate_distance=max_gate_distance,
+            camera_resolution=camera_resolution,
+            max_duration_seconds=max_duration_seconds,
+            angle_representation="euler",
+            agent_hz=agent_hz,
+            render_mode=render_mode,
+            render_resolution=render_resolution,
+        )
+        self.gate_obj_dir = GATE_URDF  # PyFlyt 0.29.0 points at a folder that does not exist
+
+        self.scenario = SCENARIOS[scenario]
+        self.conditions: ConditionSet = self.scenario.conditions
+        self.switch_interval = tuple(switch_interval or self.scenario.interval)
+        self.initial_condition = self._condition_index(initial_condition)
+        # validates the interval now rather than at the first reset
+        self._schedule = SwitchingSchedule(len(self.conditions), self.switch_interval)
+        self.drag_scale = drag_scale
+        self.use_camera = bool(use_camera)
+        self.state_layout = QUADX_STATE_LAYOUT
+        self._wind = SwitchableWind([make_field(dict(c.params)) for c in self.conditions])
+
+        low = self.action_space.low.astype(np.float32)
+        high = self.action_space.high.astype(np.float32)
+        self.action_space = spaces.Box(low=low, high=high, dtype=np.float32)
+        self._act_low = low.astype(np.float64)
+        self._act_high = high.astype(np.float64)
+        self.observation_space = spaces.Box(
+            low=-np.inf, high=np.inf, shape=(len(OBS_NAMES),), dtype=np.float32
+        )
+        self.obs_names = OBS_NAMES
+
+    # ------------------------------------------------------------------ helpers
+    def _condition_index(self, condition: int | str | None) -> int | None:
+        if condition is None:
+            return None
+        if isinstance(condition, str):
+            return self.conditions.id_of(condition)
+        idx = int(condition)
+        if not 0 <= idx < len(self.conditions):
+            raise ValueError(f"condition {idx} out of range [0, {len(self.conditions)})")
+        return idx
+
+    def _apply_drag_scale(self) -> None:
+        body = self.env.drones[0].body
+        body.drag_consts = body.drag_consts * self.drag_scale
+
+    def _info(self, latent: int) -> dict[str, Any]:
+        info = dict(self.info)
+        reached = self.num_targets - len(self.targets) + int(bool(info.get("env_complete")))
+        info["num_targets_reached"] = reached
+        info["state"] = np.asarray(self.env.state(0), dtype=np.float64).reshape(12).copy()
+        info.update(self.conditions.info(latent))
+        return info
+
+    @property
+    def active_condition(self) -> int:
+        """The wind condition that will act during the next step (ground truth)."""
+        return self._schedule.active
+
+    @property
+    def switch_steps(self) -> list[int]:
+        """Agent steps (1-based) after which the condition switched this episode."""
+        return list(self._schedule.switch_steps)
+
+    # --------------------------------------------------------------- gym API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Rebuild the world (PyFlyt), the gates, then register the wind before settling."""
+        options = {} if options is None else dict(options)
+        initial = self._condition_index(options.pop("condition", self.initial_condition))
+        aviary_options: dict[str, Any] = {"use_camera": self.use_camera, "use_gimbal": False}
+        if self.use_camera:
+            aviary_options["camera_resolution"] = self.camera_resolution
+            aviary_options["camera_angle_degrees"] = 15.0
+        self.begin_reset(seed, options, aviary_options)
+
+        self.gates = []
+        self.targets = []
+        self.generate_gates()
+
+        self._schedule = SwitchingSchedule(len(self.conditions), self.switch_interval, initial)
+        self._wind.active = self._schedule.reset(self.np_random)
+        self.env.register_wind_field_function(self._wind)
+        self._apply_drag_scale()
+
+        self.end_reset(seed, options)  # settle steps run with the wind on
+        return self.state.copy(), self._info(self._schedule.active)
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (4,):
+            raise ValueError(f"action must have shape (4,), got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite (no NaN or inf), got {a}")
+        a = np.clip(a, self._act_low, self._act_high)
+
+        latent = self._schedule.active
+        _, reward, terminated, truncated, _ = super().step(a)
+        info = self._info(latent)
+        active, switched = self._schedule.step()
+        if switched:
+            self._wind.active = active
+        return self.state.copy(), float(reward), bool(terminated), bool(truncated), info
+
+    def close(self) -> None:
+        """Disconnect the Aviary; safe to call more than once."""
+        if hasattr(self, "env"):
+            try:
+                self.env.disconnect()
+            except pybullet.error:
+                pass  # already disconnected
+            del self.env
+
+    # ------------------------------------------------------------ PyFlyt hooks
+    def compute_state(self) -> None:
+        """Flat observation: 12-D state then the next gate in the body frame.
+
+        Also sets ``dis_error_scalar``, which PyFlyt's termination and reward read.
+        """
+        raw = self.env.state(0)  # rows: ang_vel, ang_pos, lin_vel (body), lin_pos (world)
+        quaternion = self.env.getQuaternionFromEuler(raw[1])
+        rotation = np.array(self.env.getMatrixFromQuaternion(quaternion)).reshape(3, 3).T
+        delta = rotation @ (self.targets[0] - raw[3])
+        self.dis_error_scalar = float(np.linalg.norm(delta))
+        self.state = np.concatenate([raw.reshape(12), delta]).astype(np.float32)
+
+    def colour_dead_gate(self, gate: int) -> None:
+        self._colour(gate, (1, 0, 0, 1))
+
+    def colour_first_gate(self) -> None:
+        self._colour(self.gates[0], (0, 1, 0, 1))
+
+    def colour_other_gate(self) -> None:
+        for gate in self.gates[1:]:
+            self._colour(gate, (1, 1, 0, 1))
+
+    def _colour(self, gate: int, rgba: tuple[float, float, float, float]) -> None:
+        for i in range(self.env.getNumJoints(gate)):
+            self.env.changeVisualShape(gate, linkIndex=i, rgbaColor=rgba)
