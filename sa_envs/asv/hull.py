@@ -1,0 +1,261 @@
+"""A small twin-hull surface vessel: geometry, mass properties, and the water forces on it.
+
+pybullet simulates only the rigid body; everything the water does is computed here and applied
+as one net force at the centre of mass (``applyExternalForce``) plus the net moment
+(``applyExternalTorque``), which for a rigid body is exactly the sum of the point forces below.
+
+**Hull.** Two box pontoons joined by a box deck, dimensions in the spirit of a Clearpath
+Heron-class catamaran (1.3 m long, 0.98 m beam, 28 kg; see :class:`HullSpec`). Inertia is
+computed from the boxes (parallel-axis theorem) and set on the body explicitly, because Bullet
+would otherwise approximate a compound shape by its bounding box.
+
+**Sample points.** Each pontoon's keel face is split into ``samples_x x samples_y`` cells; each
+cell is a vertical water column of footprint ``A_c = L_p W_p / (samples_x samples_y)`` whose
+submerged depth is ``d_i = clip(h(x_i, y_i, t) - z_i, 0, H_p)`` (``z_i`` the keel point's world
+height, ``h`` the wave surface). Columns are taken along world vertical: a small-angle
+approximation, fine for the few degrees of roll/pitch these sea states produce.
+
+**Buoyancy** (Archimedes, per column): ``F_i = rho g A_c d_i`` upward, applied at the centre of
+the submerged part. In still water the sum balances gravity at the draft ``T = m / (rho A_wp)``
+with waterplane area ``A_wp = 2 L_p W_p``; the column spread across the beam and length gives
+the roll and pitch restoring moments.
+
+**Damping** (per column, body axes, on the velocity relative to the surface water ``v_rel``
+from :mod:`sa_envs.asv.waves`): ``F = -(b * A * v_rel + 1/2 rho C_d * A * |v_rel| v_rel)``
+with per-axis areas: surge ``A_x = (W_p / n_y) d_i / n_x`` (the bow's wetted area shared out),
+sway ``A_y = (L_p / n_x) d_i / n_y`` (the side's wetted area), heave ``A_z = A_c w_i`` with the
+wetness ``w_i = clip(d_i / 0.02 m, 0, 1)``. The linear heave term stands in for wave-radiation
+damping (about 0.3 of critical in heave); the quadratic terms are form drag. Because the sway
+and heave terms act at points spread along the hull they also damp yaw, roll and pitch.
+
+**Thrust.** Two thrusters under the sterns, differential: ``left = thrust - yaw`` and
+``right = thrust + yaw`` (each clipped to [-1, 1]; positive yaw turns the bow left,
+counter-clockwise seen from above). A thruster gives ``thrust_max * cmd`` forward (reverse is
+``reverse_ratio`` as strong) along the body x axis, scaled by its immersion
+``clip((h - z_prop) / 0.05 m, 0, 1)``: a propeller lifted out of the water by a wave loses thrust.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from sa_envs.asv.waves import GRAVITY, WaveField
+
+
+@dataclass(frozen=True)
+class HullSpec:
+    """Geometry (m), masses (kg), water and thruster constants of the catamaran."""
+
+    pontoon_length: float = 1.30
+    pontoon_width: float = 0.24
+    pontoon_height: float = 0.22
+    pontoon_spacing: float = 0.74  # centre to centre
+    pontoon_mass: float = 7.0  # each
+    deck_length: float = 0.90
+    deck_width: float = 0.98
+    deck_height: float = 0.08
+    deck_mass: float = 14.0  # deck, batteries, electronics
+    samples_x: int = 5
+    samples_y: int = 2
+    water_density: float = 1000.0
+    drag_coeff: tuple[float, float, float] = (1.8, 1.2, 1.0)  # surge, sway, heave
+    linear_damping: tuple[float, float, float] = (400.0, 250.0, 400.0)  # N s / m per m^2
+    wet_depth: float = 0.02
+    thrust_max: float = 30.0  # N per thruster, forward
+    reverse_ratio: float = 0.6
+    prop_depth: float = 0.03  # below the keel
+    prop_immersion: float = 0.05
+
+    @property
+    def mass(self) -> float:
+        return 2 * self.pontoon_mass + self.deck_mass
+
+    @property
+    def waterplane_area(self) -> float:
+        return 2 * self.pontoon_length * self.pontoon_width
+
+    @property
+    def static_draft(self) -> float:
+        """Archimedes: keel depth at which displaced water weighs as much as the boat."""
+        return self.mass / (self.water_density * self.waterplane_area)
+
+    def boxes(self) -> list[tuple[np.ndarray, np.ndarray, float]]:
+        """(centre from the keel-plane origin, half extents, mass) of each primitive box."""
+        lp, wp, hp = self.pontoon_length, self.pontoon_width, self.pontoon_height
+        half_p = np.array([lp, wp, hp]) / 2
+        half_d = np.array([self.deck_length, self.deck_width, self.deck_height]) / 2
+        y = self.pontoon_spacing / 2
+        return [
+            (np.array([0.0, y, hp / 2]), half_p, self.pontoon_mass),
+            (np.array([0.0, -y, hp / 2]), half_p, self.pontoon_mass),
+            (np.array([0.0, 0.0, hp + self.deck_height / 2]), half_d, self.deck_mass),
+        ]
+
+    def com(self) -> np.ndarray:
+        """Centre of mass measured from the keel plane's centre."""
+        return sum(m * c for c, _, m in self.boxes()) / self.mass
+
+    def inertia(self) -> np.ndarray:
+        """Principal inertia diagonal (kg m^2) about the centre of mass (boxes, parallel axis)."""
+        com = self.com()
+        total = np.zeros(3)
+        for c, h, m in self.boxes():
+            size2 = (2 * h) ** 2
+            d2 = (c - com) ** 2
+            # Box about its own centre, then shifted to the COM (parallel-axis theorem).
+            total += m / 12.0 * (size2.sum() - size2) + m * (d2.sum() - d2)
+        return total
+
+
+class Wrench(NamedTuple):
+    """Net water + thrust force and moment (world frame, about the COM) and diagnostics."""
+
+    force: np.ndarray
+    torque: np.ndarray
+    depth: np.ndarray  # submerged depth of each hull column (m)
+    thrust: np.ndarray  # delivered thrust of (left, right) thrusters (N)
+
+
+def mix(thrust: float, yaw: float) -> np.ndarray:
+    """Differential mixing of the [thrust, yaw] command into (left, right) thruster commands."""
+    return np.clip(np.array([thrust - yaw, thrust + yaw]), -1.0, 1.0)
+
+
+class HullModel:
+    """Evaluates buoyancy, damping and thrust at the hull's sample points (all numpy, no loops)."""
+
+    def __init__(self, spec: HullSpec | None = None):
+        self.spec = spec = spec or HullSpec()
+        nx, ny = spec.samples_x, spec.samples_y
+        if nx < 2 or ny < 1:
+            raise ValueError("need samples_x >= 2 and samples_y >= 1")
+        lp, wp = spec.pontoon_length, spec.pontoon_width
+        com = spec.com()
+        xs = -lp / 2 + (np.arange(nx) + 0.5) * lp / nx
+        ys = -wp / 2 + (np.arange(ny) + 0.5) * wp / ny
+        pts = []
+        for yc in (spec.pontoon_spacing / 2, -spec.pontoon_spacing / 2):
+            for x in xs:
+                for y in ys:
+                    pts.append([x, yc + y, 0.0])
+        hull = np.array(pts) - com
+        y = spec.pontoon_spacing / 2
+        props = np.array([[-lp / 2, y, -spec.prop_depth], [-lp / 2, -y, -spec.prop_depth]]) - com
+        #: Body-frame offsets from the COM: hull columns' keel points, then (left, right) props.
+        self.points = np.vstack([hull, props])
+        self.n_hull = hull.shape[0]
+        self.column_area = lp * wp / (nx * ny)
+        self._rho_g_a = spec.water_density * GRAVITY * self.column_area
+        self._area_coef = np.array([wp / ny / nx, lp / nx / ny, 0.0])  # per metre of depth
+        self._half_rho_cd = 0.5 * spec.water_density * np.asarray(spec.drag_coeff, dtype=float)
+        self._lin = np.asarray(spec.linear_damping, dtype=np.float64)
+        # Skew matrices S_i (S_i f = r_i x f) stacked so that the moment of all column forces
+        # is one matmul, and the point velocities v + w x r_i = v - S_i w another.
+        rx, ry, rz = hull.T
+        skew = np.zeros((self.n_hull, 3, 3))
+        skew[:, 0, 1], skew[:, 0, 2] = -rz, ry
+        skew[:, 1, 0], skew[:, 1, 2] = rz, -rx
+        skew[:, 2, 0], skew[:, 2, 1] = -ry, rx
+        self._moment_mat = skew.transpose(1, 0, 2).reshape(3, 3 * self.n_hull)
+        self._vel_mat = -skew.reshape(3 * self.n_hull, 3)
+        # Moment of a unit forward thrust at each prop: r x e_x = (0, r_z, -r_y).
+        self._prop_moment = np.stack([np.zeros(2), props[:, 2], -props[:, 1]])
+        self._thrust_scale = np.array([spec.thrust_max, spec.thrust_max * spec.reverse_ratio])
+
+    @property
+    def keel_offset(self) -> float:
+        """Height of the COM above the keel plane."""
+        return float(self.spec.com()[2])
+
+    def wrench(
+        self,
+        pos: np.ndarray,
+        rot: np.ndarray,
+        lin_vel: np.ndarray,
+        ang_vel: np.ndarray,
+        waves: WaveField,
+        t: float,
+        cmd: np.ndarray,
+    ) -> Wrench:
+        """Force and moment on the boat at COM position ``pos``, rotation matrix ``rot``
+        (body to world), world-frame velocities, sea ``waves`` at time ``t`` and thruster
+        commands ``cmd`` = (left, right) in [-1, 1].
+
+        Everything is computed in body axes with precomputed matrices (about 25 numpy calls
+        for all points at once), then rotated to the world frame once.
+        """
+        spec = self.spec
+        n = self.n_hull
+        rot_t = rot.T
+        up = rot_t[:, 2]  # world vertical in body axes
+        p = self.points @ rot_t + pos  # world positions of the points
+        h, v_water = waves.sample(p[:, :2], t)
+        depth = h[:n] - p[:n, 2]
+        np.maximum(depth, 0.0, out=depth)
+        np.minimum(depth, spec.pontoon_height, out=depth)
+
+        # Velocity of each column relative to the surface water, in body axes.
+        w_b = rot_t @ ang_vel
+        rel = (self._vel_mat @ w_b).reshape(n, 3)
+        rel += rot_t @ lin_vel
+        rel -= v_water[:n] @ rot
+        area = depth[:, None] * self._area_coef
+        area[:, 2] = self.column_area * np.minimum(depth / spec.wet_depth, 1.0)
+        f = -area * rel * (self._lin + self._half_rho_cd * np.abs(rel))
+        f += np.outer(self._rho_g_a * depth, up)  # buoyancy, world-vertical
+
+        # Moments about the COM; each force acts at its column's submerged centre r_i + d_i/2 up.
+        force_b = f.sum(axis=0)
+        q = (0.5 * depth) @ f
+        torque_b = self._moment_mat @ f.ravel()
+        torque_b += (
+            up[1] * q[2] - up[2] * q[1],
+            up[2] * q[0] - up[0] * q[2],
+            up[0] * q[1] - up[1] * q[0],
+        )
+
+        # Thrusters: along body x, scaled by how deep each prop is in the water.
+        cmd = np.asarray(cmd, dtype=np.float64)
+        immersion = (h[n:] - p[n:, 2]) / spec.prop_immersion
+        thrust = np.where(cmd >= 0, self._thrust_scale[0], self._thrust_scale[1]) * cmd
+        thrust *= np.minimum(np.maximum(immersion, 0.0), 1.0)
+        force_b[0] += thrust[0] + thrust[1]
+        torque_b += self._prop_moment @ thrust
+        return Wrench(rot @ force_b, rot @ torque_b, depth, thrust)
+
+
+def build_body(client, spec: HullSpec, position, orientation) -> int:
+    """Create the boat in ``client`` from primitive boxes; base frame at the COM. Returns the id."""
+    com = spec.com()
+    boxes = spec.boxes()
+    colours = [[0.9, 0.9, 0.9, 1.0], [0.9, 0.9, 0.9, 1.0], [0.9, 0.45, 0.1, 1.0]]
+    kw = dict(
+        shapeTypes=[client.GEOM_BOX] * len(boxes),
+        halfExtents=[h.tolist() for _, h, _ in boxes],
+        collisionFramePositions=[(c - com).tolist() for c, _, _ in boxes],
+    )
+    col = client.createCollisionShapeArray(**kw)
+    vis = client.createVisualShapeArray(
+        shapeTypes=kw["shapeTypes"],
+        halfExtents=kw["halfExtents"],
+        visualFramePositions=kw["collisionFramePositions"],
+        rgbaColors=colours,
+    )
+    body = client.createMultiBody(
+        baseMass=spec.mass,
+        baseCollisionShapeIndex=col,
+        baseVisualShapeIndex=vis,
+        basePosition=list(position),
+        baseOrientation=list(orientation),
+    )
+    client.changeDynamics(
+        body,
+        -1,
+        localInertiaDiagonal=spec.inertia().tolist(),
+        linearDamping=0.0,
+        angularDamping=0.0,
+    )
+    return body

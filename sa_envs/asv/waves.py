@@ -1,0 +1,228 @@
+"""Irregular surface waves: a JONSWAP spectrum cut into random linear deep-water components.
+
+pybullet has no fluid, so the lake surface is a closed-form height field
+
+    h(x, y, t) = sum_i a_i cos(k_i (x cos th_i + y sin th_i) - w_i t + phi_i)
+
+that the hull model (:mod:`sa_envs.asv.hull`) samples at its hull points. Why these choices:
+
+* **Spectrum.** JONSWAP in the DNV-RP-C205 form (angular frequency w, rad/s):
+  ``S(w) = A_g * 5/16 * Hs^2 wp^4 w^-5 exp(-5/4 (wp/w)^4) * g^r`` with
+  ``r = exp(-(w - wp)^2 / (2 s^2 wp^2))``, ``s = 0.07`` (w <= wp) or ``0.09`` (w > wp),
+  ``wp = 2 pi / Tp`` and the normalisation ``A_g = 1 - 0.287 ln(g)`` (``g`` = peak enhancement
+  gamma, 3.3 by default) that keeps ``m0 = int S dw ~= Hs^2 / 16``.
+* **Discretisation.** ``n`` equal-width frequency bins on ``[band[0] wp, band[1] wp]``; each
+  component's frequency is drawn uniformly inside its bin (so the sum does not repeat after
+  ``2 pi / dw`` seconds) and its amplitude is ``a_i = sqrt(2 S(w_i) dw)``. The amplitudes are then
+  rescaled so that ``sum a_i^2 / 2 = Hs^2 / 16`` exactly: the truncated band carries the full
+  variance and the requested significant height ``Hs = 4 sqrt(m0)`` is reproduced.
+* **Direction.** Each component travels toward ``th_i = th0 + e_i`` where ``th0`` is the sea
+  state's mean direction (degrees counter-clockwise from world +x, the direction the waves travel
+  *toward*) and ``e_i`` is normal with standard deviation ``spread`` clipped to +-90 deg: a simple
+  stand-in for a cos^2s spreading function.
+* **Dispersion.** Deep water: ``w^2 = g k``. A lake of a few metres depth is "deep" for these
+  waves (``k d > pi`` for the periods used by the sea states, Tp <= 3 s and depth >= 2 m).
+* **Water velocity.** Linear theory at the surface: vertical ``dh/dt`` and horizontal
+  ``a w cos(phase)`` along the travel direction. The hull's damping acts on the velocity relative
+  to this water, which is how the waves push the boat sideways.
+* **Randomness.** Frequencies inside the bins, directions and phases ``phi_i ~ U(0, 2 pi)`` come
+  from the generator passed in (the env's ``np_random``), so a seed fixes the sea.
+
+:class:`WaveField` holds one component set per sea state and blends between them with
+equal-power weights (``sqrt`` of a linear ramp), so a switch of sea state changes the variance
+of the surface smoothly instead of teleporting the water under the hull.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+GRAVITY = 9.81
+
+
+@dataclass(frozen=True)
+class SeaState:
+    """Parameters of one sea state: significant height (m), peak period (s), gamma, direction."""
+
+    hs: float
+    tp: float
+    gamma: float = 3.3
+    direction_deg: float = 0.0
+    spread_deg: float = 30.0
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.hs) and self.hs >= 0):
+            raise ValueError(f"hs must be finite and >= 0, got {self.hs}")
+        if not (np.isfinite(self.tp) and self.tp > 0):
+            raise ValueError(f"tp must be finite and > 0, got {self.tp}")
+        if not self.gamma >= 1:
+            raise ValueError(f"gamma must be >= 1, got {self.gamma}")
+        if not self.spread_deg >= 0:
+            raise ValueError(f"spread_deg must be >= 0, got {self.spread_deg}")
+
+
+def jonswap(omega: np.ndarray, hs: float, tp: float, gamma: float = 3.3) -> np.ndarray:
+    """JONSWAP spectral density S(omega) in m^2 s / rad (DNV-RP-C205 form, see module doc)."""
+    w = np.asarray(omega, dtype=np.float64)
+    out = np.zeros_like(w)
+    pos = w > 0
+    wp = 2.0 * np.pi / tp
+    wv = w[pos]
+    sigma = np.where(wv <= wp, 0.07, 0.09)
+    r = np.exp(-((wv - wp) ** 2) / (2.0 * sigma**2 * wp**2))
+    a_gamma = 1.0 - 0.287 * np.log(gamma)
+    pm = 5.0 / 16.0 * hs**2 * wp**4 * wv**-5 * np.exp(-1.25 * (wp / wv) ** 4)
+    out[pos] = a_gamma * pm * gamma**r
+    return out
+
+
+def dispersion_k(omega: np.ndarray) -> np.ndarray:
+    """Deep-water wavenumber k = omega^2 / g (rad/m)."""
+    return np.asarray(omega, dtype=np.float64) ** 2 / GRAVITY
+
+
+@dataclass(frozen=True)
+class WaveComponents:
+    """Linear wave components: amplitude (m), omega (rad/s), k (rad/m), direction, phase (rad)."""
+
+    amplitude: np.ndarray
+    omega: np.ndarray
+    k: np.ndarray
+    direction: np.ndarray
+    phase: np.ndarray
+
+    @property
+    def m0(self) -> float:
+        """Zeroth spectral moment (surface variance) carried by the components."""
+        return float(np.sum(self.amplitude**2) / 2.0)
+
+    @property
+    def significant_height(self) -> float:
+        """Hs = 4 sqrt(m0)."""
+        return 4.0 * float(np.sqrt(self.m0))
+
+    def height(self, x: np.ndarray, y: np.ndarray, t: float) -> np.ndarray:
+        """h at points (x, y) and time t (a plain reference evaluation, used by tests)."""
+        x = np.asarray(x, dtype=np.float64)[..., None]
+        y = np.asarray(y, dtype=np.float64)[..., None]
+        ph = (
+            self.k * (x * np.cos(self.direction) + y * np.sin(self.direction))
+            - self.omega * t
+            + self.phase
+        )
+        return np.sum(self.amplitude * np.cos(ph), axis=-1)
+
+
+def draw_components(
+    sea: SeaState,
+    rng: np.random.Generator,
+    n: int = 24,
+    band: tuple[float, float] = (0.6, 2.5),
+) -> WaveComponents:
+    """Cut ``sea``'s JONSWAP spectrum into ``n`` random components (see the module doc)."""
+    if n < 1:
+        raise ValueError(f"n must be >= 1, got {n}")
+    lo, hi = band
+    if not 0 < lo < hi:
+        raise ValueError(f"band must satisfy 0 < low < high, got {band}")
+    wp = 2.0 * np.pi / sea.tp
+    edges = np.linspace(lo * wp, hi * wp, n + 1)
+    dw = edges[1] - edges[0]
+    # Draw every random number even for a flat sea so the generator advances the same way.
+    omega = edges[:-1] + rng.uniform(0.0, 1.0, n) * dw
+    spread = np.deg2rad(sea.spread_deg)
+    offsets = np.clip(rng.normal(0.0, 1.0, n) * spread, -np.pi / 2, np.pi / 2)
+    direction = np.deg2rad(sea.direction_deg) + offsets
+    phase = rng.uniform(0.0, 2.0 * np.pi, n)
+    # Shape at unit Hs, then rescaled to the requested variance (also handles a flat sea, hs=0).
+    amplitude = np.sqrt(2.0 * jonswap(omega, 1.0, sea.tp, sea.gamma) * dw)
+    target_m0 = sea.hs**2 / 16.0
+    carried = np.sum(amplitude**2) / 2.0
+    amplitude = amplitude * np.sqrt(target_m0 / carried)
+    return WaveComponents(amplitude, omega, dispersion_k(omega), direction, phase)
+
+
+class WaveField:
+    """Several sea states' components, blended by per-state weights, sampled in one numpy pass.
+
+    ``weights[s]`` is the variance share of sea state ``s`` (amplitudes scale by its square
+    root). :meth:`set_active` picks the state the weights move to; :meth:`advance` moves them
+    linearly over ``ramp_s`` seconds (instantly when ``ramp_s`` is 0).
+    """
+
+    def __init__(self, components: Sequence[WaveComponents], active: int, ramp_s: float = 1.0):
+        if not components:
+            raise ValueError("WaveField needs at least one component set")
+        if ramp_s < 0:
+            raise ValueError(f"ramp_s must be >= 0, got {ramp_s}")
+        self.components = tuple(components)
+        self.ramp_s = float(ramp_s)
+        self.weights = np.zeros(len(self.components))
+        self.weights[active] = 1.0
+        self.active = int(active)
+        self._rebuild()
+
+    def set_active(self, active: int) -> None:
+        self.active = int(active)
+        if self.ramp_s == 0.0:
+            self.weights[:] = 0.0
+            self.weights[self.active] = 1.0
+            self._rebuild()
+
+    def advance(self, dt: float) -> None:
+        """Move the blend weights ``dt`` seconds toward the active sea state."""
+        if self._settled:
+            return
+        target = np.zeros_like(self.weights)
+        target[self.active] = 1.0
+        rate = np.inf if self.ramp_s == 0.0 else dt / self.ramp_s
+        step = np.clip(target - self.weights, -rate, rate)
+        self.weights = np.clip(self.weights + step, 0.0, 1.0)
+        self._rebuild()
+
+    @property
+    def _settled(self) -> bool:
+        """Whether the weights already sit on the active state (then nothing moves)."""
+        return self._settled_on == self.active
+
+    def _rebuild(self) -> None:
+        """Cache the matrices of the components that currently carry energy, so that
+        :meth:`sample` is two matmuls, a cos and a sin for all points and components."""
+        w = self.weights
+        done = w[self.active] == 1.0 and np.count_nonzero(w) == 1
+        self._settled_on = self.active if done else -1
+        parts = [
+            (c, np.sqrt(w))
+            for c, w in zip(self.components, self.weights, strict=True)
+            if w > 0 and c.m0 > 0
+        ]
+        if not parts:
+            self._n = 0
+            return
+        a = np.concatenate([c.amplitude * s for c, s in parts])
+        omega = np.concatenate([c.omega for c, _ in parts])
+        k = np.concatenate([c.k for c, _ in parts])
+        th = np.concatenate([c.direction for c, _ in parts])
+        self._n = a.size
+        self._omega = omega
+        self._phase = np.concatenate([c.phase for c, _ in parts])
+        self._k2 = np.stack([k * np.cos(th), k * np.sin(th)])  # (2, N)
+        aw = a * omega
+        # h = cos(ph) . a ; (u, v) = cos(ph) . a w (cos th, sin th) ; w = sin(ph) . a w
+        self._coef_cos = np.stack([a, aw * np.cos(th), aw * np.sin(th), np.zeros_like(a)], axis=1)
+        self._coef_sin = np.stack(
+            [np.zeros_like(a), np.zeros_like(a), np.zeros_like(a), aw], axis=1
+        )
+
+    def sample(self, xy: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Surface height (P,) and surface water velocity (P, 3) at points ``xy`` (P, 2), time t."""
+        if self._n == 0:
+            return np.zeros(xy.shape[0]), np.zeros((xy.shape[0], 3))
+        ph = xy @ self._k2
+        ph += self._phase - self._omega * t
+        out = np.cos(ph) @ self._coef_cos
+        out += np.sin(ph) @ self._coef_sin
+        return out[:, 0], out[:, 1:]
