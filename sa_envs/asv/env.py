@@ -21,9 +21,11 @@ high_waves    0.45    2.8     3.3    0 deg      20 deg
 Each reset draws fresh components (24 per state, frequencies, directions, phases) from the env's
 seeded generator. A switch blends the surfaces over ``ramp_s`` seconds (default 1 s).
 
-**Rates.** Control at 10 Hz; physics at 120 Hz (``substeps=12``); the water forces are
+**Rates.** Control at 10 Hz; physics at 100 Hz (``substeps=10``); the water forces are
 recomputed and applied at every physics substep (pybullet clears external forces after each
-``stepSimulation``).
+``stepSimulation``). Against a 480 Hz reference run the 100 Hz heave/roll/pitch
+trajectories differ by 2-7 % (RMS, relative to their standard deviations) and their standard
+deviations by <= 3 %.
 
 **Task.** The lake is a square of side ``lake_size`` (default 40 m) centred on the origin. A
 reset puts the boat at rest, floating at its still-water draft, at a random position in the
@@ -101,7 +103,7 @@ class LakeWavesEnv(gym.Env):
         target_radius: float = 1.0,
         max_episode_steps: int = 1500,
         control_hz: float = 10.0,
-        substeps: int = 12,
+        substeps: int = 10,
         n_components: int = 24,
         ramp_s: float = 1.0,
         hull: HullSpec | None = None,
@@ -256,11 +258,11 @@ class LakeWavesEnv(gym.Env):
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action must be finite, got {action}")
         a = np.clip(a, -1.0, 1.0)
-        cmd = mix(a[0], a[1])
+        thrust = self.hull.thrust_command(mix(a[0], a[1]))
 
         latent = self.schedule.active
         self.waves.set_active(latent)
-        self._simulate(cmd)
+        self._simulate(thrust)
         self._steps += 1
         self._read_state()
 
@@ -290,12 +292,12 @@ class LakeWavesEnv(gym.Env):
         self._just_switched = switched
         return self._obs(), float(reward), terminated, truncated, info
 
-    def _simulate(self, cmd: np.ndarray) -> None:
+    def _simulate(self, thrust: np.ndarray) -> None:
         """One control step: ``substeps`` physics steps, water forces recomputed before each.
 
         Calls pybullet's functions directly with ``physicsClientId`` (still this env's own
-        client): going through ``BulletClient.__getattr__`` costs ~3 us per call, a quarter of
-        the step time at 120 Hz.
+        client): going through ``BulletClient.__getattr__`` costs ~3 us per call, a sizeable
+        share of each physics substep.
         """
         cid = self.sim.client._client
         body, waves, wrench, dt = self._body, self.waves, self.hull.wrench, self.physics_dt
@@ -312,7 +314,7 @@ class LakeWavesEnv(gym.Env):
             pos, orn = get_pose(body, physicsClientId=cid)
             lin, ang = get_vel(body, physicsClientId=cid)
             rot = np.reshape(to_matrix(orn), (3, 3))
-            w = wrench(np.array(pos), rot, np.array(lin), np.array(ang), waves, self.time, cmd)
+            w = wrench(np.array(pos), rot, np.array(lin), np.array(ang), waves, self.time, thrust)
             force(body, -1, w.force.tolist(), pos, world, physicsClientId=cid)
             torque(body, -1, w.torque.tolist(), world, physicsClientId=cid)
             step(physicsClientId=cid)

@@ -149,7 +149,9 @@ class HullModel:
         self.n_hull = hull.shape[0]
         self.column_area = lp * wp / (nx * ny)
         self._rho_g_a = spec.water_density * GRAVITY * self.column_area
-        self._area_coef = np.array([wp / ny / nx, lp / nx / ny, 0.0])  # per metre of depth
+        # Wetted area per metre of column depth: surge, sway, and heave (which saturates at
+        # the footprint once the column is wet_depth deep).
+        self._area_coef = np.array([wp / ny / nx, lp / nx / ny, self.column_area / spec.wet_depth])
         self._half_rho_cd = 0.5 * spec.water_density * np.asarray(spec.drag_coeff, dtype=float)
         self._lin = np.asarray(spec.linear_damping, dtype=np.float64)
         # Skew matrices S_i (S_i f = r_i x f) stacked so that the moment of all column forces
@@ -161,14 +163,20 @@ class HullModel:
         skew[:, 2, 0], skew[:, 2, 1] = -ry, rx
         self._moment_mat = skew.transpose(1, 0, 2).reshape(3, 3 * self.n_hull)
         self._vel_mat = -skew.reshape(3 * self.n_hull, 3)
+        self._hull_points = hull
         # Moment of a unit forward thrust at each prop: r x e_x = (0, r_z, -r_y).
         self._prop_moment = np.stack([np.zeros(2), props[:, 2], -props[:, 1]])
-        self._thrust_scale = np.array([spec.thrust_max, spec.thrust_max * spec.reverse_ratio])
 
     @property
     def keel_offset(self) -> float:
         """Height of the COM above the keel plane."""
         return float(self.spec.com()[2])
+
+    def thrust_command(self, cmd: np.ndarray) -> np.ndarray:
+        """Thrust (N) of the (left, right) thrusters for commands in [-1, 1], fully immersed."""
+        cmd = np.clip(np.asarray(cmd, dtype=np.float64), -1.0, 1.0)
+        spec = self.spec
+        return np.where(cmd >= 0, spec.thrust_max, spec.thrust_max * spec.reverse_ratio) * cmd
 
     def wrench(
         self,
@@ -178,53 +186,56 @@ class HullModel:
         ang_vel: np.ndarray,
         waves: WaveField,
         t: float,
-        cmd: np.ndarray,
+        thrust: np.ndarray,
     ) -> Wrench:
         """Force and moment on the boat at COM position ``pos``, rotation matrix ``rot``
-        (body to world), world-frame velocities, sea ``waves`` at time ``t`` and thruster
-        commands ``cmd`` = (left, right) in [-1, 1].
+        (body to world), world-frame velocities, sea ``waves`` at time ``t`` and thrusts
+        ``thrust`` = :meth:`thrust_command` (N, before immersion).
 
-        Everything is computed in body axes with precomputed matrices (about 25 numpy calls
-        for all points at once), then rotated to the world frame once.
+        Everything is computed in body axes with precomputed matrices (about 35 numpy calls
+        for all points at once: this runs at every physics substep), then rotated to world.
         """
-        spec = self.spec
         n = self.n_hull
         rot_t = rot.T
-        up = rot_t[:, 2]  # world vertical in body axes
-        p = self.points @ rot_t + pos  # world positions of the points
+        up = rot[2]  # world vertical in body axes
+        p = self.points @ rot_t
+        p += pos  # world positions of the points
         h, v_water = waves.sample(p[:, :2], t)
-        depth = h[:n] - p[:n, 2]
-        np.maximum(depth, 0.0, out=depth)
-        np.minimum(depth, spec.pontoon_height, out=depth)
+        sub = h - p[:, 2]  # how far below the surface each point is
+        depth = np.minimum(np.maximum(sub[:n], 0.0), self.spec.pontoon_height)
 
         # Velocity of each column relative to the surface water, in body axes.
-        w_b = rot_t @ ang_vel
-        rel = (self._vel_mat @ w_b).reshape(n, 3)
+        rel = (self._vel_mat @ (rot_t @ ang_vel)).reshape(n, 3)
         rel += rot_t @ lin_vel
         rel -= v_water[:n] @ rot
         area = depth[:, None] * self._area_coef
-        area[:, 2] = self.column_area * np.minimum(depth / spec.wet_depth, 1.0)
-        f = -area * rel * (self._lin + self._half_rho_cd * np.abs(rel))
-        f += np.outer(self._rho_g_a * depth, up)  # buoyancy, world-vertical
-
-        # Moments about the COM; each force acts at its column's submerged centre r_i + d_i/2 up.
-        force_b = f.sum(axis=0)
-        q = (0.5 * depth) @ f
-        torque_b = self._moment_mat @ f.ravel()
+        np.minimum(area[:, 2], self.column_area, out=area[:, 2])
+        drag = np.abs(rel)
+        drag *= self._half_rho_cd
+        drag += self._lin
+        drag *= rel
+        drag *= area
+        # Moments about the COM of forces acting at each column's submerged centre
+        # r_i + (d_i / 2) up: sum S_i f_i + up x sum (d_i / 2) f_i.
+        force_b = -drag.sum(axis=0)
+        torque_b = -(self._moment_mat @ drag.ravel())
+        q = ((-0.5 * depth) @ drag).tolist()
+        u = up.tolist()
+        # Buoyancy b_i = rho g A d_i along up, at r_i + (d_i / 2) up: moment (sum b_i r_i) x up.
+        buoy = self._rho_g_a * depth
+        force_b += buoy.sum() * up
+        m = (buoy @ self._hull_points).tolist()
         torque_b += (
-            up[1] * q[2] - up[2] * q[1],
-            up[2] * q[0] - up[0] * q[2],
-            up[0] * q[1] - up[1] * q[0],
+            u[1] * q[2] - u[2] * q[1] + m[1] * u[2] - m[2] * u[1],
+            u[2] * q[0] - u[0] * q[2] + m[2] * u[0] - m[0] * u[2],
+            u[0] * q[1] - u[1] * q[0] + m[0] * u[1] - m[1] * u[0],
         )
 
         # Thrusters: along body x, scaled by how deep each prop is in the water.
-        cmd = np.asarray(cmd, dtype=np.float64)
-        immersion = (h[n:] - p[n:, 2]) / spec.prop_immersion
-        thrust = np.where(cmd >= 0, self._thrust_scale[0], self._thrust_scale[1]) * cmd
-        thrust *= np.minimum(np.maximum(immersion, 0.0), 1.0)
-        force_b[0] += thrust[0] + thrust[1]
-        torque_b += self._prop_moment @ thrust
-        return Wrench(rot @ force_b, rot @ torque_b, depth, thrust)
+        delivered = thrust * np.minimum(np.maximum(sub[n:] / self.spec.prop_immersion, 0.0), 1.0)
+        force_b[0] += delivered.sum()
+        torque_b += self._prop_moment @ delivered
+        return Wrench(rot @ force_b, rot @ torque_b, depth, delivered)
 
 
 def build_body(client, spec: HullSpec, position, orientation) -> int:

@@ -20,8 +20,10 @@ that the hull model (:mod:`sa_envs.asv.hull`) samples at its hull points. Why th
   state's mean direction (degrees counter-clockwise from world +x, the direction the waves travel
   *toward*) and ``e_i`` is normal with standard deviation ``spread`` clipped to +-90 deg: a simple
   stand-in for a cos^2s spreading function.
-* **Dispersion.** Deep water: ``w^2 = g k``. A lake of a few metres depth is "deep" for these
-  waves (``k d > pi`` for the periods used by the sea states, Tp <= 3 s and depth >= 2 m).
+* **Dispersion.** Deep water: ``w^2 = g k``. The lake is taken to be deep for every component,
+  i.e. deeper than half the longest wavelength (peak wavelength ``g Tp^2 / 2 pi`` = 12 m for
+  the high-waves state, 34 m for its lowest component at 0.6 wp); in shallower water the waves
+  would be slower and steeper than modelled.
 * **Water velocity.** Linear theory at the surface: vertical ``dh/dt`` and horizontal
   ``a w cos(phase)`` along the travel direction. The hull's damping acts on the velocity relative
   to this water, which is how the waves push the boat sideways.
@@ -190,7 +192,7 @@ class WaveField:
 
     def _rebuild(self) -> None:
         """Cache the matrices of the components that currently carry energy, so that
-        :meth:`sample` is two matmuls, a cos and a sin for all points and components."""
+        :meth:`sample` is one matmul, one cos and one matmul for all points and components."""
         w = self.weights
         done = w[self.active] == 1.0 and np.count_nonzero(w) == 1
         self._settled_on = self.active if done else -1
@@ -207,22 +209,29 @@ class WaveField:
         k = np.concatenate([c.k for c, _ in parts])
         th = np.concatenate([c.direction for c, _ in parts])
         self._n = a.size
-        self._omega = omega
-        self._phase = np.concatenate([c.phase for c, _ in parts])
-        self._k2 = np.stack([k * np.cos(th), k * np.sin(th)])  # (2, N)
+        # cos and sin in one call: columns N.. carry phase - pi/2, whose cos is the sin.
+        self._omega2 = np.concatenate([omega, omega])
+        phase = np.concatenate([c.phase for c, _ in parts])
+        self._phase2 = np.concatenate([phase, phase - np.pi / 2])
+        kx, ky = k * np.cos(th), k * np.sin(th)
+        self._k2 = np.stack([np.concatenate([kx, kx]), np.concatenate([ky, ky])])  # (2, 2N)
         aw = a * omega
+        zero = np.zeros_like(a)
         # h = cos(ph) . a ; (u, v) = cos(ph) . a w (cos th, sin th) ; w = sin(ph) . a w
-        self._coef_cos = np.stack([a, aw * np.cos(th), aw * np.sin(th), np.zeros_like(a)], axis=1)
-        self._coef_sin = np.stack(
-            [np.zeros_like(a), np.zeros_like(a), np.zeros_like(a), aw], axis=1
-        )
+        cos_part = np.stack([a, aw * np.cos(th), aw * np.sin(th), zero], axis=1)
+        sin_part = np.stack([zero, zero, zero, aw], axis=1)
+        self._coef = np.vstack([cos_part, sin_part])  # (2N, 4)
 
     def sample(self, xy: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Surface height (P,) and surface water velocity (P, 3) at points ``xy`` (P, 2), time t."""
+        """Surface height (P,) and surface water velocity (P, 3) at points ``xy`` (P, 2), time t.
+
+        The time part of the phase is wrapped to [0, 2 pi) in float64 and the cos/sin are then
+        taken in float32, which numpy vectorises (about 6x faster than float64 here); with
+        ``|k . x| <~ 300 rad`` on the lake the phase error is ~2e-5 rad, i.e. micrometres.
+        """
         if self._n == 0:
             return np.zeros(xy.shape[0]), np.zeros((xy.shape[0], 3))
         ph = xy @ self._k2
-        ph += self._phase - self._omega * t
-        out = np.cos(ph) @ self._coef_cos
-        out += np.sin(ph) @ self._coef_sin
+        ph += np.remainder(self._phase2 - self._omega2 * t, 2.0 * np.pi)
+        out = np.cos(ph.astype(np.float32)) @ self._coef
         return out[:, 0], out[:, 1:]

@@ -53,18 +53,20 @@ def test_asv_wave_field_matches_reference_and_time_derivative():
     comps = [draw_components(s, rng) for s in WAVY]
     field = WaveField(comps, active=1, ramp_s=0.0)
     xy = rng.uniform(-10, 10, (30, 2))
-    t, dt = 4.2, 1e-6
+    t, dt = 4.2, 1e-3
     h, vel = field.sample(xy, t)
-    np.testing.assert_allclose(h, comps[1].height(xy[:, 0], xy[:, 1], t), atol=1e-12)
-    h2, _ = field.sample(xy, t + dt)
-    np.testing.assert_allclose(vel[:, 2], (h2 - h) / dt, atol=1e-5)
+    # cos/sin are taken in float32 (see WaveField.sample): micrometre-level agreement.
+    np.testing.assert_allclose(h, comps[1].height(xy[:, 0], xy[:, 1], t), atol=1e-6)
+    dhdt = (field.sample(xy, t + dt)[0] - field.sample(xy, t - dt)[0]) / (2 * dt)
+    np.testing.assert_allclose(vel[:, 2], dhdt, atol=5e-4)
+    assert np.abs(vel[:, 2]).max() > 0.1
     # Horizontal orbital speed of a unidirectional component: a w cos(phase) along its heading.
     one = draw_components(SeaState(hs=0.2, tp=2.0, spread_deg=0.0), rng, n=1)
     _, v1 = WaveField([one], 0).sample(xy, t)
     heading = np.array([np.cos(one.direction[0]), np.sin(one.direction[0])])
-    np.testing.assert_allclose(v1[:, :2], np.outer(v1[:, :2] @ heading, heading), atol=1e-12)
+    np.testing.assert_allclose(v1[:, :2], np.outer(v1[:, :2] @ heading, heading), atol=1e-9)
     speed = one.amplitude[0] * one.omega[0]
-    assert np.abs(v1[:, :2] @ heading).max() <= speed + 1e-12
+    assert np.abs(v1[:, :2] @ heading).max() <= speed * (1 + 1e-6)
 
 
 def test_asv_wave_field_ramps_variance_between_states():
@@ -125,7 +127,7 @@ def test_asv_vectorized_wrench_equals_point_by_point_reference():
         pos = np.array([*rng.normal(0, 3, 2), 0.14 + 0.05 * rng.normal()])
         lin, ang, cmd = rng.normal(0, 1, 3), rng.normal(0, 1, 3), rng.uniform(-1, 1, 2)
         t = float(rng.uniform(0, 20))
-        w = model.wrench(pos, rot, lin, ang, waves, t, cmd)
+        w = model.wrench(pos, rot, lin, ang, waves, t, model.thrust_command(cmd))
         f, tq = _reference_wrench(model, pos, rot, lin, ang, waves, t, cmd)
         np.testing.assert_allclose(w.force, f, atol=1e-9)
         np.testing.assert_allclose(w.torque, tq, atol=1e-9)
@@ -154,7 +156,9 @@ def test_asv_differential_mixing_turns_left_on_positive_yaw():
     model = HullModel()
     still = WaveField([draw_components(SeaState(hs=0.0, tp=1.0), np.random.default_rng(0))], 0)
     pos = np.array([0.0, 0.0, model.keel_offset - model.spec.static_draft])
-    w = model.wrench(pos, np.eye(3), np.zeros(3), np.zeros(3), still, 0.0, mix(0.0, 1.0))
+    w = model.wrench(
+        pos, np.eye(3), np.zeros(3), np.zeros(3), still, 0.0, model.thrust_command(mix(0.0, 1.0))
+    )
     assert w.torque[2] > 0  # counter-clockwise yaw moment
 
 
