@@ -233,8 +233,9 @@ class QuadXGatesWindEnv(QuadXGatesEnv):
         Also sets ``dis_error_scalar``, which PyFlyt's termination and reward read.
         """
         raw = self.env.state(0)  # rows: ang_vel, ang_pos, lin_vel (body), lin_pos (world)
-        quaternion = self.env.getQuaternionFromEuler(raw[1])
-        rotation = np.array(self.env.getMatrixFromQuaternion(quaternion)).reshape(3, 3).T
+        # pure math, no physics client needed (the client's attribute lookup is slow)
+        quaternion = pybullet.getQuaternionFromEuler(raw[1])
+        rotation = np.array(pybullet.getMatrixFromQuaternion(quaternion)).reshape(3, 3).T
         delta = rotation @ (self.targets[0] - raw[3])
         self.dis_error_scalar = float(np.linalg.norm(delta))
         self.state = np.concatenate([raw.reshape(12), delta]).astype(np.float32)

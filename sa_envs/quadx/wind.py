@@ -105,10 +105,12 @@ class LogWindGradient(WindField):
             raise ValueError(f"need 0 < z0 < z_ref, got z0={self.z0}, z_ref={self.z_ref}")
         if not math.isfinite(self.u_ref) or self.u_ref < 0:
             raise ValueError(f"u_ref must be finite and >= 0, got {self.u_ref}")
+        # cached: the field is queried at every physics step
+        object.__setattr__(self, "_unit", direction_unit_vector(self.from_deg))
 
     def velocity(self, positions: np.ndarray) -> np.ndarray:
         speed = log_wind_speed(positions[:, 2], self.u_ref, self.z_ref, self.z0)
-        return speed[:, None] * direction_unit_vector(self.from_deg)[None, :]
+        return speed[:, None] * self._unit[None, :]
 
 
 @dataclass(frozen=True)
