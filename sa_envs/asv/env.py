@@ -37,10 +37,16 @@ shore. A target is reached within ``target_radius`` (default 1 m); the next one 
 thrusters (:func:`sa_envs.asv.hull.mix`). Out-of-box actions are clipped to the box; a
 non-finite action raises ``ValueError``.
 
-**Observation** (float32, 14): the 12-D state ``[x, y, z, roll, pitch, yaw, vx, vy, vz, wx, wy,
-wz]`` (velocities in the body frame, :data:`~sa_envs.core.state.GROUND_STATE_LAYOUT`) followed by
-the current target relative to the boat in the body frame ``[dx, dy]``. ``info["state"]`` holds
-the state as float64.
+**Observation** (float32, 15, the same layout as the ground robot's): the 12-D state ``[x, y,
+z, roll, pitch, yaw, vx, vy, vz, wx, wy, wz]`` (centre of mass; velocities in the body frame,
+:data:`~sa_envs.core.state.GROUND_STATE_LAYOUT`) followed by the current target relative to the
+boat in the yaw-aligned frame ``[forward, left, up]`` in metres (``up`` = still-water level
+minus the boat's z). ``info["state"]`` holds the state as float64.
+
+**Info**: ``state``, ``latent``, ``latent_name``, ``switched`` (this step is the first under a
+new sea state), ``goal`` (current target), ``distance_to_goal``, ``targets_reached``,
+``target_reached`` (this step), ``success``, ``out_of_bounds``, ``capsized`` (= ``flipped``),
+``timeout``, ``sim_time``.
 
 **Reward.** Progress toward the current target in metres per step, +10 per target reached,
 -10 on leaving the lake or capsizing. **Termination**: all targets reached (``success``), the
@@ -136,7 +142,7 @@ class LakeWavesEnv(gym.Env):
         self.hull = HullModel(hull)
 
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(14,), dtype=np.float32)
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(15,), dtype=np.float32)
 
         self.sim = BulletSim(self.physics_dt, gui=render_mode == "human")
         self._body = -1
@@ -288,7 +294,7 @@ class LakeWavesEnv(gym.Env):
 
         _, switched = self.schedule.step()  # the condition for the *next* step
         info = self._info(latent, switched=self._just_switched, reached=reached)
-        info.update(out_of_bounds=out, capsized=capsized)
+        info.update(out_of_bounds=out, capsized=capsized, flipped=capsized, timeout=truncated)
         self._just_switched = switched
         return self._obs(), float(reward), terminated, truncated, info
 
@@ -347,7 +353,7 @@ class LakeWavesEnv(gym.Env):
         d = self._current_target() - self._state[:2]
         yaw = self._state[5]
         cy, sy = np.cos(yaw), np.sin(yaw)
-        rel = np.array([cy * d[0] + sy * d[1], -sy * d[0] + cy * d[1]])
+        rel = np.array([cy * d[0] + sy * d[1], -sy * d[0] + cy * d[1], -self._state[2]])
         return np.concatenate([self._state, rel]).astype(np.float32)
 
     def _info(self, latent: int, switched: bool, reached: bool) -> dict[str, Any]:
@@ -355,13 +361,16 @@ class LakeWavesEnv(gym.Env):
         info.update(
             state=self._state.copy(),
             switched=bool(switched),
-            target=self._current_target().copy(),
+            goal=self._current_target().copy(),
             targets_reached=int(self._target_idx),
             target_reached=bool(reached),
             distance_to_goal=self._distance(),
             success=bool(self._target_idx >= len(self._targets)),
             out_of_bounds=False,
             capsized=False,
+            flipped=False,
+            timeout=False,
+            sim_time=self.time,
         )
         return info
 

@@ -30,7 +30,7 @@ def test_asv_contract_state_latent_and_obs():
     assert env.state_layout is GROUND_STATE_LAYOUT
     assert env.action_space.dtype == np.float32 and env.observation_space.dtype == np.float32
     for _ in range(3):
-        assert obs.shape == (14,) and obs.dtype == np.float32
+        assert obs.shape == (15,) and obs.dtype == np.float32
         assert info["state"].shape == (12,) and info["state"].dtype == np.float64
         np.testing.assert_allclose(obs[:12], info["state"].astype(np.float32))
         assert info["latent_name"] == SEA_STATES.names[info["latent"]]
@@ -38,10 +38,12 @@ def test_asv_contract_state_latent_and_obs():
         yaw = info["state"][5]
         rot = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
         np.testing.assert_allclose(
-            rot @ obs[12:], info["target"] - info["state"][:2], atol=1e-4, rtol=1e-5
+            rot @ obs[12:14], info["goal"] - info["state"][:2], atol=1e-4, rtol=1e-5
         )
+        assert obs[14] == pytest.approx(-info["state"][2], abs=1e-6)
         obs, _, _, _, info = env.step(env.action_space.sample())
-    for key in ("success", "distance_to_goal", "targets_reached", "out_of_bounds", "capsized"):
+    keys = ("success", "distance_to_goal", "targets_reached", "out_of_bounds", "capsized")
+    for key in (*keys, "flipped", "timeout", "sim_time", "switched"):
         assert key in info
     env.close()
 
@@ -170,7 +172,7 @@ def test_asv_reset_options_fix_start_targets_and_sea_state():
     )
     np.testing.assert_allclose(info["state"][:2], [1.0, -2.0])
     assert info["state"][5] == pytest.approx(0.5)
-    np.testing.assert_allclose(info["target"], [5.0, 5.0])
+    np.testing.assert_allclose(info["goal"], [5.0, 5.0])
     assert info["latent_name"] == "ripples"
     env.close()
 
@@ -210,4 +212,14 @@ def test_asv_rgb_array_render_headless():
     env.step(env.action_space.sample())
     img = env.render()
     assert img.shape == (240, 320, 3) and img.dtype == np.uint8 and img.std() > 1.0
+    env.close()
+
+
+def test_asv_truncates_after_max_episode_steps():
+    env = LakeWavesEnv(max_episode_steps=5)
+    env.reset(seed=0, options={"start": (0.0, 0.0), "goal": (10.0, 10.0)})
+    flags = [env.step(np.zeros(2, dtype=np.float32))[2:5] for _ in range(5)]
+    assert [t for _, t, _ in flags] == [False] * 4 + [True]
+    assert not any(term for term, _, _ in flags) and flags[-1][2]["timeout"]
+    assert flags[-1][2]["sim_time"] == pytest.approx(0.5)
     env.close()
