@@ -161,11 +161,15 @@ class HullModel:
         skew[:, 0, 1], skew[:, 0, 2] = -rz, ry
         skew[:, 1, 0], skew[:, 1, 2] = rz, -rx
         skew[:, 2, 0], skew[:, 2, 1] = -ry, rx
-        self._moment_mat = skew.transpose(1, 0, 2).reshape(3, 3 * self.n_hull)
+        # Net force and moment of all column forces in one matmul: [sum f_i ; sum S_i f_i].
+        self._wrench_mat = np.vstack(
+            [np.tile(np.eye(3), self.n_hull), skew.transpose(1, 0, 2).reshape(3, 3 * self.n_hull)]
+        )
         self._vel_mat = -skew.reshape(3 * self.n_hull, 3)
-        self._hull_points = hull
-        # Moment of a unit forward thrust at each prop: r x e_x = (0, r_z, -r_y).
-        self._prop_moment = np.stack([np.zeros(2), props[:, 2], -props[:, 1]])
+        # Force and moment of a unit forward thrust at each prop: e_x and r x e_x = (0, r_z, -r_y).
+        self._prop_wrench = np.zeros((6, 2))
+        self._prop_wrench[0] = 1.0
+        self._prop_wrench[4], self._prop_wrench[5] = props[:, 2], -props[:, 1]
 
     @property
     def keel_offset(self) -> float:
@@ -215,27 +219,24 @@ class HullModel:
         drag += self._lin
         drag *= rel
         drag *= area
-        # Moments about the COM of forces acting at each column's submerged centre
-        # r_i + (d_i / 2) up: sum S_i f_i + up x sum (d_i / 2) f_i.
-        force_b = -drag.sum(axis=0)
-        torque_b = -(self._moment_mat @ drag.ravel())
-        q = ((-0.5 * depth) @ drag).tolist()
+        # Column force: buoyancy rho g A d_i along world vertical, minus the drag.
+        f = (self._rho_g_a * depth)[:, None] * up
+        f -= drag
+        # Each acts at its column's submerged centre r_i + (d_i / 2) up, so the moment about
+        # the COM is sum S_i f_i + up x sum (d_i / 2) f_i.
+        wrench_b = self._wrench_mat @ f.ravel()
+        q = ((0.5 * depth) @ f).tolist()
         u = up.tolist()
-        # Buoyancy b_i = rho g A d_i along up, at r_i + (d_i / 2) up: moment (sum b_i r_i) x up.
-        buoy = self._rho_g_a * depth
-        force_b += buoy.sum() * up
-        m = (buoy @ self._hull_points).tolist()
-        torque_b += (
-            u[1] * q[2] - u[2] * q[1] + m[1] * u[2] - m[2] * u[1],
-            u[2] * q[0] - u[0] * q[2] + m[2] * u[0] - m[0] * u[2],
-            u[0] * q[1] - u[1] * q[0] + m[0] * u[1] - m[1] * u[0],
+        wrench_b[3:] += (
+            u[1] * q[2] - u[2] * q[1],
+            u[2] * q[0] - u[0] * q[2],
+            u[0] * q[1] - u[1] * q[0],
         )
 
         # Thrusters: along body x, scaled by how deep each prop is in the water.
         delivered = thrust * np.minimum(np.maximum(sub[n:] / self.spec.prop_immersion, 0.0), 1.0)
-        force_b[0] += delivered.sum()
-        torque_b += self._prop_moment @ delivered
-        return Wrench(rot @ force_b, rot @ torque_b, depth, delivered)
+        wrench_b += self._prop_wrench @ delivered
+        return Wrench(rot @ wrench_b[:3], rot @ wrench_b[3:], depth, delivered)
 
 
 def build_body(client, spec: HullSpec, position, orientation) -> int:

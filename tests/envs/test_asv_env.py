@@ -10,6 +10,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import sa_envs
 from sa_envs.asv.env import SEA_STATES, LakeWavesEnv
+from sa_envs.asv.measure import motion_table
 from sa_envs.core.state import GROUND_STATE_LAYOUT
 
 ENV_ID = "sa_envs/ASV-LakeWaves-v0"
@@ -95,36 +96,17 @@ def test_asv_switches_inside_the_stated_interval():
     env.close()
 
 
-def _motion(sea_state: str, seed: int, steps: int = 150) -> dict[str, float]:
-    env = LakeWavesEnv(switch_interval=NO_SWITCH)
-    _, info = env.reset(seed=seed, options={"sea_state": sea_state})
-    states = [info["state"]]
-    for _ in range(steps):
-        _, _, _, _, info = env.step(np.array([0.5, 0.0], dtype=np.float32))
-        assert info["latent_name"] == sea_state
-        states.append(info["state"])
-    env.close()
-    s = np.array(states)[20:]
-    acc_z = np.diff(s[:, 2], 2) / env.control_dt**2
-    return {"heave": s[:, 2].std(), "acc_z": acc_z.std(), "roll_rate": s[:, 9].std()}
-
-
 def test_asv_each_sea_state_changes_the_dynamics_measurably():
     """Same action, same seeds: vertical acceleration, heave and roll-rate spread rank
-    calm < ripples < high_waves with clear gaps."""
-    stats = {
-        name: {
-            k: np.mean([_motion(name, seed)[k] for seed in (0, 1)])
-            for k in ("heave", "acc_z", "roll_rate")
-        }
-        for name in SEA_STATES.names
-    }
-    calm, rip, high = stats["calm"], stats["ripples"], stats["high_waves"]
-    assert calm["acc_z"] < 1e-3 and calm["heave"] < 1e-4 and calm["roll_rate"] < 1e-3
-    assert rip["acc_z"] > 0.2 and rip["roll_rate"] > 0.05
-    assert high["acc_z"] > 1.4 * rip["acc_z"]
-    assert high["heave"] > 3.0 * rip["heave"]
-    assert high["roll_rate"] > 1.3 * rip["roll_rate"]
+    calm < ripples < high_waves with clear gaps (numbers: ``python -m sa_envs.asv.measure``)."""
+    calm, rip, high = motion_table(seeds=(0, 1), steps=150)
+    assert (calm.name, rip.name, high.name) == SEA_STATES.names
+    assert calm.acc_z_std < 1e-3 and calm.heave_std < 1e-4 and calm.roll_rate_std < 1e-3
+    assert rip.acc_z_std > 0.3 and rip.roll_rate_std > 0.08 and rip.pitch_rate_std > 0.1
+    assert high.acc_z_std > 1.4 * rip.acc_z_std
+    assert high.heave_std > 3.0 * rip.heave_std
+    assert high.roll_rate_std > 1.5 * rip.roll_rate_std
+    assert high.roll_std_deg > 2.0 * rip.roll_std_deg
 
 
 def test_asv_bad_input():

@@ -6,8 +6,9 @@ import pytest
 from scipy.integrate import quad
 from scipy.spatial.transform import Rotation
 
-from sa_envs.asv.env import SEA_STATES, LakeWavesEnv
+from sa_envs.asv.env import SEA_STATES
 from sa_envs.asv.hull import HullModel, HullSpec, mix
+from sa_envs.asv.measure import draft_check, hs_check
 from sa_envs.asv.waves import GRAVITY, SeaState, WaveField, draw_components, jonswap
 
 WAVY = [SeaState(**c.params) for c in SEA_STATES if c.params["hs"] > 0]
@@ -164,23 +165,30 @@ def test_asv_differential_mixing_turns_left_on_positive_yaw():
 
 def test_asv_floats_at_archimedes_draft_and_rights_itself_in_calm_water():
     """Dropped 6 cm high with 10 deg roll and 5 deg pitch, it settles at T = m/(rho A_wp)."""
-    env = LakeWavesEnv(switch_interval=(10_000, 10_000))
-    env.reset(seed=0, options={"sea_state": "calm", "start": (0.0, 0.0, 0.3)})
-    c, body = env.sim.client, env._body
-    pos, _ = c.getBasePositionAndOrientation(body)
-    c.resetBasePositionAndOrientation(
-        body, [pos[0], pos[1], pos[2] + 0.06], c.getQuaternionFromEuler([0.17, 0.09, 0.3])
-    )
-    states, depths = [], []
-    for _ in range(100):  # 10 s
-        _, _, _, _, info = env.step(np.zeros(2, dtype=np.float32))
-        states.append(info["state"])
-        depths.append(env._last_wrench.depth.mean())
-    env.close()
-    s = np.array(states[-20:])
-    spec = env.hull.spec
-    keel_depth = env.hull.keel_offset - s[:, 2]  # still water surface is z = 0
-    np.testing.assert_allclose(keel_depth, spec.static_draft, atol=5e-4)
-    np.testing.assert_allclose(np.array(depths[-20:]), spec.static_draft, atol=5e-4)
-    assert np.abs(s[:, 3:5]).max() < np.deg2rad(0.2)  # upright
-    assert np.abs(s[:, 6:12]).max() < 0.01  # at rest
+    d = draft_check(seconds=10.0)
+    assert d.archimedes == pytest.approx(HullSpec().static_draft)
+    assert d.keel_depth == pytest.approx(d.archimedes, abs=5e-4)
+    assert d.max_tilt_deg < 0.2  # upright
+    assert d.max_rate < 0.01  # at rest
+
+
+def test_asv_hs_check_matches_requested_heights():
+    for h in hs_check(record_s=1500.0):
+        assert h.components == pytest.approx(h.requested, rel=1e-9)
+        assert h.spectrum == pytest.approx(h.requested, rel=0.03)
+        assert h.record == pytest.approx(h.requested, rel=0.1)
+
+
+def test_asv_thrust_is_lost_when_the_props_leave_the_water():
+    model = HullModel()
+    still = WaveField([draw_components(SeaState(hs=0.0, tp=1.0), np.random.default_rng(0))], 0)
+    thrust = model.thrust_command(mix(1.0, 0.0))
+    np.testing.assert_allclose(thrust, [30.0, 30.0])
+    np.testing.assert_allclose(model.thrust_command(mix(-1.0, 0.0)), [-18.0, -18.0])
+    floating = np.array([0.0, 0.0, model.keel_offset - model.spec.static_draft])
+    w = model.wrench(floating, np.eye(3), np.zeros(3), np.zeros(3), still, 0.0, thrust)
+    np.testing.assert_allclose(w.thrust, thrust)  # props 7.5 cm deep: fully immersed
+    lifted = floating + [0.0, 0.0, 0.2]
+    w = model.wrench(lifted, np.eye(3), np.zeros(3), np.zeros(3), still, 0.0, thrust)
+    np.testing.assert_allclose(w.thrust, 0.0)
+    np.testing.assert_allclose(w.force, 0.0)  # out of the water: no buoyancy, no drag

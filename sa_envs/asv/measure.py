@@ -1,0 +1,181 @@
+"""Measurements behind the README's numbers for ``sa_envs/ASV-LakeWaves-v0``.
+
+``python -m sa_envs.asv.measure`` prints: the still-water draft against Archimedes, the
+significant wave height each sea state's components reproduce, the boat's motion statistics
+per sea state under one fixed action, and env steps per second (no rendering). The tests use
+the same functions, so the printed numbers are the tested ones.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from sa_envs.asv.env import SEA_STATES, LakeWavesEnv
+from sa_envs.asv.waves import SeaState, draw_components, jonswap
+
+#: Long enough that the schedule never switches inside a measurement.
+NO_SWITCH = (10_000, 10_000)
+
+
+@dataclass(frozen=True)
+class DraftCheck:
+    archimedes: float  # m / (rho A_wp), m
+    keel_depth: float  # measured mean keel depth below still water, m
+    max_tilt_deg: float  # largest |roll| or |pitch| over the last second
+    max_rate: float  # largest |body velocity| (m/s) or |body rate| (rad/s) over the last second
+
+
+def draft_check(seconds: float = 10.0) -> DraftCheck:
+    """Drop the boat 6 cm high with 10 deg roll / 5 deg pitch in calm water; let it settle."""
+    env = LakeWavesEnv(switch_interval=NO_SWITCH)
+    env.reset(seed=0, options={"sea_state": "calm", "start": (0.0, 0.0, 0.3)})
+    c, body = env.sim.client, env._body
+    pos, _ = c.getBasePositionAndOrientation(body)
+    c.resetBasePositionAndOrientation(
+        body, [pos[0], pos[1], pos[2] + 0.06], c.getQuaternionFromEuler([0.17, 0.09, 0.3])
+    )
+    states = []
+    for _ in range(int(round(seconds / env.control_dt))):
+        _, _, _, _, info = env.step(np.zeros(2, dtype=np.float32))
+        states.append(info["state"])
+    env.close()
+    last = np.array(states[-int(round(1.0 / env.control_dt)) :])
+    return DraftCheck(
+        archimedes=env.hull.spec.static_draft,
+        keel_depth=float(np.mean(env.hull.keel_offset - last[:, 2])),
+        max_tilt_deg=float(np.rad2deg(np.abs(last[:, 3:5]).max())),
+        max_rate=float(np.abs(last[:, 6:12]).max()),
+    )
+
+
+@dataclass(frozen=True)
+class HsCheck:
+    name: str
+    requested: float
+    spectrum: float  # 4 sqrt(int S dw) of the analytic spectrum (DNV normalisation)
+    components: float  # 4 sqrt(sum a^2 / 2)
+    record: float  # 4 std of a 3000 s elevation record at one point
+
+
+def hs_check(seed: int = 0, n_components: int = 24, record_s: float = 3000.0) -> list[HsCheck]:
+    out = []
+    for cond in SEA_STATES:
+        sea = SeaState(**cond.params)
+        if sea.hs == 0:
+            continue
+        w = np.linspace(0.01, 40 * 2 * np.pi / sea.tp, 400_001)
+        m0 = float(np.sum(jonswap(w, sea.hs, sea.tp, sea.gamma)) * (w[1] - w[0]))
+        comps = draw_components(sea, np.random.default_rng(seed), n_components)
+        t = np.arange(0.0, record_s, 1.0)
+        x, y = np.full_like(t, 1.3), np.full_like(t, -0.7)
+        ph = (
+            comps.k * (x[:, None] * np.cos(comps.direction) + y[:, None] * np.sin(comps.direction))
+            - comps.omega * t[:, None]
+            + comps.phase
+        )
+        eta = np.cos(ph) @ comps.amplitude
+        out.append(
+            HsCheck(cond.name, sea.hs, 4 * np.sqrt(m0), comps.significant_height, 4 * eta.std())
+        )
+    return out
+
+
+@dataclass(frozen=True)
+class Motion:
+    name: str
+    heave_std: float  # std of COM height, m
+    acc_z_std: float  # std of vertical acceleration from 2nd differences of z at 10 Hz, m/s^2
+    roll_std_deg: float
+    pitch_std_deg: float
+    roll_rate_std: float  # std of body roll rate wx, rad/s
+    pitch_rate_std: float  # std of body pitch rate wy, rad/s
+    surge_mean: float  # mean body forward speed, m/s
+
+
+def motion(
+    name: str,
+    seed: int,
+    steps: int = 150,
+    action: tuple[float, float] = (0.5, 0.0),
+    skip: int = 20,
+) -> Motion:
+    """Motion statistics of one run held in sea state ``name`` under a fixed action."""
+    env = LakeWavesEnv(switch_interval=NO_SWITCH)
+    _, info = env.reset(seed=seed, options={"sea_state": name})
+    a = np.asarray(action, dtype=np.float32)
+    states = [info["state"]]
+    for _ in range(steps):
+        _, _, _, _, info = env.step(a)
+        if info["latent_name"] != name:
+            raise RuntimeError("the sea state switched during a motion measurement")
+        states.append(info["state"])
+    env.close()
+    s = np.array(states)[skip:]
+    acc_z = np.diff(s[:, 2], 2) / env.control_dt**2
+    return Motion(
+        name,
+        float(s[:, 2].std()),
+        float(acc_z.std()),
+        float(np.rad2deg(s[:, 3].std())),
+        float(np.rad2deg(s[:, 4].std())),
+        float(s[:, 9].std()),
+        float(s[:, 10].std()),
+        float(s[:, 6].mean()),
+    )
+
+
+def motion_table(seeds=(0, 1, 2), steps: int = 150) -> list[Motion]:
+    """Per sea state, :func:`motion` averaged over ``seeds``."""
+    rows = []
+    for name in SEA_STATES.names:
+        runs = [motion(name, s, steps) for s in seeds]
+        fields = list(Motion.__dataclass_fields__)[1:]
+        rows.append(Motion(name, *(float(np.mean([getattr(r, f) for r in runs])) for f in fields)))
+    return rows
+
+
+def steps_per_second(steps: int = 2000, seed: int = 0) -> float:
+    """Env steps per second (no rendering) under random actions held for 1 s each."""
+    env = LakeWavesEnv()
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    a = np.zeros(2, dtype=np.float32)
+    t0 = time.perf_counter()
+    for k in range(steps):
+        if k % 10 == 0:
+            a = rng.uniform(-1, 1, 2).astype(np.float32)
+        _, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            env.reset()
+    rate = steps / (time.perf_counter() - t0)
+    env.close()
+    return rate
+
+
+def main() -> None:
+    d = draft_check()
+    print(
+        f"draft: measured keel depth {d.keel_depth * 1000:.2f} mm, Archimedes "
+        f"{d.archimedes * 1000:.2f} mm, max tilt after settling {d.max_tilt_deg:.4f} deg"
+    )
+    for h in hs_check():
+        print(
+            f"Hs {h.name}: requested {h.requested:.3f} m, spectrum {h.spectrum:.3f}, "
+            f"components {h.components:.3f}, 4*std of record {h.record:.3f}"
+        )
+    print("motion, action [0.5, 0], 15 s after 2 s settling, mean of seeds 0-2:")
+    print("  sea state    heave_std  acc_z_std  roll_std  pitch_std  wx_std  wy_std  surge")
+    for m in motion_table():
+        print(
+            f"  {m.name:11s}  {m.heave_std:8.4f}m  {m.acc_z_std:6.3f}m/s2  {m.roll_std_deg:6.2f}deg"
+            f"  {m.pitch_std_deg:6.2f}deg  {m.roll_rate_std:6.3f}  {m.pitch_rate_std:6.3f}"
+            f"  {m.surge_mean:5.2f}m/s"
+        )
+    print(f"steps/s (10 Hz control, 100 Hz physics, no rendering): {steps_per_second():.0f}")
+
+
+if __name__ == "__main__":
+    main()
