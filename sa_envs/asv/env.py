@@ -19,7 +19,8 @@ high_waves    0.45    2.8     3.3    0 deg      20 deg
 ============  ======  ======  =====  =========  ======
 
 Each reset draws fresh components (24 per state, frequencies, directions, phases) from the env's
-seeded generator. A switch blends the surfaces over ``ramp_s`` seconds (default 1 s).
+seeded generator. A switch cross-fades the surfaces over ``ramp_s`` seconds (default 2 s,
+:class:`~sa_envs.asv.waves.WaveField`); ``info["latent"]`` names the new state from its first step.
 
 **Rates.** Control at 10 Hz; physics at 100 Hz (``substeps=10``); the water forces are
 recomputed and applied at every physics substep (pybullet clears external forces after each
@@ -111,7 +112,7 @@ class LakeWavesEnv(gym.Env):
         control_hz: float = 10.0,
         substeps: int = 10,
         n_components: int = 24,
-        ramp_s: float = 1.0,
+        ramp_s: float = 2.0,
         hull: HullSpec | None = None,
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -151,7 +152,6 @@ class LakeWavesEnv(gym.Env):
         self.time = 0.0
         self._tick = 0
         self._state = np.zeros(12)
-        self._rot = np.eye(3)
         self._targets = np.zeros((self.n_targets, 2))
         self._target_idx = 0
         self._steps = 0
@@ -181,6 +181,7 @@ class LakeWavesEnv(gym.Env):
                 initial = names.index(initial)
             elif not 0 <= int(initial) < len(names):
                 raise ValueError(f"sea_state index {initial} out of range for {names}")
+            initial = int(initial)
         self.schedule.initial = initial
         active = self.schedule.reset(rng)
         self.waves = WaveField(comps, active, self.ramp_s)
@@ -335,7 +336,6 @@ class LakeWavesEnv(gym.Env):
         pos, orn = c.getBasePositionAndOrientation(self._body)
         lin, ang = c.getBaseVelocity(self._body)
         rot = np.reshape(c.getMatrixFromQuaternion(orn), (3, 3))
-        self._rot = rot
         s = np.empty(12)
         s[0:3] = pos
         s[3:6] = c.getEulerFromQuaternion(orn)

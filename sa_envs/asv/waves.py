@@ -30,9 +30,11 @@ that the hull model (:mod:`sa_envs.asv.hull`) samples at its hull points. Why th
 * **Randomness.** Frequencies inside the bins, directions and phases ``phi_i ~ U(0, 2 pi)`` come
   from the generator passed in (the env's ``np_random``), so a seed fixes the sea.
 
-:class:`WaveField` holds one component set per sea state and blends between them with
-equal-power weights (``sqrt`` of a linear ramp), so a switch of sea state changes the variance
-of the surface smoothly instead of teleporting the water under the hull.
+:class:`WaveField` holds one component set per sea state and cross-fades their amplitudes
+with a smoothstep ``3 w^2 - 2 w^3`` of a linear ramp ``w``, so a switch of sea state grows and
+fades the waves with zero rate at both ends instead of teleporting the water under the hull
+(a square-root, equal-variance fade was tried: its infinite initial rate lifted the surface by
+centimetres within one 10 ms physics step and jolted the boat).
 """
 
 from __future__ import annotations
@@ -150,9 +152,9 @@ def draw_components(
 class WaveField:
     """Several sea states' components, blended by per-state weights, sampled in one numpy pass.
 
-    ``weights[s]`` is the variance share of sea state ``s`` (amplitudes scale by its square
-    root). :meth:`set_active` picks the state the weights move to; :meth:`advance` moves them
-    linearly over ``ramp_s`` seconds (instantly when ``ramp_s`` is 0).
+    ``weights[s]`` is the ramp position of sea state ``s``; its amplitudes scale by
+    ``smoothstep(weights[s])``. :meth:`set_active` picks the state the weights move to;
+    :meth:`advance` moves them linearly over ``ramp_s`` seconds (instantly when ``ramp_s`` is 0).
     """
 
     def __init__(self, components: Sequence[WaveComponents], active: int, ramp_s: float = 1.0):
@@ -196,29 +198,33 @@ class WaveField:
         w = self.weights
         done = w[self.active] == 1.0 and np.count_nonzero(w) == 1
         self._settled_on = self.active if done else -1
-        parts = [
-            (c, np.sqrt(w))
-            for c, w in zip(self.components, self.weights, strict=True)
-            if w > 0 and c.m0 > 0
-        ]
+        parts = []
+        for i, (c, w) in enumerate(zip(self.components, self.weights, strict=True)):
+            if w > 0 and c.m0 > 0:
+                # Amplitude scale smoothstep(w) and its time derivative while the ramp moves.
+                direction = 1.0 if i == self.active else -1.0
+                rate = 0.0 if self.ramp_s == 0.0 else 6.0 * w * (1.0 - w) * direction / self.ramp_s
+                parts.append((c, w * w * (3.0 - 2.0 * w), rate))
         if not parts:
             self._n = 0
             return
-        a = np.concatenate([c.amplitude * s for c, s in parts])
-        omega = np.concatenate([c.omega for c, _ in parts])
-        k = np.concatenate([c.k for c, _ in parts])
-        th = np.concatenate([c.direction for c, _ in parts])
+        a = np.concatenate([c.amplitude * s for c, s, _ in parts])
+        a_rate = np.concatenate([c.amplitude * r for c, _, r in parts])
+        omega = np.concatenate([c.omega for c, _, _ in parts])
+        k = np.concatenate([c.k for c, _, _ in parts])
+        th = np.concatenate([c.direction for c, _, _ in parts])
         self._n = a.size
         # cos and sin in one call: columns N.. carry phase - pi/2, whose cos is the sin.
         self._omega2 = np.concatenate([omega, omega])
-        phase = np.concatenate([c.phase for c, _ in parts])
+        phase = np.concatenate([c.phase for c, _, _ in parts])
         self._phase2 = np.concatenate([phase, phase - np.pi / 2])
         kx, ky = k * np.cos(th), k * np.sin(th)
         self._k2 = np.stack([np.concatenate([kx, kx]), np.concatenate([ky, ky])])  # (2, 2N)
         aw = a * omega
         zero = np.zeros_like(a)
-        # h = cos(ph) . a ; (u, v) = cos(ph) . a w (cos th, sin th) ; w = sin(ph) . a w
-        cos_part = np.stack([a, aw * np.cos(th), aw * np.sin(th), zero], axis=1)
+        # h = cos(ph) . a ; (u, v) = cos(ph) . a w (cos th, sin th) ;
+        # dh/dt = sin(ph) . a w + cos(ph) . da/dt (the last only while a ramp runs).
+        cos_part = np.stack([a, aw * np.cos(th), aw * np.sin(th), a_rate], axis=1)
         sin_part = np.stack([zero, zero, zero, aw], axis=1)
         self._coef = np.vstack([cos_part, sin_part])  # (2N, 4)
 
