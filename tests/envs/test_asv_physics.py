@@ -77,8 +77,18 @@ def test_asv_wave_field_ramps_variance_between_states():
     field.set_active(1)
     field.advance(0.5)
     np.testing.assert_allclose(field.weights, [0.5, 0.5])
+    # Mid-ramp the vertical water velocity includes the growth/decay of the amplitudes.
+    xy = rng.uniform(-5, 5, (10, 2))
+    t, dt = 3.0, 1e-4
+    h1, v1 = field.sample(xy, t)
+    field.advance(dt)
+    h2, _ = field.sample(xy, t + dt)
+    np.testing.assert_allclose(v1[:, 2], (h2 - h1) / dt, atol=5e-3)
     field.advance(0.6)
     np.testing.assert_allclose(field.weights, [0.0, 1.0])
+    np.testing.assert_allclose(
+        field.sample(xy, t)[0], comps[1].height(xy[:, 0], xy[:, 1], t), atol=1e-6
+    )
     with pytest.raises(ValueError):
         WaveField(comps, 0, ramp_s=-1.0)
 
