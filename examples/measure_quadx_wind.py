@@ -61,14 +61,22 @@ class _PyFlytGatesNoCamera(QuadXGatesEnv):
         return self.state, self.info
 
 
-def steps_per_second(env, action: np.ndarray, n: int) -> float:
+def steps_per_second(env, action: np.ndarray, n: int) -> tuple[float, float]:
+    """(steps/s counting resets, steps/s inside ``step`` only) over ``n`` steps.
+
+    Both matter: PyFlyt rebuilds its world at every reset (~0.1 s), and windy conditions
+    end episodes sooner under a fixed action, so they pay for more resets.
+    """
     env.reset(seed=0)
-    t = time.perf_counter()
+    in_step = 0.0
+    t0 = time.perf_counter()
     for _ in range(n):
+        t = time.perf_counter()
         _, _, terminated, truncated, _ = env.step(action)
+        in_step += time.perf_counter() - t
         if terminated or truncated:
             env.reset()
-    return n / (time.perf_counter() - t)
+    return n / (time.perf_counter() - t0), n / in_step
 
 
 def speed_table(n: int, repeats: int = 3) -> None:
@@ -89,13 +97,15 @@ def speed_table(n: int, repeats: int = 3) -> None:
             for s in ("E1", "E2", "E3")
         },
     }
-    results: dict[str, list[float]] = {k: [] for k in envs}
+    results: dict[str, list[tuple[float, float]]] = {k: [] for k in envs}
     for _ in range(repeats):  # interleaved, so load changes hit every env alike
         for name, (env, action, steps) in envs.items():
             results[name].append(steps_per_second(env, action, steps))
     print(f"\nsteps/s, hover-ish action, median of {repeats} interleaved runs")
+    print(f"{'env':48s} {'with resets':>12s} {'step() only':>12s}")
     for name, values in results.items():
-        print(f"{name:48s} {np.median(values):8.0f}   runs: {[round(v) for v in values]}")
+        with_resets, step_only = np.median(np.array(values), axis=0)
+        print(f"{name:48s} {with_resets:12.0f} {step_only:12.0f}")
     for env, _, _ in envs.values():
         env.close()
 

@@ -70,7 +70,9 @@ class WindField:
         raise NotImplementedError
 
     def __call__(self, time: float, positions: np.ndarray) -> np.ndarray:
-        p = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+        p = positions
+        if not (isinstance(p, np.ndarray) and p.dtype == np.float64 and p.ndim == 2):
+            p = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
         return self.velocity(p)
 
 
@@ -109,6 +111,11 @@ class LogWindGradient(WindField):
         object.__setattr__(self, "_unit", direction_unit_vector(self.from_deg))
 
     def velocity(self, positions: np.ndarray) -> np.ndarray:
+        if positions.shape[0] == 1:  # PyFlyt's crazyflie has one drag body: skip array math
+            z = float(positions[0, 2])
+            ratio = max(z, self.z0) / self.z0
+            speed = self.u_ref * math.log(ratio) / math.log(self.z_ref / self.z0)
+            return (speed * self._unit)[None, :]
         speed = log_wind_speed(positions[:, 2], self.u_ref, self.z_ref, self.z0)
         return speed[:, None] * self._unit[None, :]
 
@@ -133,6 +140,10 @@ class ThermalUpdraft(WindField):
 
     def velocity(self, positions: np.ndarray) -> np.ndarray:
         out = np.zeros_like(positions)
+        if positions.shape[0] == 1:  # one drag body: skip array math
+            z = float(positions[0, 2])
+            out[0, 2] = self.strength * math.log1p(max(z, 0.0) / self.scale_height)
+            return out
         out[:, 2] = thermal_updraft_speed(positions[:, 2], self.strength, self.scale_height)
         return out
 

@@ -99,3 +99,17 @@ def test_scenarios_match_the_paper_table():
     assert SCENARIOS["E3"].interval == (10, 50)
     assert [len(s.conditions) for s in SCENARIOS.values()] == [2, 3, 4]
     assert all(s.conditions[0].name == "nominal" for s in SCENARIOS.values())
+
+
+def test_single_point_fast_path_matches_vectorised_formula():
+    fields = [
+        LogWindGradient(5.0, 10.0, 270.0, 0.3),
+        LogWindGradient(2.0, 10.0, 180.0),
+        ThermalUpdraft(3.0),
+    ]
+    for field in fields:
+        for z in (-1.0, 0.0, 0.05, 0.3, 1.0, 2.5, 10.0):
+            one = field(0.0, np.array([[1.0, 2.0, z]]))
+            many = field(0.0, np.array([[1.0, 2.0, z], [0.0, 0.0, 5.0]]))
+            assert one.shape == (1, 3)
+            np.testing.assert_allclose(one, many[:1], rtol=1e-12, atol=0.0)
