@@ -55,9 +55,12 @@ class BulletSim:
             roll=0.0,
             upAxisIndex=2,
         )
-        proj = c.computeProjectionMatrixFOV(fov=60.0, aspect=width / height, nearVal=0.05, farVal=200)
+        proj = c.computeProjectionMatrixFOV(
+            fov=60.0, aspect=width / height, nearVal=0.05, farVal=200.0
+        )
         _, _, rgba, _, _ = c.getCameraImage(
-            width, height, viewMatrix=view, projectionMatrix=proj, renderer=pybullet.ER_TINY_RENDERER
+            width, height, viewMatrix=view, projectionMatrix=proj,
+            renderer=pybullet.ER_TINY_RENDERER,
         )
         return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
 

@@ -1,0 +1,317 @@
+"""Multivariate Bayesian online changepoint detection (Adams & MacKay 2007), Normal-Wishart model.
+
+Run-length convention: after observation ``x_t`` the run length ``r_t = k`` means the last ``k``
+observations form the current run; ``r_t = 0`` means ``x_t`` closed the previous run and the
+next observation starts a new one from the prior. With a constant hazard ``H = 1/lambda``::
+
+    P(r_t = k + 1, x_1:t) = P(r_{t-1} = k, x_1:t-1) p(x_t | run k) (1 - H)
+    P(r_t = 0,     x_1:t) = H * sum_k P(r_{t-1} = k, x_1:t-1) p(x_t | run k)
+
+so ``P(r_t = 0 | x_1:t) = H`` at every step: "changepoint probability > growth probability"
+can never fire and is not used here. The change criterion (see :class:`MultivariateBOCD`) looks
+instead at where the most probable current run *started*.
+
+Cost: every hypothesis keeps ``T^-1`` and ``log|T|``; the predictive Mahalanobis term
+``q = D^T T^-1 D`` serves both the Student-t density and the Sherman-Morrison update of
+``T^-1``, so a step is O(R d^2) for R hypotheses. Every ``refactor_every`` steps ``T`` is
+rebuilt exactly from the stored window of observations and re-inverted by Cholesky, which
+removes the drift of repeated rank-one updates and checks positive definiteness.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from scipy.special import gammaln
+
+from sa_agents.situation.normal_wishart import LOG_PI, NormalWishart
+from sa_agents.situation.validation import as_vector, single_thread
+
+
+@dataclass(frozen=True)
+class BOCDStep:
+    """What one observation told the detector.
+
+    ``run_length_posterior[k] = P(r_t = k | x_1:t)``; ``changepoint`` is True at the step the
+    criterion fires, and ``changepoint_at`` is then the index (0-based, counting observations
+    fed to this detector) of the first observation of the new segment.
+    """
+
+    t: int
+    changepoint: bool
+    changepoint_at: int | None
+    run_length_posterior: np.ndarray
+    map_run_length: int
+    segment_start: int
+
+
+class MultivariateBOCD:
+    """Online changepoint detector for a stream of d-dimensional vectors.
+
+    Change criterion (fires on sustained changes, not on single outliers):
+
+    1. Let ``c_t = t + 1 - argmax_k P(r_t = k | x_1:t)`` be where the most probable current run
+       started. A *candidate* change exists when ``c_t`` lies after the current segment's start.
+    2. It is *confirmed* when, for ``confirm`` consecutive steps, the most probable run started
+       after the segment start at positions spanning at most ``start_tolerance`` steps, and the
+       new run holds at least ``confirm`` observations.
+    3. Outlier guard: the candidate run *minus its first observation* must be better explained
+       by a fresh run from the prior than by a continuation of the old segment (closed-form
+       Bayes factor of the two Normal-Wishart evidences). A lone outlier makes BOCD start a
+       run at itself, but the points after it fit the old segment, so the guard rejects it.
+
+    Then ``changepoint`` is True, ``changepoint_at = c_t`` and the segment start moves there.
+    """
+
+    def __init__(
+        self,
+        prior: NormalWishart,
+        hazard_lambda: float = 60.0,
+        max_run_length: int | None = 300,
+        confirm: int = 5,
+        start_tolerance: int = 2,
+        outlier_guard: bool = True,
+        refactor_every: int = 50,
+    ):
+        if not isinstance(prior, NormalWishart):
+            raise TypeError(f"prior must be a NormalWishart, got {type(prior).__name__}")
+        if not (math.isfinite(hazard_lambda) and hazard_lambda > 1.0):
+            raise ValueError(f"hazard_lambda must be > 1 (H = 1/lambda), got {hazard_lambda}")
+        if max_run_length is not None and int(max_run_length) < 1:
+            raise ValueError(f"max_run_length must be >= 1 or None, got {max_run_length}")
+        if int(confirm) < 1 or int(start_tolerance) < 0 or int(refactor_every) < 1:
+            raise ValueError("confirm and refactor_every must be >= 1, start_tolerance >= 0")
+        self.prior = prior
+        self.hazard_lambda = float(hazard_lambda)
+        self.max_run_length = None if max_run_length is None else int(max_run_length)
+        self.confirm = int(confirm)
+        self.start_tolerance = int(start_tolerance)
+        self.outlier_guard = bool(outlier_guard)
+        self.refactor_every = int(refactor_every)
+        self.dim = prior.dim
+        self._log_h = -math.log(self.hazard_lambda)
+        self._log_1mh = math.log1p(-1.0 / self.hazard_lambda)
+        self._prior_tinv = np.linalg.inv(prior.scale)
+        self._prior_tinv = 0.5 * (self._prior_tinv + self._prior_tinv.T)
+        self._prior_logdet = float(np.linalg.slogdet(prior.scale)[1])
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    # Hypotheses live in a ring of ``cap`` slots; the slot of run length k is (head - k) % cap.
+    # kappa and nu are not stored: a run of length k has kappa0 + k and nu0 + k.
+    def reset(self) -> None:
+        """Forget everything: the next observation starts a run from the prior (P(r_0=0) = 1)."""
+        cap = 64 if self.max_run_length is None else self.max_run_length + 1
+        self._alloc(cap)
+        self._n = 1  # active hypotheses (run lengths 0..n-1)
+        self._head = 0  # slot of run length 0
+        self._logp[0] = 0.0
+        self.t = 0  # observations seen
+        self.log_evidence = 0.0
+        self.segment_start = 0
+        self._recent_starts: list[int] = []
+        cap_x = 64 if self.max_run_length is None else self.max_run_length
+        self._xbuf = np.zeros((cap_x, self.dim))
+
+    def _alloc(self, cap: int) -> None:
+        self._cap = cap
+        self._mu = np.tile(self.prior.mu, (cap, 1))
+        self._tinv = np.tile(self._prior_tinv, (cap, 1, 1))
+        self._tinv_t = torch.from_numpy(self._tinv)  # shares memory with _tinv
+        self._logdet = np.full(cap, self._prior_logdet)
+        self._logp = np.full(cap, -np.inf)
+        self._tables(cap)
+
+    def _tables(self, cap: int) -> None:
+        """Per-run-length constants of the Student-t predictive and the update."""
+        d = self.dim
+        k = np.arange(cap + 1, dtype=np.float64)
+        kappa = self.prior.kappa + k
+        df = self.prior.nu + k - d + 1.0
+        self._c = kappa / (kappa + 1.0)
+        self._inv_kp1 = 1.0 / (kappa + 1.0)
+        self._half_df_d = 0.5 * (df + d)
+        self._const = (
+            gammaln((df + d) / 2.0)
+            - gammaln(df / 2.0)
+            - 0.5 * d * (np.log(df) + LOG_PI)
+            - 0.5 * d * np.log((kappa + 1.0) / (kappa * df))
+        )
+
+    def _set_prior(self, slot: int) -> None:
+        self._mu[slot] = self.prior.mu
+        self._tinv[slot] = self._prior_tinv
+        self._logdet[slot] = self._prior_logdet
+
+    def _slots(self) -> np.ndarray:
+        """Slot index of run lengths 0..n-1."""
+        return (self._head - np.arange(self._n)) % self._cap
+
+    def _grow_capacity(self) -> None:
+        order = self._slots()[::-1]  # oldest first: afterwards run length k sits at n-1-k
+        old = (self._mu[order], self._tinv[order], self._logdet[order], self._logp[order])
+        self._alloc(2 * self._cap)
+        n = self._n
+        self._mu[:n], self._tinv[:n], self._logdet[:n], self._logp[:n] = old
+        self._head = n - 1
+
+    def _window(self, k: int) -> np.ndarray:
+        """The last ``k`` observations, oldest first."""
+        cap = self._xbuf.shape[0]
+        idx = (self.t - k + np.arange(k)) % cap
+        return self._xbuf[idx]
+
+    def _refactor(self) -> None:
+        """Rebuild T for every hypothesis exactly from the data window and re-invert it."""
+        slots = self._slots()
+        k_max = self._n - 1  # longest run length held
+        p = self.prior
+        with single_thread():
+            X = torch.from_numpy(self._window(k_max)[::-1].copy())  # newest first
+            ks = torch.arange(1, k_max + 1, dtype=torch.float64)
+            sx = torch.cumsum(X, dim=0)  # sum of the last k observations, k = 1..k_max
+            sxx = torch.cumsum(X[:, :, None] * X[:, None, :], dim=0)
+            xbar = sx / ks[:, None]
+            delta = xbar - torch.from_numpy(p.mu)
+            coef = p.kappa * ks / (p.kappa + ks)
+            # T_k = T0 + S_k + kappa0 k / (kappa0 + k) delta delta^T, S_k = sxx - k xbar xbar^T
+            T = (
+                torch.from_numpy(p.scale)
+                + sxx
+                - ks[:, None, None] * xbar[:, :, None] * xbar[:, None, :]
+                + coef[:, None, None] * delta[:, :, None] * delta[:, None, :]
+            )
+            T = 0.5 * (T + T.transpose(1, 2))
+            L, info = torch.linalg.cholesky_ex(T)
+            if bool((info != 0).any()):
+                raise FloatingPointError(
+                    "a run's scale matrix lost positive definiteness; the prior scale is too "
+                    "small for the data (use NormalWishart.from_data or a larger scale)"
+                )
+            tinv = torch.cholesky_inverse(L)
+            logdet = 2.0 * torch.log(torch.diagonal(L, dim1=1, dim2=2)).sum(dim=1)
+            mu = (p.kappa * torch.from_numpy(p.mu) + sx) / (p.kappa + ks)[:, None]
+        target = slots[1:]
+        self._tinv[target] = tinv.numpy()
+        self._logdet[target] = logdet.numpy()
+        self._mu[target] = mu.numpy()
+
+    # ------------------------------------------------------------------ API
+    def update(self, x: np.ndarray) -> BOCDStep:
+        """Feed one observation; returns the run-length posterior and the change decision."""
+        x = as_vector(x, "x", self.dim)
+        cap, head, n = self._cap, self._head, self._n
+        # active slots are always 0..n-1 (the ring only wraps once it is full), so views of
+        # the first n slots cover every hypothesis without gather/scatter copies
+        mu, tinv, logdet = self._mu[:n], self._tinv[:n], self._logdet[:n]
+        rl = (head - np.arange(n)) % cap  # run length held by each slot
+
+        # predictive log density of x under every hypothesis: O(n d^2)
+        D = x - mu
+        u = np.matmul(tinv, D[:, :, None])[:, :, 0]
+        cq = self._c[rl] * np.einsum("ri,ri->r", u, D)
+        logpdf = self._const[rl] - 0.5 * logdet - self._half_df_d[rl] * np.log1p(cq)
+        joint = self._logp[:n] + logpdf
+        step_evidence = _logsumexp(joint)
+        self.log_evidence += step_evidence
+        growth = joint + (self._log_1mh - step_evidence)
+
+        # posterior of every run after x (corrected Lemma 2), T^-1 by Sherman-Morrison
+        mu += D * self._inv_kp1[rl][:, None]
+        us = u * np.sqrt(self._c[rl] / (1.0 + cq))[:, None]
+        with single_thread():  # in-place batched rank-one update, no (n, d, d) temporary
+            self._tinv_t[:n].baddbmm_(
+                torch.from_numpy(us[:, :, None]), torch.from_numpy(us[:, None, :]), alpha=-1.0
+            )
+        logdet += np.log1p(cq)
+
+        cap_x = self._xbuf.shape[0]
+        if self.max_run_length is None and self.t >= cap_x:
+            self._xbuf = np.concatenate([self._xbuf, np.zeros_like(self._xbuf)])
+            cap_x = self._xbuf.shape[0]
+        self._xbuf[self.t % cap_x] = x
+        self.t += 1
+
+        # run k becomes run k + 1; a fresh slot takes the prior with mass H
+        self._logp[:n] = growth
+        if n == cap and self.max_run_length is not None:
+            # run max_run_length + 1 folds into run max_run_length ("at least that long"),
+            # whose statistics are those of the last max_run_length observations
+            oldest = (head + 1) % cap
+            if cap > 1:
+                second = (head + 2) % cap
+                self._logp[second] = np.logaddexp(self._logp[second], self._logp[oldest])
+            new_slot = oldest
+        else:
+            if n == cap:
+                self._grow_capacity()
+            new_slot = self._n
+            self._n += 1
+        self._head = new_slot
+        self._set_prior(new_slot)
+        self._logp[new_slot] = self._log_h
+
+        if self.t % self.refactor_every == 0 and self._n > 1:
+            self._refactor()
+
+        post = self.run_length_posterior
+        map_r = int(np.argmax(post))
+        changepoint, changepoint_at = self._criterion(map_r)
+        return BOCDStep(
+            t=self.t - 1,
+            changepoint=changepoint,
+            changepoint_at=changepoint_at,
+            run_length_posterior=post,
+            map_run_length=map_r,
+            segment_start=self.segment_start,
+        )
+
+    def _criterion(self, map_r: int) -> tuple[bool, int | None]:
+        start = self.t - map_r  # index of the first observation of the MAP run
+        if start <= self.segment_start:
+            self._recent_starts.clear()
+            return False, None
+        self._recent_starts.append(start)
+        if len(self._recent_starts) > self.confirm:
+            self._recent_starts.pop(0)
+        if len(self._recent_starts) < self.confirm or map_r < self.confirm:
+            return False, None
+        if max(self._recent_starts) - min(self._recent_starts) > self.start_tolerance:
+            return False, None
+        if self.outlier_guard and self._looks_like_outlier(start):
+            return False, None  # re-tested next step, with one more observation
+        self.segment_start = start
+        self._recent_starts.clear()
+        return True, start
+
+    def _looks_like_outlier(self, start: int) -> bool:
+        """True when the new run, without its first point, fits the old segment better.
+
+        Compares "the points after ``start`` continue the old segment" with "they form a new
+        run from the prior" by their Normal-Wishart evidences and hazard terms.
+        """
+        held = min(self.t, self._xbuf.shape[0])
+        new_len = self.t - start
+        old_len = min(start - self.segment_start, held - new_len)
+        if new_len < 2 or old_len < 1:
+            return False
+        data = self._window(old_len + new_len)
+        old, rest = data[:old_len], data[old_len + 1 :]
+        continued = self.prior.update_batch(old).log_marginal_likelihood(rest) + self._log_1mh
+        fresh = self.prior.log_marginal_likelihood(rest) + self._log_h
+        return continued > fresh
+
+    @property
+    def run_length_posterior(self) -> np.ndarray:
+        """P(r_t = k | x_1:t) for k = 0 .. number of hypotheses - 1."""
+        logp = self._logp[self._slots()]
+        return np.exp(logp - _logsumexp(logp))
+
+
+def _logsumexp(a: np.ndarray) -> float:
+    """log(sum(exp(a))) for a 1-D array with at least one finite entry (faster than scipy's)."""
+    m = float(np.max(a))
+    return m + math.log(float(np.sum(np.exp(a - m))))

@@ -1,0 +1,68 @@
+"""Situation vectors from transitions: ``x_t = [f(s_{t-1}); a_{t-1}; f(s_t)]``.
+
+``f`` drops the position entries (dynamics should not depend on where on the map the robot
+is) and replaces every angle by its sine and cosine (no wrap-around discontinuity), keeping
+the state's order otherwise. For the 12-D ground-robot state and a 2-D action, d = 26; for the
+quadrotor with a 4-D action, d = 28.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sa_agents.situation.validation import as_vector
+from sa_envs.core.state import StateLayout
+
+
+class TransitionFeaturizer:
+    """Builds situation vectors for states described by a :class:`StateLayout`."""
+
+    def __init__(self, layout: StateLayout, action_dim: int):
+        if int(action_dim) < 0:
+            raise ValueError(f"action_dim must be >= 0, got {action_dim}")
+        self.layout = layout
+        self.action_dim = int(action_dim)
+        pos = set(layout.position)
+        ang = set(layout.angles)
+        # output order follows the state order: plain entries as they are, angles as (sin, cos)
+        order: list[tuple[str, int]] = []
+        for i in range(layout.size):
+            if i in ang:
+                order.append(("angle", i))
+            elif i not in pos:
+                order.append(("plain", i))
+        self._order = order
+        self.state_feature_dim = sum(2 if k == "angle" else 1 for k, _ in order)
+        names: list[str] = []
+        for kind, i in order:
+            n = layout.names[i]
+            names += [f"sin_{n}", f"cos_{n}"] if kind == "angle" else [n]
+        self.state_feature_names = tuple(names)
+
+    @property
+    def dim(self) -> int:
+        return 2 * self.state_feature_dim + self.action_dim
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        prev = tuple(f"{n}_prev" for n in self.state_feature_names)
+        act = tuple(f"a{i}" for i in range(self.action_dim))
+        return prev + act + self.state_feature_names
+
+    def state_features(self, s: np.ndarray) -> np.ndarray:
+        """``f(s)``: positions dropped, angles as (sin, cos)."""
+        s = self.layout.check(s)
+        out = np.empty(self.state_feature_dim)
+        j = 0
+        for kind, i in self._order:
+            if kind == "angle":
+                out[j], out[j + 1] = np.sin(s[i]), np.cos(s[i])
+                j += 2
+            else:
+                out[j] = s[i]
+                j += 1
+        return out
+
+    def __call__(self, s_prev: np.ndarray, action: np.ndarray, s: np.ndarray) -> np.ndarray:
+        a = as_vector(np.asarray(action, dtype=np.float64).reshape(-1), "action", self.action_dim)
+        return np.concatenate([self.state_features(s_prev), a, self.state_features(s)])

@@ -1,0 +1,61 @@
+"""Detection quality against ground truth: changepoint F1 within a margin, lag, id agreement."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def changepoint_f1(
+    true_cps: np.ndarray, detected: np.ndarray, margin: int
+) -> dict[str, float]:
+    """Precision, recall and F1 where a detection matches an unmatched true change within
+    ``margin`` steps (each true change matched at most once, greedily by distance)."""
+    true_cps = [int(c) for c in true_cps]
+    detected = sorted(int(c) for c in detected)
+    used: set[int] = set()
+    tp = 0
+    for c in detected:
+        best = None
+        for i, t in enumerate(true_cps):
+            if i not in used and abs(c - t) <= margin and (
+                best is None or abs(c - t) < abs(c - true_cps[best])
+            ):
+                best = i
+        if best is not None:
+            used.add(best)
+            tp += 1
+    precision = tp / len(detected) if detected else (1.0 if not true_cps else 0.0)
+    recall = tp / len(true_cps) if true_cps else 1.0
+    f1 = 0.0 if precision + recall == 0 else 2 * precision * recall / (precision + recall)
+    return {"precision": precision, "recall": recall, "f1": f1, "tp": float(tp)}
+
+
+def detection_lags(true_cps: np.ndarray, declared_at: np.ndarray, located_at: np.ndarray,
+                   margin: int) -> np.ndarray:
+    """For each true change, steps from its start until a detection located within ``margin``
+    was declared (NaN when missed)."""
+    lags = []
+    for t in true_cps:
+        hits = [d for d, loc in zip(declared_at, located_at, strict=True) if abs(loc - t) <= margin and d >= t]
+        lags.append(min(hits) - t if hits else np.nan)
+    return np.array(lags, dtype=float)
+
+
+def normalized_mutual_information(a: np.ndarray, b: np.ndarray) -> float:
+    """NMI (arithmetic normalisation) between two labelings of the same points."""
+    a, b = np.asarray(a), np.asarray(b)
+    if a.shape != b.shape or a.size == 0:
+        raise ValueError("labelings must be non-empty and of equal length")
+    _, ai = np.unique(a, return_inverse=True)
+    _, bi = np.unique(b, return_inverse=True)
+    joint = np.zeros((ai.max() + 1, bi.max() + 1))
+    np.add.at(joint, (ai, bi), 1.0)
+    joint /= joint.sum()
+    pa, pb = joint.sum(axis=1), joint.sum(axis=0)
+    nz = joint > 0
+    mi = float(np.sum(joint[nz] * np.log(joint[nz] / np.outer(pa, pb)[nz])))
+    ha = -float(np.sum(pa[pa > 0] * np.log(pa[pa > 0])))
+    hb = -float(np.sum(pb[pb > 0] * np.log(pb[pb > 0])))
+    if ha == 0.0 and hb == 0.0:
+        return 1.0
+    return 2.0 * mi / (ha + hb) if ha + hb > 0 else 0.0

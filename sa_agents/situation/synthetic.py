@@ -1,0 +1,62 @@
+"""Seeded piecewise-Gaussian streams with known switches: the detector's test bench.
+
+Each situation is a Gaussian with its own mean and a random correlated covariance; the stream
+visits situations in segments of random length, never the same situation twice in a row.
+Used by the quickstart, the detection tests and the benchmark.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class SwitchingStream:
+    X: np.ndarray  # (n, d) the stream
+    labels: np.ndarray  # (n,) true situation of each vector
+    changepoints: np.ndarray  # indices where a new segment starts (excluding 0)
+    means: np.ndarray  # (K, d)
+    covariances: np.ndarray  # (K, d, d)
+
+
+def random_covariance(rng: np.random.Generator, d: int, scale: float = 1.0) -> np.ndarray:
+    """A random SPD matrix with eigenvalues spread over [0.2, 1] * scale^2."""
+    Q, _ = np.linalg.qr(rng.normal(size=(d, d)))
+    eig = rng.uniform(0.2, 1.0, size=d) * scale**2
+    return (Q * eig) @ Q.T
+
+
+def switching_stream(
+    d: int = 26,
+    n_situations: int = 4,
+    n_segments: int = 12,
+    segment_length: tuple[int, int] = (60, 140),
+    separation: float = 1.0,
+    seed: int = 0,
+) -> SwitchingStream:
+    """A stream of ``n_segments`` segments; situation means differ by ``separation`` std per dim
+    (in expectation, along random directions) and covariances differ in shape and scale."""
+    if n_situations < 2 or n_segments < 1:
+        raise ValueError("need n_situations >= 2 and n_segments >= 1")
+    rng = np.random.default_rng(seed)
+    means = rng.normal(scale=separation, size=(n_situations, d))
+    scales = rng.uniform(0.6, 1.5, size=n_situations)
+    covs = np.array([random_covariance(rng, d, s) for s in scales])
+    labels, cps, chunks = [], [], []
+    current = int(rng.integers(n_situations))
+    for seg in range(n_segments):
+        if seg > 0:
+            current = (current + int(rng.integers(1, n_situations))) % n_situations
+            cps.append(sum(len(c) for c in chunks))
+        n = int(rng.integers(segment_length[0], segment_length[1] + 1))
+        chunks.append(rng.multivariate_normal(means[current], covs[current], size=n))
+        labels += [current] * n
+    return SwitchingStream(
+        X=np.vstack(chunks),
+        labels=np.array(labels),
+        changepoints=np.array(cps, dtype=int),
+        means=means,
+        covariances=covs,
+    )

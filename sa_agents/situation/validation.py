@@ -1,0 +1,48 @@
+"""Input checks and small runtime helpers shared by the situation core."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import numpy as np
+import torch
+
+
+@contextmanager
+def single_thread() -> Iterator[None]:
+    """Run torch on one thread inside the block: on small batched linear algebra two threads
+    were measured 10-30x slower than one on a 2-core machine. Restores the caller's setting."""
+    n = torch.get_num_threads()
+    if n == 1:
+        yield
+        return
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(n)
+
+
+def as_vector(x: object, name: str, dim: int | None = None) -> np.ndarray:
+    """``x`` as a finite float64 vector, of length ``dim`` when given."""
+    v = np.asarray(x, dtype=np.float64)
+    if v.ndim != 1:
+        raise ValueError(f"{name} must be a 1-D vector, got shape {v.shape}")
+    if dim is not None and v.shape[0] != dim:
+        raise ValueError(f"{name} must have length {dim}, got {v.shape[0]}")
+    if not np.all(np.isfinite(v)):
+        raise ValueError(f"{name} has non-finite entries (NaN or inf)")
+    return v
+
+
+def as_matrix(x: object, cols: int | None, name: str) -> np.ndarray:
+    """``x`` as a finite float64 2-D array with ``cols`` columns when given."""
+    m = np.asarray(x, dtype=np.float64)
+    if m.ndim != 2:
+        raise ValueError(f"{name} must be 2-D, got shape {m.shape}")
+    if cols is not None and m.shape[1] != cols:
+        raise ValueError(f"{name} must have {cols} columns, got shape {m.shape}")
+    if not np.all(np.isfinite(m)):
+        raise ValueError(f"{name} has non-finite entries (NaN or inf)")
+    return m
