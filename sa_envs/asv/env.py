@@ -211,7 +211,7 @@ class LakeWavesEnv(gym.Env):
         self.sim.reset()
         c = self.sim.client
         z0 = self.hull.keel_offset - self.hull.spec.static_draft
-        h0, _ = self.waves.sample(start[None, :2], 0.0)
+        h0 = self.waves.sample(start[None, :2], 0.0)[0]
         orn = c.getQuaternionFromEuler([0.0, 0.0, float(start[2])])
         self._body = build_body(c, self.hull.spec, [start[0], start[1], z0 + h0[0]], orn)
         self._build_scenery()

@@ -28,6 +28,12 @@ wetness ``w_i = clip(d_i / 0.02 m, 0, 1)``. The linear heave term stands in for 
 damping (about 0.3 of critical in heave); the quadratic terms are form drag. Because the sway
 and heave terms act at points spread along the hull they also damp yaw, roll and pitch.
 
+**Froude-Krylov** (per column): the wave's horizontal pressure gradient on the displaced water,
+``F_i = rho A_c d_i (du/dt, dv/dt, 0)`` with the water's horizontal acceleration at the surface.
+Because the displaced mass of a floating boat equals its own, this alone makes it follow the
+orbital motion as a small body does. Added mass and diffraction (``C_m - 1`` of Morison's
+equation) and wave radiation beyond the linear damping below are not modelled.
+
 **Thrust.** Two thrusters under the sterns, differential: ``left = thrust - yaw`` and
 ``right = thrust + yaw`` (each clipped to [-1, 1]; positive yaw turns the bow left,
 counter-clockwise seen from above). A thruster gives ``thrust_max * cmd`` forward (reverse is
@@ -148,7 +154,8 @@ class HullModel:
         self.points = np.vstack([hull, props])
         self.n_hull = hull.shape[0]
         self.column_area = lp * wp / (nx * ny)
-        self._rho_g_a = spec.water_density * GRAVITY * self.column_area
+        self._rho_a = spec.water_density * self.column_area
+        self._rho_g_a = self._rho_a * GRAVITY
         # Wetted area per metre of column depth: surge, sway, and heave (which saturates at
         # the footprint once the column is wet_depth deep).
         self._area_coef = np.array([wp / ny / nx, lp / nx / ny, self.column_area / spec.wet_depth])
@@ -204,7 +211,7 @@ class HullModel:
         up = rot[2]  # world vertical in body axes
         p = self.points @ rot_t
         p += pos  # world positions of the points
-        h, v_water = waves.sample(p[:, :2], t)
+        h, v_water, acc_water = waves.sample(p[:, :2], t)
         sub = h - p[:, 2]  # how far below the surface each point is
         depth = np.minimum(np.maximum(sub[:n], 0.0), self.spec.pontoon_height)
 
@@ -219,8 +226,10 @@ class HullModel:
         drag += self._lin
         drag *= rel
         drag *= area
-        # Column force: buoyancy rho g A d_i along world vertical, minus the drag.
+        # Column force: buoyancy rho g A d_i along world vertical, the horizontal Froude-Krylov
+        # force rho A d_i Du/Dt of the displaced water, minus the drag.
         f = (self._rho_g_a * depth)[:, None] * up
+        f += (self._rho_a * depth)[:, None] * (acc_water[:n] @ rot[:2])
         f -= drag
         # Each acts at its column's submerged centre r_i + (d_i / 2) up, so the moment about
         # the COM is sum S_i f_i + up x sum (d_i / 2) f_i.

@@ -24,9 +24,11 @@ that the hull model (:mod:`sa_envs.asv.hull`) samples at its hull points. Why th
   i.e. deeper than half the longest wavelength (peak wavelength ``g Tp^2 / 2 pi`` = 12 m for
   the high-waves state, 34 m for its lowest component at 0.6 wp); in shallower water the waves
   would be slower and steeper than modelled.
-* **Water velocity.** Linear theory at the surface: vertical ``dh/dt`` and horizontal
-  ``a w cos(phase)`` along the travel direction. The hull's damping acts on the velocity relative
-  to this water, which is how the waves push the boat sideways.
+* **Water kinematics.** Linear theory at the surface: vertical velocity ``dh/dt``, horizontal
+  velocity ``a w cos(phase)`` and acceleration ``a w^2 sin(phase)`` along the travel
+  direction. The hull's damping acts on the velocity relative to this water and the horizontal
+  Froude-Krylov force on its acceleration (:mod:`sa_envs.asv.hull`): that is how the waves push
+  the boat back and forth.
 * **Randomness.** Frequencies inside the bins, directions and phases ``phi_i ~ U(0, 2 pi)`` come
   from the generator passed in (the env's ``np_random``), so a seed fixes the sea.
 
@@ -223,21 +225,25 @@ class WaveField:
         aw = a * omega
         zero = np.zeros_like(a)
         # h = cos(ph) . a ; (u, v) = cos(ph) . a w (cos th, sin th) ;
-        # dh/dt = sin(ph) . a w + cos(ph) . da/dt (the last only while a ramp runs).
-        cos_part = np.stack([a, aw * np.cos(th), aw * np.sin(th), a_rate], axis=1)
-        sin_part = np.stack([zero, zero, zero, aw], axis=1)
-        self._coef = np.vstack([cos_part, sin_part])  # (2N, 4)
+        # dh/dt = sin(ph) . a w + cos(ph) . da/dt (the last only while a ramp runs) ;
+        # (du/dt, dv/dt) = sin(ph) . a w^2 (cos th, sin th).
+        aw2 = aw * omega
+        cos_part = np.stack([a, aw * np.cos(th), aw * np.sin(th), a_rate, zero, zero], axis=1)
+        sin_part = np.stack([zero, zero, zero, aw, aw2 * np.cos(th), aw2 * np.sin(th)], axis=1)
+        self._coef = np.vstack([cos_part, sin_part])  # (2N, 6)
 
-    def sample(self, xy: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Surface height (P,) and surface water velocity (P, 3) at points ``xy`` (P, 2), time t.
+    def sample(self, xy: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """At points ``xy`` (P, 2) and time t: surface height (P,), surface water velocity
+        (P, 3) and horizontal water acceleration (P, 2) (linear theory, at the surface).
 
         The time part of the phase is wrapped to [0, 2 pi) in float64 and the cos/sin are then
         taken in float32, which numpy vectorises (about 6x faster than float64 here); with
         ``|k . x| <~ 300 rad`` on the lake the phase error is ~2e-5 rad, i.e. micrometres.
         """
         if self._n == 0:
-            return np.zeros(xy.shape[0]), np.zeros((xy.shape[0], 3))
+            n = xy.shape[0]
+            return np.zeros(n), np.zeros((n, 3)), np.zeros((n, 2))
         ph = xy @ self._k2
         ph += np.remainder(self._phase2 - self._omega2 * t, 2.0 * np.pi)
         out = np.cos(ph.astype(np.float32)) @ self._coef
-        return out[:, 0], out[:, 1:]
+        return out[:, 0], out[:, 1:4], out[:, 4:6]

@@ -55,15 +55,18 @@ def test_asv_wave_field_matches_reference_and_time_derivative():
     field = WaveField(comps, active=1, ramp_s=0.0)
     xy = rng.uniform(-10, 10, (30, 2))
     t, dt = 4.2, 1e-3
-    h, vel = field.sample(xy, t)
+    h, vel, acc = field.sample(xy, t)
     # cos/sin are taken in float32 (see WaveField.sample): micrometre-level agreement.
     np.testing.assert_allclose(h, comps[1].height(xy[:, 0], xy[:, 1], t), atol=1e-6)
     dhdt = (field.sample(xy, t + dt)[0] - field.sample(xy, t - dt)[0]) / (2 * dt)
     np.testing.assert_allclose(vel[:, 2], dhdt, atol=5e-4)
+    dudt = (field.sample(xy, t + dt)[1] - field.sample(xy, t - dt)[1])[:, :2] / (2 * dt)
+    np.testing.assert_allclose(acc, dudt, atol=5e-4)
+    assert np.abs(acc).max() > 0.1
     assert np.abs(vel[:, 2]).max() > 0.1
     # Horizontal orbital speed of a unidirectional component: a w cos(phase) along its heading.
     one = draw_components(SeaState(hs=0.2, tp=2.0, spread_deg=0.0), rng, n=1)
-    _, v1 = WaveField([one], 0).sample(xy, t)
+    _, v1, _ = WaveField([one], 0).sample(xy, t)
     heading = np.array([np.cos(one.direction[0]), np.sin(one.direction[0])])
     np.testing.assert_allclose(v1[:, :2], np.outer(v1[:, :2] @ heading, heading), atol=1e-9)
     speed = one.amplitude[0] * one.omega[0]
@@ -80,9 +83,9 @@ def test_asv_wave_field_ramps_variance_between_states():
     # Mid-ramp the vertical water velocity includes the growth/decay of the amplitudes.
     xy = rng.uniform(-5, 5, (10, 2))
     t, dt = 3.0, 1e-4
-    h1, v1 = field.sample(xy, t)
+    h1, v1, _ = field.sample(xy, t)
     field.advance(dt)
-    h2, _ = field.sample(xy, t + dt)
+    h2 = field.sample(xy, t + dt)[0]
     np.testing.assert_allclose(v1[:, 2], (h2 - h1) / dt, atol=5e-3)
     field.advance(0.6)
     np.testing.assert_allclose(field.weights, [0.0, 1.0])
@@ -101,7 +104,7 @@ def _reference_wrench(model: HullModel, pos, rot, lin, ang, waves, t, cmd):
     force, torque = np.zeros(3), np.zeros(3)
     nx, ny = spec.samples_x, spec.samples_y
     for i in range(model.n_hull):
-        h, vw = waves.sample(pts[i : i + 1, :2], t)
+        h, vw, aw = waves.sample(pts[i : i + 1, :2], t)
         d = float(np.clip(h[0] - pts[i, 2], 0.0, spec.pontoon_height))
         rel = rot.T @ (lin + np.cross(ang, arms[i]) - vw[0])
         area = np.array(
@@ -115,12 +118,14 @@ def _reference_wrench(model: HullModel, pos, rot, lin, ang, waves, t, cmd):
             np.asarray(spec.linear_damping) * area * rel
             + 0.5 * spec.water_density * np.asarray(spec.drag_coeff) * area * np.abs(rel) * rel
         )
-        f = rot @ drag + [0.0, 0.0, spec.water_density * GRAVITY * model.column_area * d]
+        volume = model.column_area * d
+        f = rot @ drag + [0.0, 0.0, spec.water_density * GRAVITY * volume]
+        f += spec.water_density * volume * np.array([aw[0, 0], aw[0, 1], 0.0])  # Froude-Krylov
         force += f
         torque += np.cross(arms[i] + [0.0, 0.0, d / 2], f)
     for j in range(2):
         i = model.n_hull + j
-        h, _ = waves.sample(pts[i : i + 1, :2], t)
+        h = waves.sample(pts[i : i + 1, :2], t)[0]
         immersion = np.clip((h[0] - pts[i, 2]) / spec.prop_immersion, 0.0, 1.0)
         scale = spec.thrust_max * (1.0 if cmd[j] >= 0 else spec.reverse_ratio)
         f = rot[:, 0] * scale * cmd[j] * immersion
