@@ -46,8 +46,11 @@ from sa_envs.core.state import QUADX_STATE_LAYOUT
 from sa_envs.quadx.scenarios import SCENARIOS
 from sa_envs.quadx.wind import SwitchableWind, make_field
 
-#: Default multiplier on PyFlyt's translational drag constant (see module docstring and
-#: ``examples/measure_quadx_wind.py`` for the measurement behind this choice).
+#: Default multiplier on PyFlyt's translational drag constant. Of the scales tried (1, 5, 10,
+#: 15, 20), 20 is the smallest at which every wind condition moves the mean per-step
+#: acceleration under a hover-ish action by more than one nominal step-to-step noise width
+#: (weakest: E2's 2 m/s gradient, ~0.23 m/s^2, ~1.2 widths); PyFlyt's raw constant gives
+#: 0.02-0.18 m/s^2 (0.1-0.9 widths). Measured by ``examples/measure_quadx_wind.py``.
 DEFAULT_DRAG_SCALE: float = 20.0
 
 GATE_URDF: str = os.path.join(os.path.dirname(PyFlyt.__file__), "models", "race_gate.urdf")
@@ -216,6 +219,13 @@ class QuadXGatesWindEnv(QuadXGatesEnv):
         if switched:
             self._wind.active = active
         return self.state.copy(), float(reward), bool(terminated), bool(truncated), info
+
+    def render(self) -> np.ndarray:
+        """PyFlyt's chase-camera frame; ``rgb_array`` drops PyFlyt's alpha channel (H, W, 3)."""
+        frame = super().render()
+        if self.render_mode == "rgb_array":
+            return np.ascontiguousarray(frame[:, :, :3])
+        return frame
 
     def close(self) -> None:
         """Disconnect the Aviary; safe to call more than once."""

@@ -217,3 +217,11 @@ def test_two_envs_side_by_side(make):
     for _ in range(3):
         obs, *_ = b.step(HOVER)
     assert np.all(np.isfinite(obs))
+
+
+def test_rgb_array_render(make):
+    env = make("E1", render_mode="rgb_array", render_resolution=(48, 64))
+    env.reset(seed=0)
+    env.step(HOVER)
+    frame = env.render()
+    assert frame.shape == (48, 64, 3) and frame.dtype == np.uint8
