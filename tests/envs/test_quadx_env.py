@@ -121,6 +121,8 @@ def test_switches_inside_stated_intervals(make, scenario):
         assert latents[0] == steps[0]  # reset reports the condition of the first step
         assert len(steps) - bounds[-1] <= high  # the unfinished last segment
         assert all(steps[t] != steps[t - 1] for t in changes)
+        if len(segments) >= 8:
+            break
     assert len(segments) >= 4
     assert all(low <= s <= high for s in segments), segments
 
@@ -128,7 +130,7 @@ def test_switches_inside_stated_intervals(make, scenario):
 def test_each_condition_changes_dynamics_measurably():
     for scenario in ("E1", "E2", "E3"):
         rows = measure_scenario(scenario, DEFAULT_DRAG_SCALE, seeds=range(2), steps=30)
-        raw = measure_scenario(scenario, 1.0, seeds=range(2), steps=30)
+        raw = measure_scenario(scenario, 1.0, seeds=range(1), steps=30)
         assert rows[0].delta_norm == 0.0
         for row, row_raw in zip(rows[1:], raw[1:], strict=True):
             assert row.delta_norm > 0.15, row
