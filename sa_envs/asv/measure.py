@@ -93,6 +93,8 @@ class Motion:
     roll_rate_std: float  # std of body roll rate wx, rad/s
     pitch_rate_std: float  # std of body pitch rate wy, rad/s
     surge_mean: float  # mean body forward speed, m/s
+    sway_std: float  # std of body sideways speed vy, m/s
+    yaw_rate_std: float  # std of body yaw rate wz, rad/s
 
 
 def motion(
@@ -124,6 +126,8 @@ def motion(
         float(s[:, 9].std()),
         float(s[:, 10].std()),
         float(s[:, 6].mean()),
+        float(s[:, 7].std()),
+        float(s[:, 11].std()),
     )
 
 
@@ -137,22 +141,26 @@ def motion_table(seeds=(0, 1, 2), steps: int = 150) -> list[Motion]:
     return rows
 
 
-def steps_per_second(steps: int = 2000, seed: int = 0) -> float:
-    """Env steps per second (no rendering) under random actions held for 1 s each."""
-    env = LakeWavesEnv()
+def steps_per_second(steps: int = 2000, seed: int = 0, **env_kwargs) -> tuple[float, float]:
+    """Env steps per second (no rendering) under random actions held for 1 s each.
+
+    Returns (wall-clock rate, CPU-time rate of this process): on a shared machine the second
+    is the one that does not depend on what else is running.
+    """
+    env = LakeWavesEnv(**env_kwargs)
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     a = np.zeros(2, dtype=np.float32)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for k in range(steps):
         if k % 10 == 0:
             a = rng.uniform(-1, 1, 2).astype(np.float32)
         _, _, term, trunc, _ = env.step(a)
         if term or trunc:
             env.reset()
-    rate = steps / (time.perf_counter() - t0)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     env.close()
-    return rate
+    return steps / wall, steps / cpu
 
 
 def main() -> None:
@@ -166,15 +174,19 @@ def main() -> None:
             f"Hs {h.name}: requested {h.requested:.3f} m, spectrum {h.spectrum:.3f}, "
             f"components {h.components:.3f}, 4*std of record {h.record:.3f}"
         )
-    print("motion, action [0.5, 0], 15 s after 2 s settling, mean of seeds 0-2:")
-    print("  sea state    heave_std  acc_z_std  roll_std  pitch_std  wx_std  wy_std  surge")
+    print("motion, action [0.5, 0], 13 s after 2 s settling, mean of seeds 0-2:")
+    print(
+        "  sea state    heave_std  acc_z_std  roll_std  pitch_std  wx_std  wy_std  surge"
+        "      vy_std  wz_std"
+    )
     for m in motion_table():
         print(
             f"  {m.name:11s}  {m.heave_std:8.4f}m  {m.acc_z_std:6.3f}m/s2  {m.roll_std_deg:6.2f}deg"
             f"  {m.pitch_std_deg:6.2f}deg  {m.roll_rate_std:6.3f}  {m.pitch_rate_std:6.3f}"
-            f"  {m.surge_mean:5.2f}m/s"
+            f"  {m.surge_mean:5.2f}m/s  {m.sway_std:6.3f}  {m.yaw_rate_std:6.3f}"
         )
-    print(f"steps/s (10 Hz control, 100 Hz physics, no rendering): {steps_per_second():.0f}")
+    wall, cpu = steps_per_second()
+    print(f"steps/s (10 Hz control, 100 Hz physics, no rendering): {wall:.0f} wall, {cpu:.0f} CPU")
 
 
 if __name__ == "__main__":

@@ -107,6 +107,7 @@ def test_asv_each_sea_state_changes_the_dynamics_measurably():
     assert high.heave_std > 3.0 * rip.heave_std
     assert high.roll_rate_std > 1.5 * rip.roll_rate_std
     assert high.roll_std_deg > 2.0 * rip.roll_std_deg
+    assert calm.sway_std < 1e-3 < rip.sway_std and high.sway_std > 2.0 * rip.sway_std
 
 
 def test_asv_bad_input():
