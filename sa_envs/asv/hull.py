@@ -4,41 +4,51 @@ pybullet simulates only the rigid body; everything the water does is computed he
 as one net force at the centre of mass (``applyExternalForce``) plus the net moment
 (``applyExternalTorque``), which for a rigid body is exactly the sum of the point forces below.
 
-**Hull.** Two box pontoons joined by a box deck, dimensions in the spirit of a Clearpath
-Heron-class catamaran (1.3 m long, 0.98 m beam, 28 kg; see :class:`HullSpec`). Inertia is
-computed from the boxes (parallel-axis theorem) and set on the body explicitly, because Bullet
-would otherwise approximate a compound shape by its bounding box.
+**Hull.** Two box pontoons (1.30 x 0.24 x 0.22 m, 7 kg each, 0.74 m apart centre to centre)
+joined by a box deck (0.90 x 0.98 x 0.08 m, 14 kg with batteries and electronics) on top: in the
+spirit of a Clearpath Heron-class catamaran (1.3 m long, 0.98 m beam, 28 kg; see
+:class:`HullSpec`). The centre of mass is 0.185 m above the keel; the inertia (3.33, 3.14,
+6.02) kg m^2 is computed from the boxes (parallel-axis theorem) and set on the body explicitly,
+because Bullet would otherwise approximate a compound shape by its bounding box. pybullet's
+default linear/angular damping is switched off: all damping comes from the water model.
 
 **Sample points.** Each pontoon's keel face is split into ``samples_x x samples_y`` cells; each
 cell is a vertical water column of footprint ``A_c = L_p W_p / (samples_x samples_y)`` whose
 submerged depth is ``d_i = clip(h(x_i, y_i, t) - z_i, 0, H_p)`` (``z_i`` the keel point's world
-height, ``h`` the wave surface). Columns are taken along world vertical: a small-angle
-approximation, fine for the few degrees of roll/pitch these sea states produce.
+height, ``h`` the wave surface); 5 x 2 cells per pontoon, 20 columns. Columns are taken along
+world vertical: a small-angle approximation, fine for the roll/pitch of these sea states
+(standard deviation <= 5 deg).
 
 **Buoyancy** (Archimedes, per column): ``F_i = rho g A_c d_i`` upward, applied at the centre of
 the submerged part. In still water the sum balances gravity at the draft ``T = m / (rho A_wp)``
 with waterplane area ``A_wp = 2 L_p W_p``; the column spread across the beam and length gives
-the roll and pitch restoring moments.
+the roll and pitch restoring moments. Draft 44.9 mm; natural periods 0.43 s (heave), 0.39 s
+(roll), 0.41 s (pitch).
 
 **Damping** (per column, body axes, on the velocity relative to the surface water ``v_rel``
 from :mod:`sa_envs.asv.waves`): ``F = -(b * A * v_rel + 1/2 rho C_d * A * |v_rel| v_rel)``
 with per-axis areas: surge ``A_x = (W_p / n_y) d_i / n_x`` (the bow's wetted area shared out),
 sway ``A_y = (L_p / n_x) d_i / n_y`` (the side's wetted area), heave ``A_z = A_c w_i`` with the
-wetness ``w_i = clip(d_i / 0.02 m, 0, 1)``. The linear heave term stands in for wave-radiation
-damping (about 0.3 of critical in heave); the quadratic terms are form drag. Because the sway
-and heave terms act at points spread along the hull they also damp yaw, roll and pitch.
+wetness ``w_i = clip(d_i / 0.02 m, 0, 1)``; ``b = (400, 250, 400) N s/m^3`` and
+``C_d = (1.8, 1.2, 1.0)`` (surge, sway, heave). The linear heave term stands in for
+wave-radiation damping (0.30 of critical in heave); the quadratic terms are form drag.
+Because the sway and heave terms act at points spread along the hull they also damp yaw, roll
+and pitch.
 
 **Froude-Krylov** (per column): the wave's horizontal pressure gradient on the displaced water,
 ``F_i = rho A_c d_i (du/dt, dv/dt, 0)`` with the water's horizontal acceleration at the surface.
 Because the displaced mass of a floating boat equals its own, this alone makes it follow the
 orbital motion as a small body does. Added mass and diffraction (``C_m - 1`` of Morison's
-equation) and wave radiation beyond the linear damping below are not modelled.
+equation) and wave radiation beyond the linear damping above are not modelled: without added
+mass the natural periods above are shorter than a real hull's.
 
 **Thrust.** Two thrusters under the sterns, differential: ``left = thrust - yaw`` and
 ``right = thrust + yaw`` (each clipped to [-1, 1]; positive yaw turns the bow left,
 counter-clockwise seen from above). A thruster gives ``thrust_max * cmd`` forward (reverse is
 ``reverse_ratio`` as strong) along the body x axis, scaled by its immersion
-``clip((h - z_prop) / 0.05 m, 0, 1)``: a propeller lifted out of the water by a wave loses thrust.
+``clip((h - z_prop) / 0.05 m, 0, 1)`` (props 3 cm below the keel at the sterns): a propeller
+lifted out of the water by a wave loses thrust. ``thrust_max`` = 30 N: full thrust gives
+1.56 m/s in calm water, full yaw 1.3 rad/s.
 """
 
 from __future__ import annotations
