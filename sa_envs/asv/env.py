@@ -24,9 +24,10 @@ seeded generator. A switch cross-fades the surfaces over ``ramp_s`` seconds (def
 
 **Rates.** Control at 10 Hz; physics at 100 Hz (``substeps=10``); the water forces are
 recomputed and applied at every physics substep (pybullet clears external forces after each
-``stepSimulation``). Against a 480 Hz reference run the 100 Hz heave/roll/pitch
-trajectories differ by 2-7 % (RMS, relative to their standard deviations) and their standard
-deviations by <= 3 %.
+``stepSimulation``). Against a 480 Hz reference (30 s runs, same seeds and actions) the standard
+deviations of heave, roll, pitch, sway and body rates agree within 2 %; the trajectories drift
+apart slowly (RMS difference 3-24 % of the standard deviation after 30 s). Speed and the
+motion statistics of each sea state: ``python -m sa_envs.asv.measure``.
 
 **Task.** The lake is a square of side ``lake_size`` (default 40 m) centred on the origin. A
 reset puts the boat at rest, floating at its still-water draft, at a random position in the
