@@ -6,6 +6,7 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
+from PyFlyt.gym_envs.quadx_envs.quadx_gates_env import QuadXGatesEnv
 
 import sa_envs
 from sa_envs.core.state import QUADX_STATE_LAYOUT
@@ -227,3 +228,49 @@ def test_rgb_array_render(make):
     env.step(HOVER)
     frame = env.render()
     assert frame.shape == (48, 64, 3) and frame.dtype == np.uint8
+
+
+class _PyFlytGates(QuadXGatesEnv):
+    """PyFlyt's gates env as shipped (camera on), with the URDF path and gate colouring fixed."""
+
+    def __init__(self):
+        super().__init__(angle_representation="euler")
+        self.gate_obj_dir = GATE_URDF
+
+    def _colour_all(self, gate, rgba):
+        for i in range(self.env.getNumJoints(gate)):
+            self.env.changeVisualShape(gate, linkIndex=i, rgbaColor=rgba)
+
+    def colour_dead_gate(self, gate):
+        self._colour_all(gate, (1, 0, 0, 1))
+
+    def colour_first_gate(self):
+        self._colour_all(self.gates[0], (0, 1, 0, 1))
+
+    def colour_other_gate(self):
+        for gate in self.gates[1:]:
+            self._colour_all(gate, (1, 1, 0, 1))
+
+
+def test_calm_raw_drag_reproduces_pyflyt_gates_task(make):
+    """Nominal wind at drag_scale=1 is PyFlyt's task: same states, gates, rewards, endings."""
+    ours = make("E1", drag_scale=1.0, initial_condition="nominal", switch_interval=(1000, 1000))
+    ref = _PyFlytGates()
+    try:
+        obs, _ = ours.reset(seed=11)
+        ref_obs, _ = ref.reset(seed=11)
+        np.testing.assert_allclose(np.asarray(ref.targets), np.asarray(ours.targets))
+        rng = np.random.default_rng(0)
+        for _ in range(60):
+            a = np.array([*(rng.normal(size=3) * 0.3), 0.33 + 0.05 * rng.normal()])
+            a32 = a.astype(np.float32)
+            obs, r, term, trunc, info = ours.step(a32)
+            ref_obs, ref_r, ref_term, ref_trunc, ref_info = ref.step(a32.astype(np.float64))
+            np.testing.assert_allclose(obs[:12], ref_obs["attitude"][:12], rtol=1e-5, atol=1e-5)
+            np.testing.assert_allclose(obs[12:], ref_obs["target_deltas"][0], rtol=1e-5, atol=1e-5)
+            assert r == pytest.approx(ref_r) and (term, trunc) == (ref_term, ref_trunc)
+            assert info["env_complete"] == ref_info["env_complete"]
+            if term or trunc:
+                break
+    finally:
+        ref.close()
