@@ -1,0 +1,245 @@
+"""The UGV environment: a Jackal on terrain with hidden surface patches.
+
+Physics and rates live in :mod:`sa_envs.ugv.sim` (10 Hz control, 100 Hz physics); this
+module adds the task, the observation and the checks on what the caller passes in.
+
+Action: float32 ``[v_cmd, omega_cmd]`` in ``[-1, 1] m/s x [-pi/2, pi/2] rad/s``. Actions
+outside the box are clipped to it; NaN or infinite actions raise ``ValueError``.
+
+Observation: float32, 15-D: the 12-D state ``s = [x, y, z, roll, pitch, yaw, vx, vy, vz, wx,
+wy, wz]`` (velocities in the body frame, position of the base's centre of mass) followed by
+the goal (D1-D4) or next waypoint (Inspection World) relative to the robot, in the
+yaw-aligned frame: ``[forward, left, up]`` in metres (``up`` = ground height at the target
+minus the robot's z). ``info["state"]`` holds ``s`` as float64; ``info["latent"]`` is the
+hidden surface under the robot's base (ground truth, never observed).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import warnings
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from sa_envs.core.state import GROUND_STATE_LAYOUT
+from sa_envs.ugv.sim import CONTROL_HZ, UGVSim
+from sa_envs.ugv.surfaces import TERRAIN_CLASSES
+from sa_envs.ugv.tasks import GoalTask, WaypointTask
+from sa_envs.ugv.terrain import Terrain
+from sa_envs.ugv.worlds import INSPECTION_START, INSPECTION_WAYPOINTS, WORLDS, build_world
+
+MAP_MARGIN = 1.0
+"""The episode ends (``out_of_bounds``) when the robot comes this close to the map's edge."""
+OPTION_MARGIN = 2.0
+"""``start`` / ``goal`` options must be at least this far inside the map's edge."""
+V_MAX = 1.0
+OMEGA_MAX = np.pi / 2
+_OPTION_KEYS = frozenset({"start", "goal"})
+
+
+def _has_display() -> bool:
+    """Whether pybullet's GUI can open; without one, "human" falls back to headless."""
+    if sys.platform.startswith("linux") and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    ):
+        warnings.warn(
+            "render_mode='human' needs a display; none found, running headless", stacklevel=3
+        )
+        return False
+    return True
+
+
+class UGVEnv(gym.Env):
+    """Skid-steer Jackal on one of the worlds in :data:`~sa_envs.ugv.worlds.WORLDS`."""
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": CONTROL_HZ}
+
+    def __init__(
+        self,
+        world: str = "D1",
+        *,
+        render_mode: str | None = None,
+        terrain_seed: int = 0,
+        goal_radius: float = 1.0,
+        distance_band: tuple[float, float] = (8.0, 15.0),
+        max_episode_s: float = 60.0,
+        patience_s: float = 90.0,
+        n_obstacles: int = 0,
+    ):
+        if world not in WORLDS:
+            raise ValueError(f"unknown world {world!r}; have {WORLDS}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
+        if n_obstacles < 0:
+            raise ValueError(f"n_obstacles must be >= 0, got {n_obstacles}")
+        self.world = world
+        self.render_mode = render_mode
+        self.state_layout = GROUND_STATE_LAYOUT
+        self.conditions = TERRAIN_CLASSES
+        self.terrain: Terrain = build_world(world, terrain_seed)
+        self.n_obstacles = int(n_obstacles)
+        self.obstacles = np.zeros((0, 3))
+        """Static obstacles as rows [x, y, radius] (m), for planners; empty unless enabled."""
+        if world == "InspectionWorld":
+            self.task: GoalTask | WaypointTask = WaypointTask(
+                INSPECTION_WAYPOINTS, goal_radius, patience_s
+            )
+        else:
+            self.task = GoalTask(distance_band, goal_radius, max_episode_s)
+        self.sim = UGVSim(self.terrain, gui=render_mode == "human" and _has_display())
+        self._started = False
+
+        self.action_space = spaces.Box(
+            np.array([-V_MAX, -OMEGA_MAX], dtype=np.float32),
+            np.array([V_MAX, OMEGA_MAX], dtype=np.float32),
+            dtype=np.float32,
+        )
+        half = float(self.terrain.half_extent.max()) + 10.0
+        ztop = float(self.terrain.heights.max()) + 20.0
+        reach = 2 * half + ztop
+        lin, ang = 20.0, 50.0
+        high = np.array(
+            [half, half, ztop, np.pi, np.pi, np.pi, lin, lin, lin, ang, ang, ang,
+             reach, reach, reach],
+            dtype=np.float32,
+        )
+        low = -high
+        low[2] = -20.0
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self._state = np.zeros(GROUND_STATE_LAYOUT.size)
+        self._t = 0.0
+
+    # ------------------------------------------------------------------ episode
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = sorted(set(options) - _OPTION_KEYS)
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {unknown}; accepted: {sorted(_OPTION_KEYS)}")
+        start, goal = self._start_and_goal(options)
+        targets = INSPECTION_WAYPOINTS if goal is None else goal[None]
+        self.obstacles = self._place_obstacles(start[:2], targets)
+        self.sim.reset(start[:2], float(start[2]), self.obstacles)
+        self._started = True
+        self._t = 0.0
+        self._state = self.sim.state()
+        self.task.reset(self._state[:2], goal)  # progress counts from where the robot settled
+        info = self._info(success=False, flipped=False, out_of_bounds=False, timeout=False)
+        return self._observation(), info
+
+    def _start_and_goal(self, options: dict) -> tuple[np.ndarray, np.ndarray | None]:
+        if isinstance(self.task, WaypointTask):
+            if "goal" in options:
+                raise ValueError(
+                    "the Inspection World has a fixed waypoint mission; 'goal' is not accepted"
+                )
+            start = INSPECTION_START.copy()
+            goal = None
+        else:
+            start, goal = self.task.draw(self.terrain, self.np_random)
+            if "goal" in options:
+                goal = self._point_option(options["goal"], "goal", 2)
+        if "start" in options:
+            given = np.asarray(options["start"], dtype=np.float64).ravel()
+            if given.shape not in ((2,), (3,)):
+                raise ValueError(f"'start' must be [x, y] or [x, y, yaw], got shape {given.shape}")
+            xy = self._point_option(given[:2], "start", 2)
+            start = np.array([*xy, given[2] if given.size == 3 else start[2]])
+        return start, goal
+
+    def _point_option(self, value, name: str, size: int) -> np.ndarray:
+        p = np.asarray(value, dtype=np.float64).ravel()
+        if p.shape != (size,) or not np.all(np.isfinite(p)):
+            raise ValueError(f"{name!r} must be {size} finite numbers, got {value!r}")
+        if not self.terrain.contains(p, OPTION_MARGIN):
+            raise ValueError(
+                f"{name!r} {p.tolist()} is outside the map (|x|,|y| <= "
+                f"{(self.terrain.half_extent - OPTION_MARGIN).tolist()})"
+            )
+        return p
+
+    def _place_obstacles(self, start_xy: np.ndarray, targets: np.ndarray) -> np.ndarray:
+        """Seeded cylinders, kept 2 m clear of the start and of every target."""
+        if self.n_obstacles == 0:
+            return np.zeros((0, 3))
+        keep_clear = [start_xy, *targets]
+        half = self.terrain.half_extent - MAP_MARGIN - 1.0
+        rows: list[list[float]] = []
+        for _ in range(1000 * self.n_obstacles):
+            if len(rows) == self.n_obstacles:
+                break
+            xy = self.np_random.uniform(-half, half)
+            r = self.np_random.uniform(0.2, 0.6)
+            if all(np.linalg.norm(xy - k) > r + 2.0 for k in keep_clear):
+                rows.append([xy[0], xy[1], r])
+        else:
+            raise RuntimeError(f"could not place {self.n_obstacles} obstacles")
+        return np.array(rows)
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, action):
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        a = np.asarray(action, dtype=np.float64).ravel()
+        if a.shape != (2,):
+            raise ValueError(f"action must have 2 entries [v, omega], got shape {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite, got {a.tolist()}")
+        a = np.clip(a, self.action_space.low, self.action_space.high)
+        self.sim.step(float(a[0]), float(a[1]))
+        self._t += self.sim.dt
+        self._state = self.sim.state()
+        xy = self._state[:2]
+        flipped = self.sim.flipped()
+        out = not self.terrain.contains(xy, MAP_MARGIN)
+        outcome = self.task.step(xy, self.sim.dt)
+        reward = outcome.reward + (self.task.FAILURE_PENALTY if flipped or out else 0.0)
+        terminated = bool(outcome.success or flipped or out)
+        truncated = bool(outcome.timeout and not terminated)
+        info = self._info(outcome.success, flipped, out, outcome.timeout)
+        if self.render_mode == "human":
+            self.sim.follow(self._state)
+        return self._observation(), float(reward), terminated, truncated, info
+
+    # ------------------------------------------------------------------ outputs
+    def _target_relative(self) -> np.ndarray:
+        target = self.task.target
+        x, y, z, yaw = self._state[0], self._state[1], self._state[2], self._state[5]
+        dx, dy = target[0] - x, target[1] - y
+        c, s = np.cos(yaw), np.sin(yaw)
+        return np.array([c * dx + s * dy, -s * dx + c * dy, self.terrain.height_at(target) - z])
+
+    def _observation(self) -> np.ndarray:
+        obs = np.concatenate([self._state, self._target_relative()]).astype(np.float32)
+        return np.clip(obs, self.observation_space.low, self.observation_space.high)
+
+    def _info(self, success: bool, flipped: bool, out_of_bounds: bool, timeout: bool) -> dict:
+        latent = self.terrain.patch_at(self._state[:2])
+        info = {
+            "state": self._state.copy(),
+            **self.conditions.info(latent),
+            "wheel_latents": self.sim.wheel_latents.copy(),
+            "success": bool(success),
+            "flipped": bool(flipped),
+            "out_of_bounds": bool(out_of_bounds),
+            "timeout": bool(timeout),
+            "distance_to_goal": self.task.distance(self._state[:2]),
+            "goal": self.task.target.copy(),
+            "sim_time": self._t,
+        }
+        if isinstance(self.task, WaypointTask):
+            info["waypoint_index"] = min(self.task.index, len(self.task.waypoints) - 1)
+            info["waypoints_reached"] = self.task.index
+        return info
+
+    def render(self):
+        if self.render_mode != "rgb_array" or not self._started:
+            return None
+        return self.sim.render(self._state)
+
+    def close(self) -> None:
+        self.sim.close()

@@ -1,0 +1,118 @@
+"""The skid-steer Jackal in pybullet: loading, wheel commands, per-wheel surface, state.
+
+Commands are turned into wheel speed targets by the skid-steer kinematics
+``w_left/right = (v -/+ omega * chi * track / 2) / r`` with Clearpath's slip multiplier
+``chi = 1.5`` (``wheel_separation_multiplier`` in jackal_control), and tracked by
+pybullet's velocity motors under a torque limit (``MAX_WHEEL_TORQUE`` per wheel). So the
+robot reaches the command only while the ground can take the torque: slopes, low friction
+and high rolling resistance show up as slip, stall or tipping, never as scaled actions.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+
+import numpy as np
+import pybullet
+
+WHEEL_RADIUS = 0.098
+TRACK = 0.376
+WHEELBASE = 0.262
+SKID_SLIP_MULTIPLIER = 1.5
+MAX_WHEEL_TORQUE = 6.0
+"""N m per wheel: the motors can hold the Jackal on any slope its tyres can (45 deg on
+concrete), so traction, not torque, limits climbing; high rolling resistance and skid turns
+on grippy ground still saturate it."""
+CHASSIS_FRICTION = 0.5
+
+WHEEL_JOINTS = (
+    "front_left_wheel_joint",
+    "front_right_wheel_joint",
+    "rear_left_wheel_joint",
+    "rear_right_wheel_joint",
+)
+_LEFT = np.array([1.0, 0.0, 1.0, 0.0])
+
+
+def urdf_path() -> str:
+    return str(resources.files("sa_envs") / "assets" / "jackal.urdf")
+
+
+def wheel_targets(v: float, omega: float) -> np.ndarray:
+    """Wheel angular speed targets (rad/s) in ``WHEEL_JOINTS`` order."""
+    half = omega * SKID_SLIP_MULTIPLIER * TRACK / 2
+    left, right = (v - half) / WHEEL_RADIUS, (v + half) / WHEEL_RADIUS
+    return _LEFT * left + (1 - _LEFT) * right
+
+
+class Jackal:
+    """One Jackal body in a pybullet client."""
+
+    def __init__(self, client, position: np.ndarray, yaw: float):
+        self.client = client
+        orn = client.getQuaternionFromEuler([0.0, 0.0, float(yaw)])
+        self.body = client.loadURDF(
+            urdf_path(), [float(p) for p in position], orn,
+            flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
+        )
+        names = {
+            client.getJointInfo(self.body, j)[1].decode(): j
+            for j in range(client.getNumJoints(self.body))
+        }
+        self.wheels = [names[n] for n in WHEEL_JOINTS]
+        # free-spinning joints: no default motor, no joint damping
+        client.setJointMotorControlArray(
+            self.body, self.wheels, pybullet.VELOCITY_CONTROL, forces=[0.0] * 4
+        )
+        for j in self.wheels:
+            client.changeDynamics(self.body, j, linearDamping=0.0, angularDamping=0.0)
+        client.changeDynamics(
+            self.body, -1, lateralFriction=CHASSIS_FRICTION, linearDamping=0.0,
+            angularDamping=0.0,
+        )
+        self._surface: list[tuple[float, float] | None] = [None] * 4
+
+    def command(self, v: float, omega: float) -> None:
+        """Set the wheel velocity targets for (v m/s, omega rad/s), under the torque limit."""
+        self.client.setJointMotorControlArray(
+            self.body, self.wheels, pybullet.VELOCITY_CONTROL,
+            targetVelocities=wheel_targets(v, omega).tolist(),
+            forces=[MAX_WHEEL_TORQUE] * 4,
+        )
+
+    def wheel_xy(self) -> np.ndarray:
+        """World (x, y) of each wheel centre, (4, 2)."""
+        states = self.client.getLinkStates(self.body, self.wheels)
+        return np.array([s[0][:2] for s in states])
+
+    def set_surfaces(self, friction: np.ndarray, rolling_resistance: np.ndarray) -> None:
+        """Give each wheel the contact friction and rolling resistance of the ground under it."""
+        for k, j in enumerate(self.wheels):
+            surf = (float(friction[k]), float(rolling_resistance[k]))
+            if surf != self._surface[k]:
+                self.client.changeDynamics(
+                    self.body, j, lateralFriction=surf[0],
+                    rollingFriction=surf[1] * WHEEL_RADIUS,
+                )
+                self._surface[k] = surf
+
+    def pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Base position and rotation matrix (body -> world)."""
+        pos, orn = self.client.getBasePositionAndOrientation(self.body)
+        rot = np.array(self.client.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        return np.array(pos), rot
+
+    def state(self) -> np.ndarray:
+        """[x, y, z, roll, pitch, yaw, vx, vy, vz, wx, wy, wz], velocities in the body frame."""
+        c = self.client
+        pos, orn = c.getBasePositionAndOrientation(self.body)
+        lin, ang = c.getBaseVelocity(self.body)
+        rot = np.array(c.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        return np.concatenate(
+            [pos, c.getEulerFromQuaternion(orn), rot.T @ np.array(lin), rot.T @ np.array(ang)]
+        ).astype(np.float64)
+
+    def tilt_deg(self) -> float:
+        """Angle (degrees) between the body's up axis and the world's."""
+        _, rot = self.pose()
+        return float(np.degrees(np.arccos(np.clip(rot[2, 2], -1.0, 1.0))))
