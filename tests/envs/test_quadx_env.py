@@ -45,8 +45,15 @@ def test_ids_registered_and_spaces():
             obs, info = env.reset(seed=1)
             assert obs.dtype == np.float32 and obs in env.observation_space
             assert env.unwrapped.state_layout is QUADX_STATE_LAYOUT
-            for key in ("state", "latent", "latent_name", "env_complete", "collision",
-                        "out_of_bounds", "num_targets_reached"):
+            for key in (
+                "state",
+                "latent",
+                "latent_name",
+                "env_complete",
+                "collision",
+                "out_of_bounds",
+                "num_targets_reached",
+            ):
                 assert key in info
             assert info["state"].dtype == np.float64 and info["state"].shape == (12,)
             np.testing.assert_allclose(obs[:12], info["state"], rtol=1e-6, atol=1e-6)
