@@ -6,22 +6,26 @@ reward and termination are PyFlyt's, unchanged. What this subclass changes, and 
 - **Wind, registered at every reset.** PyFlyt rebuilds its ``Aviary`` (a fresh pybullet world
   with no wind) inside ``begin_reset``, so :meth:`reset` is overridden to register one
   :class:`~sa_envs.quadx.wind.SwitchableWind` on the new Aviary *before* ``end_reset``'s
-  settle steps. The parent calls ``begin_reset`` by name, so that method is left alone.
+  settle steps. PyFlyt's ``reset`` calls ``super().begin_reset(...)``, which would bypass an
+  overridden ``begin_reset``, so the override is of ``reset`` and ``begin_reset`` is PyFlyt's.
 - **Hidden switching.** A :class:`~sa_envs.core.latent.SwitchingSchedule`, seeded by the
   env's ``np_random``, picks which wind condition is active and switches it after a random
   number of agent steps (each switch to a different condition).
 - **Drag scale.** PyFlyt's body drag is ``F = -0.5 * rho * Cd * A * |v_rel| * v_rel`` per body
   axis, with ``v_rel`` the air-relative velocity in the body frame and, for the crazyflie,
   ``0.5 * 1.225 * 3.0 * 4e-4 = 7.35e-4 N s^2/m^2``. With that constant the paper's winds
-  move the 27 g drone by only ~0.01-0.25 m/s^2, below the motor noise. ``drag_scale``
+  move the 27 g drone by only ~0.02-0.18 m/s^2, below the ~0.2 m/s^2 step-to-step noise of
+  PyFlyt's motor model. ``drag_scale``
   multiplies this translational drag constant (the wind force *and* the drone's own air
   drag, since both come from the same relative-velocity term); rotational damping is not
   changed. ``drag_scale=1`` gives PyFlyt's raw constants. See ``examples/measure_quadx_wind.py``
   for the measured effect of each condition.
 - **Flat observation.** PyFlyt's Dict/Sequence observation cannot be used by SB3; the
   observation here is a float32 ``Box(15)``: the 12-D state (layout
-  :data:`~sa_envs.core.state.QUADX_STATE_LAYOUT`) followed by the next gate's position
-  relative to the drone, in the body frame (PyFlyt's ``target_deltas[0]``).
+  :data:`~sa_envs.core.state.QUADX_STATE_LAYOUT`, PyFlyt's frames: angular and linear
+  velocities in the body frame, Euler angles and position in the world frame) followed by
+  the next gate's position relative to the drone, in the body frame (PyFlyt's
+  ``target_deltas[0]``).
 - **Fixes for PyFlyt 0.29.0.** The gate URDF path (``gym_envs/models/`` does not exist; the
   file is ``PyFlyt/models/race_gate.urdf``); gate colouring through the env's own pybullet
   client instead of the global one (which points at whichever world was opened first); the
