@@ -1,8 +1,11 @@
 """The skid-steer Jackal in pybullet: loading, wheel commands, per-wheel surface, state.
 
 Commands are turned into wheel speed targets by the skid-steer kinematics
-``w_left/right = (v -/+ omega * chi * track / 2) / r`` with Clearpath's slip multiplier
-``chi = 1.5`` (``wheel_separation_multiplier`` in jackal_control), and tracked by
+``w_left/right = (v -/+ omega * chi * track / 2) / r``, where ``chi`` plays the role of
+``wheel_separation_multiplier`` in Clearpath's jackal_control (1.5 on the real robot). It is
+calibrated for this simulator: with rigid wheels a skid turn slips more than on real tyres,
+and ``chi = 3`` gives an in-place yaw rate of about 0.8 x the command on concrete (0.5, 0.8,
+1.2 rad/s for 0.5, 1, 1.57 rad/s commanded). Wheel speed targets are tracked by
 pybullet's velocity motors under a torque limit (``MAX_WHEEL_TORQUE`` per wheel). So the
 robot reaches the command only while the ground can take the torque: slopes, low friction
 and high rolling resistance show up as slip, stall or tipping, never as scaled actions.
@@ -18,12 +21,18 @@ import pybullet
 WHEEL_RADIUS = 0.098
 TRACK = 0.376
 WHEELBASE = 0.262
-SKID_SLIP_MULTIPLIER = 1.5
-MAX_WHEEL_TORQUE = 6.0
-"""N m per wheel: the motors can hold the Jackal on any slope its tyres can (45 deg on
-concrete), so traction, not torque, limits climbing; high rolling resistance and skid turns
-on grippy ground still saturate it."""
+SKID_SLIP_MULTIPLIER = 3.0
+MAX_WHEEL_TORQUE = 4.0
+"""N m per wheel. Enough to hold the Jackal on any slope its tyres can (47 deg) and to skid-turn
+uphill on concrete; low enough that a full-torque start does not pull a wheelie below ~35 deg
+(at 6 N m it flips backwards on a 25 deg concrete climb)."""
 CHASSIS_FRICTION = 0.5
+GEAR_RATIO = -1.0
+TYRE_STIFFNESS = 1.0e4
+"""N/m: ~4 mm tyre deflection under the Jackal's weight. The chassis is rigid (no suspension,
+like the real robot); without this compliance it rests on two diagonal wheels on any twisted
+patch of ground and cannot skid-turn there."""
+TYRE_DAMPING = 300.0
 
 WHEEL_JOINTS = (
     "front_left_wheel_joint",
@@ -65,7 +74,17 @@ class Jackal:
             self.body, self.wheels, pybullet.VELOCITY_CONTROL, forces=[0.0] * 4
         )
         for j in self.wheels:
-            client.changeDynamics(self.body, j, linearDamping=0.0, angularDamping=0.0)
+            client.changeDynamics(
+                self.body, j, linearDamping=0.0, angularDamping=0.0,
+                contactStiffness=TYRE_STIFFNESS, contactDamping=TYRE_DAMPING,
+            )
+        # front and rear wheels of a side turn together, as on the Jackal's per-side drive
+        for front, rear in ((self.wheels[0], self.wheels[2]), (self.wheels[1], self.wheels[3])):
+            gear = client.createConstraint(
+                self.body, front, self.body, rear, pybullet.JOINT_GEAR, [0, 1, 0], [0, 0, 0],
+                [0, 0, 0],
+            )
+            client.changeConstraint(gear, gearRatio=GEAR_RATIO, maxForce=1000.0)
         client.changeDynamics(
             self.body, -1, lateralFriction=CHASSIS_FRICTION, linearDamping=0.0,
             angularDamping=0.0,

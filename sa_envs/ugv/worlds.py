@@ -99,6 +99,11 @@ INSPECTION_WAYPOINTS = np.array(
     [[-12.0, -16.0], [6.0, -14.0], [6.0, -1.0], [16.0, 20.0], [-16.0, 12.0]]
 )
 """Waypoint 3 (index 2) sits on the mesa's rim, right above the steep, wet-leaves bank."""
+WET_SECTOR_DEG = 30.0
+"""Half-angle of the wet-leaves sector of the bank, centred on the direction to waypoint 2."""
+TRACK = np.array([[6.0, -14.0], [15.0, -10.0], [17.0, -3.0], [13.0, 2.0], [9.0, 1.0]])
+"""A concrete track (polyline, m) that climbs the mesa's east side diagonally: one way up."""
+TRACK_WIDTH = 2.5
 
 
 def _xy_grid(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -133,7 +138,18 @@ def _wet_bank(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     d, _, cos_off = _bank_geometry(x, y)
     bank = (d > MESA_TOP_RADIUS - 1.5) & (d < MESA_TOP_RADIUS + MESA_STEEP_LENGTH + 1.0)
     wp3 = INSPECTION_WAYPOINTS[2]
-    return (bank & (cos_off > np.cos(np.radians(45)))) | (np.hypot(x - wp3[0], y - wp3[1]) < 2.5)
+    facing = cos_off > np.cos(np.radians(WET_SECTOR_DEG))
+    return (bank & facing) | (np.hypot(x - wp3[0], y - wp3[1]) < 2.5)
+
+
+def _track(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Mask of the concrete track from waypoint 2 round the bank and up the mesa's east side."""
+    near = np.zeros(x.shape, dtype=bool)
+    for a, b in zip(TRACK[:-1], TRACK[1:], strict=True):
+        ab = b - a
+        t = np.clip(((x - a[0]) * ab[0] + (y - a[1]) * ab[1]) / (ab @ ab), 0.0, 1.0)
+        near |= np.hypot(x - a[0] - t * ab[0], y - a[1] - t * ab[1]) < TRACK_WIDTH / 2
+    return near
 
 
 def inspection_world(terrain_seed: int = 0) -> Terrain:
@@ -148,6 +164,7 @@ def inspection_world(terrain_seed: int = 0) -> Terrain:
     w = np.array([0.35, 0.35, 0.2, 0.1, 0.0])  # no wet leaves outside the bank
     patches = _patch_map(shape, rng, w)
     patches[_wet_bank(x, y)] = TERRAIN_CLASSES.id_of("wet_leaves")
+    patches[_track(x, y)] = TERRAIN_CLASSES.id_of("concrete")
     return _finish(heights, patches, rng)
 
 
