@@ -62,6 +62,8 @@ boat leaves the lake (``out_of_bounds``) or capsizes (roll or pitch beyond 60 de
 
 from __future__ import annotations
 
+import os
+import sys
 from typing import Any
 
 import gymnasium as gym
@@ -96,6 +98,13 @@ _CAPSIZE = np.deg2rad(60.0)
 _SHORE_MARGIN = 3.0
 
 
+def _headless() -> bool:
+    """True on Linux without an X or Wayland display."""
+    if not sys.platform.startswith("linux"):
+        return False
+    return not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
 class LakeWavesEnv(gym.Env):
     """Catamaran on a lake with hidden, switching sea states (see the module docstring)."""
 
@@ -118,6 +127,11 @@ class LakeWavesEnv(gym.Env):
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None")
+        if render_mode == "human" and _headless():
+            raise RuntimeError(
+                'render_mode="human" needs a display (pybullet\'s GUI exits the process without '
+                'one); use render_mode="rgb_array" headless'
+            )
         if n_targets < 1:
             raise ValueError(f"n_targets must be >= 1, got {n_targets}")
         if not 0 < target_distance[0] <= target_distance[1]:
@@ -196,12 +210,17 @@ class LakeWavesEnv(gym.Env):
                     f"start must be finite (x, y) or (x, y, yaw), got {options['start']}"
                 )
             start[: s.size] = s
+        half = self.lake_size / 2
+        if np.any(np.abs(start[:2]) >= half):
+            raise ValueError(f"start {start[:2]} is outside the lake (|x|, |y| < {half})")
         targets = self._draw_targets(rng, start[:2], self.n_targets)
         if "targets" in options or "goal" in options:
             raw = options["targets"] if "targets" in options else [options["goal"]]
             t = np.asarray(raw, dtype=np.float64).reshape(-1, 2)
             if t.shape[0] < 1 or not np.all(np.isfinite(t)):
                 raise ValueError(f"targets must be finite (x, y) pairs, got {raw}")
+            if np.any(np.abs(t) >= half):
+                raise ValueError(f"targets must lie inside the lake (|x|, |y| < {half}), got {raw}")
             targets = t
         self._targets = targets
         self._target_idx = 0

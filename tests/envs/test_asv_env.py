@@ -23,6 +23,9 @@ def test_asv_registered_and_checkers_pass():
     gym_check_env(env.unwrapped, skip_render_check=True)
     sb3_check_env(env.unwrapped, warn=True)
     env.close()
+    env = gym.make(ENV_ID, render_mode="rgb_array")
+    gym_check_env(env.unwrapped, skip_render_check=True)  # its render check also makes "human"
+    env.close()
 
 
 def test_asv_contract_state_latent_and_obs():
@@ -121,7 +124,16 @@ def test_asv_bad_input():
         env.step(np.array([0.0, np.inf], dtype=np.float32))
     with pytest.raises(ValueError):
         env.step(np.zeros(3, dtype=np.float32))
-    for bad in ({"wind": 1}, {"sea_state": "storm"}, {"sea_state": 7}, {"start": (0.0,)}):
+    bad_options = (
+        {"wind": 1},
+        {"sea_state": "storm"},
+        {"sea_state": 7},
+        {"start": (0.0,)},
+        {"start": (25.0, 0.0)},
+        {"goal": (0.0, np.nan)},
+        {"targets": [(1.0, 1.0), (0.0, 30.0)]},
+    )
+    for bad in bad_options:
         with pytest.raises(ValueError):
             env.reset(seed=0, options=bad)
     with pytest.raises(TypeError):
@@ -187,6 +199,14 @@ def test_asv_leaving_the_lake_terminates():
             break
     assert term and info["out_of_bounds"] and not info["success"] and r < -5
     env.close()
+
+
+def test_asv_human_render_without_display_fails_cleanly(monkeypatch):
+    monkeypatch.setattr("sys.platform", "linux")
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    with pytest.raises(RuntimeError, match="display"):
+        LakeWavesEnv(render_mode="human")
 
 
 def test_asv_rgb_array_render_headless():
