@@ -1,18 +1,25 @@
 """The five fixed worlds: four Perlin difficulty worlds (D1-D4) and the Inspection World.
 
 D1-D4 use the paper's noise parameters on a 257 x 257 grid of 0.25 m cells (64 m x 64 m),
-noise sampled per grid point as in a heightmap image. The paper gives no height scale, so
-the amplitude of each world is set from a slope target: heights are scaled until the
-90th-percentile slope of the noise equals ``P90_SLOPE_DEG`` (12, 15, 18, 21 deg). That keeps
-the worlds ordered by difficulty and within what a Jackal can drive (45 deg on concrete),
-while the noise parameters alone decide how rugged each one is. Surface patches are Voronoi
-cells (about 10 m across) with a class drawn uniformly; bumpy classes add their bumps.
+noise sampled per grid point as in a heightmap image (``scale`` is in cells, so hills are
+~12 m across). The paper gives no height scale, so each world's amplitude is set from a
+slope target: heights are scaled until the 90th-percentile slope of the noise equals
+``P90_SLOPE_DEG`` (8, 10, 12, 14 deg). The noise parameters alone then decide how rugged a
+world is: D3/D4's high lacunarity puts most of their relief into cell-scale bumps (local
+bump std ~3 cm against D1's ~0.5 cm, comparable to the Jackal's 6 cm clearance and 9.8 cm
+wheel radius). Steeper targets (12-21 deg) left a straight-line driver stuck in D3/D4 potholes
+on low-friction patches 90 % of the time, which is why the targets are this gentle. Surface
+patches are Voronoi cells (about 10 m across) with a class drawn uniformly; bumpy classes
+add their bumps.
 
-The Inspection World stands in for Clearpath's Gazebo world: a 60 m x 60 m map of gentle
-Perlin hills with a 5 m mesa. The mesa's bank facing waypoint 2 is steep (~30 deg) and
-covered in wet leaves (friction 0.25, i.e. slipping beyond 14 deg), the opposite side is a
-gentle ramp, so waypoint 3 on the mesa's rim must be reached along or from above the bank,
-never straight up it. Worlds are built once per (world, terrain_seed) and cached.
+The Inspection World stands in for Clearpath's Gazebo world: a 60 m x 60 m map (0.25 m
+cells) with ~10 m of relief: gentle Perlin hills on land rising to the north-east, a steep
+bank along the north edge, and a 3 m mesa. The mesa's bank facing waypoint 2 is steep (peak
+~29 deg) and, in a 30 deg sector, covered in wet leaves (friction 0.25: slipping beyond
+14 deg); its sides are gentler (~16 deg) and a long ramp leads up the far side. A concrete
+track climbs the east side diagonally. So waypoint 3 on the rim must be approached along or
+from above the bank, never straight up it. Worlds are built once per (world, terrain_seed)
+and cached.
 """
 
 from __future__ import annotations
@@ -46,7 +53,7 @@ DIFFICULTY_PARAMS: dict[str, PerlinParams] = {
     "D3": PerlinParams(50, 5, 0.6, 7),
     "D4": PerlinParams(45, 7, 0.65, 9),
 }
-P90_SLOPE_DEG: dict[str, float] = {"D1": 12.0, "D2": 15.0, "D3": 18.0, "D4": 21.0}
+P90_SLOPE_DEG: dict[str, float] = {"D1": 8.0, "D2": 10.0, "D3": 12.0, "D4": 14.0}
 DIFFICULTY_GRID = 257
 PATCH_SIZE = 10.0
 """Typical patch diameter (m): sets the number of Voronoi sites."""

@@ -1,0 +1,55 @@
+"""Benchmark: env steps per second (no rendering) and reset time for every UGV environment.
+
+Run ``python -m sa_envs.ugv.bench [--steps N]``. Actions are uniform random in the action box;
+episodes that end are reset (that time is excluded from the steps/s figure).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import sa_envs
+from sa_envs.ugv import REGISTRATIONS
+
+
+def bench(env_id: str, steps: int, seed: int = 0) -> dict[str, float]:
+    """Measure one env: mean reset seconds and env steps per second."""
+    env = gym.make(env_id)
+    env.reset(seed=seed)  # builds (and caches) the world
+    rng = np.random.default_rng(seed)
+    low, high = env.action_space.low, env.action_space.high
+    resets, step_time, n = [], 0.0, 0
+    t = time.perf_counter()
+    env.reset(seed=seed + 1)
+    resets.append(time.perf_counter() - t)
+    while n < steps:
+        a = rng.uniform(low, high).astype(np.float32)
+        t = time.perf_counter()
+        _, _, term, trunc, _ = env.step(a)
+        step_time += time.perf_counter() - t
+        n += 1
+        if term or trunc:
+            t = time.perf_counter()
+            env.reset()
+            resets.append(time.perf_counter() - t)
+    env.close()
+    return {"steps_per_s": n / step_time, "reset_s": float(np.mean(resets))}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=2000)
+    args = parser.parse_args()
+    assert all(env_id in sa_envs.ENV_IDS for env_id, _, _ in REGISTRATIONS)
+    print(f"{'env':34s} {'steps/s':>8s} {'reset s':>8s}")
+    for env_id, _, _ in REGISTRATIONS:
+        r = bench(env_id, args.steps)
+        print(f"{env_id:34s} {r['steps_per_s']:8.0f} {r['reset_s']:8.2f}")
+
+
+if __name__ == "__main__":
+    main()
