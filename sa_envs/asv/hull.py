@@ -183,10 +183,8 @@ class HullModel:
             [np.tile(np.eye(3), self.n_hull), skew.transpose(1, 0, 2).reshape(3, 3 * self.n_hull)]
         )
         self._vel_mat = -skew.reshape(3 * self.n_hull, 3)
-        # Force and moment of a unit forward thrust at each prop: e_x and r x e_x = (0, r_z, -r_y).
-        self._prop_wrench = np.zeros((6, 2))
-        self._prop_wrench[0] = 1.0
-        self._prop_wrench[4], self._prop_wrench[5] = props[:, 2], -props[:, 1]
+        # Prop positions for the thrust moment r x (T, 0, 0) = (0, z T, -y T).
+        (_, self._prop_y_l, self._prop_z_l), (_, self._prop_y_r, self._prop_z_r) = props.tolist()
 
     @property
     def keel_offset(self) -> float:
@@ -252,10 +250,17 @@ class HullModel:
             u[0] * q[1] - u[1] * q[0],
         )
 
-        # Thrusters: along body x, scaled by how deep each prop is in the water.
-        delivered = thrust * np.minimum(np.maximum(sub[n:] / self.spec.prop_immersion, 0.0), 1.0)
-        wrench_b += self._prop_wrench @ delivered
-        return Wrench(rot @ wrench_b[:3], rot @ wrench_b[3:], depth, delivered)
+        # Thrusters: along body x, scaled by how deep each prop is in the water (two props:
+        # plain floats are cheaper than numpy calls here).
+        k = 1.0 / self.spec.prop_immersion
+        s_left, s_right = sub[n:].tolist()
+        t_left = float(thrust[0]) * min(max(s_left * k, 0.0), 1.0)
+        t_right = float(thrust[1]) * min(max(s_right * k, 0.0), 1.0)
+        wrench_b[0] += t_left + t_right
+        wrench_b[4] += self._prop_z_l * t_left + self._prop_z_r * t_right
+        wrench_b[5] -= self._prop_y_l * t_left + self._prop_y_r * t_right
+        world = rot @ wrench_b.reshape(2, 3).T  # columns: force, moment
+        return Wrench(world[:, 0], world[:, 1], depth, np.array([t_left, t_right]))
 
 
 def build_body(client, spec: HullSpec, position, orientation) -> int:
