@@ -58,10 +58,11 @@ class MultivariateBOCD:
     2. It is *confirmed* when, for ``confirm`` consecutive steps, the most probable run started
        after the segment start at positions spanning at most ``start_tolerance`` steps, and the
        new run holds at least ``confirm`` observations.
-    3. Outlier guard: the candidate run *minus its first observation* must be better explained
-       by a fresh run from the prior than by a continuation of the old segment (closed-form
-       Bayes factor of the two Normal-Wishart evidences). A lone outlier makes BOCD start a
-       run at itself, but the points after it fit the old segment, so the guard rejects it.
+    3. Outlier guard: the candidate run, without the two points at its boundary, must be better
+       explained by a fresh run from the prior than by a continuation of the old segment
+       (closed-form Bayes factor of two Normal-Wishart evidences). A lone outlier makes BOCD
+       start a run at or right after itself, but the points after it fit the old segment, so
+       the guard rejects it (and leaves it out of later comparisons).
 
     Then ``changepoint`` is True, ``changepoint_at = c_t`` and the segment start moves there.
     """
@@ -113,6 +114,7 @@ class MultivariateBOCD:
         self.log_evidence = 0.0
         self.segment_start = 0
         self._recent_starts: list[int] = []
+        self._outliers: set[int] = set()  # indices the guard judged outliers
         cap_x = 64 if self.max_run_length is None else self.max_run_length
         self._xbuf = np.zeros((cap_x, self.dim))
 
@@ -285,24 +287,32 @@ class MultivariateBOCD:
             return False, None  # re-tested next step, with one more observation
         self.segment_start = start
         self._recent_starts.clear()
+        self._outliers = {i for i in self._outliers if i >= start}
         return True, start
 
     def _looks_like_outlier(self, start: int) -> bool:
-        """True when the new run, without its first point, fits the old segment better.
+        """True when the candidate run is explained by the old segment once the boundary is cut.
 
-        Compares "the points after ``start`` continue the old segment" with "they form a new
-        run from the prior" by their Normal-Wishart evidences and hazard terms.
+        A lone outlier either opens a run at itself or, absorbed by the old run, inflates its
+        covariance so that a run right after it wins. Both boundary points (``start - 1`` and
+        ``start``) are therefore left out, as are points already judged outliers, and the
+        remaining new points are scored as "continuing the old segment" against "a new run
+        from the prior" by their Normal-Wishart evidences and hazard terms.
         """
-        held = min(self.t, self._xbuf.shape[0])
-        new_len = self.t - start
-        old_len = min(start - self.segment_start, held - new_len)
-        if new_len < 2 or old_len < 1:
+        first_held = max(self.segment_start, self.t - self._xbuf.shape[0])
+        old_idx = [i for i in range(first_held, start - 1) if i not in self._outliers]
+        new_idx = list(range(start + 1, self.t))
+        if len(old_idx) < 2 or len(new_idx) < 1:
             return False
-        data = self._window(old_len + new_len)
-        old, rest = data[:old_len], data[old_len + 1 :]
+        cap = self._xbuf.shape[0]
+        old = self._xbuf[np.array(old_idx) % cap]
+        rest = self._xbuf[np.array(new_idx) % cap]
         continued = self.prior.update_batch(old).log_marginal_likelihood(rest) + self._log_1mh
         fresh = self.prior.log_marginal_likelihood(rest) + self._log_h
-        return continued > fresh
+        if continued > fresh:
+            self._outliers.update((start - 1, start))
+            return True
+        return False
 
     @property
     def run_length_posterior(self) -> np.ndarray:

@@ -27,10 +27,12 @@ VERSION = 1
 def shrunk_covariance(
     X: np.ndarray, shrinkage: float = 0.1, min_variance: float = 1e-6
 ) -> np.ndarray:
-    """MLE covariance of ``X`` (n, d) shrunk toward ``mean variance * I``, plus a variance floor.
+    """MLE covariance of ``X`` (n, d) shrunk toward its own diagonal, plus a variance floor.
 
-    ``(1 - a) S + a (tr S / d) I + min_variance I`` with ``a = shrinkage``: positive definite
-    for any ``n >= 1`` as long as ``min_variance > 0``.
+    ``(1 - a) S + a diag(S) + min_variance I`` with ``a = shrinkage``: the variances are kept
+    (features have very different scales: rates vs. sines) while the correlations, which a
+    run of tens of vectors in 26-D estimates poorly, are damped; positive definite for any
+    ``n >= 1`` and ``a > 0`` as long as ``min_variance > 0``.
     """
     X = as_matrix(X, None, "X")
     if X.shape[0] < 1:
@@ -42,8 +44,7 @@ def shrunk_covariance(
     C = X - X.mean(axis=0)
     S = C.T @ C / X.shape[0]
     d = S.shape[0]
-    target = np.trace(S) / d
-    return (1.0 - shrinkage) * S + (shrinkage * target + min_variance) * np.eye(d)
+    return (1.0 - shrinkage) * S + shrinkage * np.diag(np.diag(S)) + min_variance * np.eye(d)
 
 
 @dataclass(frozen=True)

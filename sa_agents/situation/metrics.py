@@ -30,13 +30,18 @@ def changepoint_f1(
     return {"precision": precision, "recall": recall, "f1": f1, "tp": float(tp)}
 
 
-def detection_lags(true_cps: np.ndarray, declared_at: np.ndarray, located_at: np.ndarray,
-                   margin: int) -> np.ndarray:
+def detection_lags(
+    true_cps: np.ndarray, declared_at: np.ndarray, located_at: np.ndarray, margin: int
+) -> np.ndarray:
     """For each true change, steps from its start until a detection located within ``margin``
     was declared (NaN when missed)."""
     lags = []
     for t in true_cps:
-        hits = [d for d, loc in zip(declared_at, located_at, strict=True) if abs(loc - t) <= margin and d >= t]
+        hits = [
+            d
+            for d, loc in zip(declared_at, located_at, strict=True)
+            if abs(loc - t) <= margin and d >= t
+        ]
         lags.append(min(hits) - t if hits else np.nan)
     return np.array(lags, dtype=float)
 

@@ -35,15 +35,22 @@ def switching_stream(
     segment_length: tuple[int, int] = (60, 140),
     separation: float = 1.0,
     seed: int = 0,
+    sequence_seed: int | None = None,
 ) -> SwitchingStream:
     """A stream of ``n_segments`` segments; situation means differ by ``separation`` std per dim
-    (in expectation, along random directions) and covariances differ in shape and scale."""
+    (in expectation, along random directions) and covariances differ in shape and scale.
+
+    ``seed`` fixes the situations; ``sequence_seed`` (default: ``seed``) fixes the order,
+    lengths and samples, so a second stream over the *same* situations can serve as test data.
+    """
     if n_situations < 2 or n_segments < 1:
         raise ValueError("need n_situations >= 2 and n_segments >= 1")
     rng = np.random.default_rng(seed)
     means = rng.normal(scale=separation, size=(n_situations, d))
     scales = rng.uniform(0.6, 1.5, size=n_situations)
     covs = np.array([random_covariance(rng, d, s) for s in scales])
+    if sequence_seed is not None:
+        rng = np.random.default_rng([seed, sequence_seed])
     labels, cps, chunks = [], [], []
     current = int(rng.integers(n_situations))
     for seg in range(n_segments):
