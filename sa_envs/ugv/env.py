@@ -90,7 +90,11 @@ class UGVEnv(gym.Env):
             )
         else:
             self.task = GoalTask(distance_band, goal_radius, max_episode_s)
-        self.sim = UGVSim(self.terrain, gui=render_mode == "human" and _has_display())
+        self.sim = UGVSim(
+            self.terrain,
+            gui=render_mode == "human" and _has_display(),
+            textured=render_mode is not None,
+        )
         self._started = False
 
         self.action_space = spaces.Box(

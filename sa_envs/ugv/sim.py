@@ -27,6 +27,11 @@ FLIP_TILT_DEG = 60.0
 """Tilt of the body's up axis beyond which the robot has tipped over (past the Jackal's
 static tipping angle, ~55 deg, so it cannot recover)."""
 OBSTACLE_HEIGHT = 1.0
+PATCH_COLORS = np.array(
+    [[150, 150, 150], [70, 150, 60], [175, 150, 115], [105, 75, 45], [205, 125, 35]],
+    dtype=np.uint8,
+)
+"""Render colours of concrete, grass, gravel, mud, wet leaves (rendering only)."""
 
 _FRICTION = np.array([c.params["friction"] for c in TERRAIN_CLASSES])
 _ROLLING = np.array([c.params["rolling_resistance"] for c in TERRAIN_CLASSES])
@@ -35,8 +40,9 @@ _ROLLING = np.array([c.params["rolling_resistance"] for c in TERRAIN_CLASSES])
 class UGVSim:
     """Builds the world on every :meth:`reset` (a full pybullet reset) and steps it."""
 
-    def __init__(self, terrain: Terrain, gui: bool = False):
+    def __init__(self, terrain: Terrain, gui: bool = False, textured: bool = False):
         self.terrain = terrain
+        self.textured = textured
         self.bullet = BulletSim(1.0 / PHYSICS_HZ, gui=gui)
         self.substeps = PHYSICS_HZ // CONTROL_HZ
         self.dt = 1.0 / CONTROL_HZ
@@ -52,7 +58,10 @@ class UGVSim:
         self.bullet.reset()
         c = self.client
         c.setPhysicsEngineParameter(enableConeFriction=1, numSolverIterations=SOLVER_ITERATIONS)
-        self.terrain.spawn(c)
+        ground = self.terrain.spawn(c)
+        if self.textured:
+            tex = c.loadTexture(self.terrain.texture_file(PATCH_COLORS))
+            c.changeVisualShape(ground, -1, textureUniqueId=tex, rgbaColor=[1, 1, 1, 1])
         for x, y, r in np.zeros((0, 3)) if obstacles is None else obstacles:
             self._spawn_obstacle(x, y, r)
         self.robot = Jackal(c, self._drop_position(np.asarray(start_xy)[:2]), float(yaw))

@@ -7,6 +7,10 @@ pybullet lays out a ``GEOM_HEIGHTFIELD`` with ``numHeightfieldRows = nx``.
 
 from __future__ import annotations
 
+import hashlib
+import os
+import struct
+import tempfile
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -80,6 +84,25 @@ class Terrain:
     def slope_at(self, xy: np.ndarray) -> float:
         iy, ix = self._index(xy)
         return float(self.slopes[iy, ix])
+
+    def texture_file(self, colors: np.ndarray) -> str:
+        """A TGA image of the patch map (one pixel per grid point), written once to tmp.
+
+        ``colors[k]`` is the RGB (uint8) of class k; the image is laid out so that pybullet
+        maps it onto the heightfield the right way round.
+        """
+        rgb = np.asarray(colors, dtype=np.uint8)[self.patches][:, ::-1]
+        img = np.ascontiguousarray(rgb[..., ::-1])  # TGA stores BGR
+        key = hashlib.sha1(img.tobytes()).hexdigest()[:16]
+        path = os.path.join(tempfile.gettempdir(), f"sa_envs_patches_{key}.tga")
+        if not os.path.exists(path):
+            ny, nx = self.shape
+            header = struct.pack("<BBBHHBHHHHBB", 0, 0, 2, 0, 0, 0, 0, 0, nx, ny, 24, 0x20)
+            tmp = f"{path}.{os.getpid()}"
+            with open(tmp, "wb") as f:
+                f.write(header + img.tobytes())
+            os.replace(tmp, path)
+        return path
 
     def spawn(self, client) -> int:
         """Create the terrain as a static pybullet body (friction 1: wheels carry the patch's)."""

@@ -221,6 +221,10 @@ def test_rgb_array_render_is_headless():
     img = env.render()
     assert img.shape == (240, 320, 3) and img.dtype == np.uint8 and img.std() > 5
     env.close()
+    plain = gym.make("sa_envs/UGV-Terrain-D2-v0")
+    plain.reset(seed=0)
+    assert plain.render() is None  # no render_mode, no image
+    plain.close()
 
 
 def test_obstacles_are_off_by_default_and_exposed_when_on(d1):

@@ -39,6 +39,15 @@ def test_difficulty_worlds_get_steeper_and_rougher():
     assert rough[1] > 3 * rough[0]
 
 
+def test_terrain_seed_redraws_the_world():
+    a, b = build_world("D1", 0), build_world("D1", 1)
+    assert not np.array_equal(a.heights, b.heights)
+    assert not np.array_equal(a.patches, b.patches)
+    env = gym.make("sa_envs/UGV-Terrain-D1-v0", terrain_seed=1)
+    assert env.unwrapped.terrain is b
+    env.close()
+
+
 def test_worlds_are_cached_and_read_only():
     t = build_world("D2")
     assert build_world("D2") is t
