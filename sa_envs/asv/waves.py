@@ -196,41 +196,61 @@ class WaveField:
 
     def _rebuild(self) -> None:
         """Cache the matrices of the components that currently carry energy, so that
-        :meth:`sample` is one matmul, one cos and one matmul for all points and components."""
+        :meth:`sample` is one matmul, one cos and one matmul for all points and components.
+
+        The unscaled matrices depend only on which states take part; they are built once per
+        such set, and a ramp step only rescales them (it runs at every physics substep).
+        """
         w = self.weights
         done = w[self.active] == 1.0 and np.count_nonzero(w) == 1
         self._settled_on = self.active if done else -1
-        parts = []
-        for i, (c, w) in enumerate(zip(self.components, self.weights, strict=True)):
-            if w > 0 and c.m0 > 0:
-                # Amplitude scale smoothstep(w) and its time derivative while the ramp moves.
-                direction = 1.0 if i == self.active else -1.0
-                rate = 0.0 if self.ramp_s == 0.0 else 6.0 * w * (1.0 - w) * direction / self.ramp_s
-                parts.append((c, w * w * (3.0 - 2.0 * w), rate))
-        if not parts:
+        members = tuple(
+            i for i, c in enumerate(self.components) if self.weights[i] > 0 and c.m0 > 0
+        )
+        if not members:
             self._n = 0
+            self._members = members
             return
-        a = np.concatenate([c.amplitude * s for c, s, _ in parts])
-        a_rate = np.concatenate([c.amplitude * r for c, _, r in parts])
-        omega = np.concatenate([c.omega for c, _, _ in parts])
-        k = np.concatenate([c.k for c, _, _ in parts])
-        th = np.concatenate([c.direction for c, _, _ in parts])
+        if members != getattr(self, "_members", None):
+            self._members = members
+            self._build_static(members)
+        # Amplitude scale smoothstep(w) and its time derivative while the ramp moves.
+        scale, rate = [], []
+        for i in members:
+            wi = float(self.weights[i])
+            direction = 1.0 if i == self.active else -1.0
+            scale.append(wi * wi * (3.0 - 2.0 * wi))
+            rate.append(
+                0.0 if self.ramp_s == 0.0 else 6.0 * wi * (1.0 - wi) * direction / self.ramp_s
+            )
+        per_comp = np.repeat(scale, self._sizes)
+        self._coef = self._unit_coef * np.concatenate([per_comp, per_comp])[:, None]
+        self._coef[: self._n, 3] = self._unit_amp * np.repeat(rate, self._sizes)
+
+    def _build_static(self, members: tuple[int, ...]) -> None:
+        parts = [self.components[i] for i in members]
+        self._sizes = [c.amplitude.size for c in parts]
+        a = np.concatenate([c.amplitude for c in parts])
+        omega = np.concatenate([c.omega for c in parts])
+        k = np.concatenate([c.k for c in parts])
+        th = np.concatenate([c.direction for c in parts])
         self._n = a.size
         # cos and sin in one call: columns N.. carry phase - pi/2, whose cos is the sin.
         self._omega2 = np.concatenate([omega, omega])
-        phase = np.concatenate([c.phase for c, _, _ in parts])
+        phase = np.concatenate([c.phase for c in parts])
         self._phase2 = np.concatenate([phase, phase - np.pi / 2])
         kx, ky = k * np.cos(th), k * np.sin(th)
         self._k2 = np.stack([np.concatenate([kx, kx]), np.concatenate([ky, ky])])  # (2, 2N)
         aw = a * omega
+        aw2 = aw * omega
         zero = np.zeros_like(a)
         # h = cos(ph) . a ; (u, v) = cos(ph) . a w (cos th, sin th) ;
         # dh/dt = sin(ph) . a w + cos(ph) . da/dt (the last only while a ramp runs) ;
-        # (du/dt, dv/dt) = sin(ph) . a w^2 (cos th, sin th).
-        aw2 = aw * omega
-        cos_part = np.stack([a, aw * np.cos(th), aw * np.sin(th), a_rate, zero, zero], axis=1)
+        # (du/dt, dv/dt) = sin(ph) . a w^2 (cos th, sin th).  Unit amplitude scale here.
+        cos_part = np.stack([a, aw * np.cos(th), aw * np.sin(th), zero, zero, zero], axis=1)
         sin_part = np.stack([zero, zero, zero, aw, aw2 * np.cos(th), aw2 * np.sin(th)], axis=1)
-        self._coef = np.vstack([cos_part, sin_part])  # (2N, 6)
+        self._unit_coef = np.vstack([cos_part, sin_part])  # (2N, 6)
+        self._unit_amp = a
 
     def sample(self, xy: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """At points ``xy`` (P, 2) and time t: surface height (P,), surface water velocity
