@@ -1,14 +1,17 @@
 """The skid-steer Jackal in pybullet: loading, wheel commands, per-wheel surface, state.
 
-Commands are turned into wheel speed targets by the skid-steer kinematics
-``w_left/right = (v -/+ omega * chi * track / 2) / r``, where ``chi`` plays the role of
-``wheel_separation_multiplier`` in Clearpath's jackal_control (1.5 on the real robot). It is
-calibrated for this simulator: with rigid wheels a skid turn slips more than on real tyres,
-and ``chi = 3`` gives an in-place yaw rate of about 0.8 x the command on concrete (0.5, 0.8,
-1.2 rad/s for 0.5, 1, 1.57 rad/s commanded). Wheel speed targets are tracked by
-pybullet's velocity motors under a torque limit (``MAX_WHEEL_TORQUE`` per wheel). So the
-robot reaches the command only while the ground can take the torque: slopes, low friction
-and high rolling resistance show up as slip, stall or tipping, never as scaled actions.
+Commands become wheel speed targets by the skid-steer kinematics
+``w_left/right = (v -/+ omega * chi * track / 2) / r``; ``chi`` plays the role of
+``wheel_separation_multiplier`` in Clearpath's jackal_control (1.5 on the real robot) and is
+calibrated for this model: with ``chi = 3`` the in-place yaw rate on flat concrete is
+0.64 / 0.98 / 1.53 rad/s for 0.5 / 1 / 1.57 rad/s commanded. Front and rear wheels of a
+side are geared together (the Jackal drives each side as one), and pybullet's velocity
+motors track the targets under a torque limit (``MAX_WHEEL_TORQUE`` per wheel). So the robot
+reaches the command only while the ground can take the torque: slopes, low friction and
+high rolling resistance show up as slip, stall or tipping, never as scaled actions.
+
+Known limit: Bullet's friction is not exactly isotropic; the in-place yaw rate for a 1 rad/s
+command varies with the world heading between ~0.82 (22-45 deg) and ~1.0 (axis-aligned).
 """
 
 from __future__ import annotations

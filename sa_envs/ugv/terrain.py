@@ -20,7 +20,7 @@ import pybullet
 from sa_envs.ugv.heightmap import slope_deg
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Terrain:
     """Heights (m), patch classes (latent ids) and grid spacing ``cell`` (m)."""
 
@@ -29,6 +29,11 @@ class Terrain:
     cell: float
 
     def __post_init__(self) -> None:
+        # private read-only copies: a cached world must not change under its users
+        object.__setattr__(self, "heights", np.array(self.heights, dtype=np.float64))
+        object.__setattr__(self, "patches", np.array(self.patches, dtype=np.int64))
+        if self.cell <= 0:
+            raise ValueError(f"cell must be positive, got {self.cell}")
         if self.heights.shape != self.patches.shape or self.heights.ndim != 2:
             raise ValueError(
                 f"heights {self.heights.shape} and patches {self.patches.shape} must be the "
