@@ -12,6 +12,24 @@ the goal (D1-D4) or next waypoint (Inspection World) relative to the robot, in t
 yaw-aligned frame: ``[forward, left, up]`` in metres (``up`` = ground height at the target
 minus the robot's z). ``info["state"]`` holds ``s`` as float64; ``info["latent"]`` is the
 hidden surface under the robot's base (ground truth, never observed).
+
+Tasks (:mod:`sa_envs.ugv.tasks`). D1-D4: each reset draws, from the env's seeded generator,
+a start on ground gentler than 15 deg and a goal 8-15 m away; reward = progress towards the
+goal (m) per step, +10 on reaching it (1 m radius), -10 on flipping or leaving the map;
+``truncated`` after ``max_episode_s`` (60 s). Inspection World: fixed start and five
+waypoints; reward +1 per waypoint reached in order (1 m radius); ``terminated`` when all are
+reached or on a flip / leaving the map, ``truncated`` after ``patience_s`` (90 s) without
+reaching the next one.
+
+``reset(options=...)`` takes ``start`` ([x, y] or [x, y, yaw]) and, in D1-D4, ``goal``
+([x, y]), so evaluations can replay fixed pairs; any other key raises ``ValueError``.
+``info``: state, latent, latent_name, wheel_latents (surface under each wheel: FL, FR, RL,
+RR), success, flipped (tilt > 60 deg), out_of_bounds, timeout, distance_to_goal, goal (the
+current target), sim_time, and in the Inspection World waypoint_index, waypoints_reached.
+``n_obstacles > 0`` adds seeded static cylinders, listed in ``env.unwrapped.obstacles``
+([x, y, radius] rows); the terrain itself is ``env.unwrapped.terrain``.
+Rendering: ``rgb_array`` is a chase camera (TinyRenderer, headless) over terrain coloured by
+surface class; ``human`` opens pybullet's GUI when a display exists.
 """
 
 from __future__ import annotations
