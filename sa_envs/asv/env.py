@@ -72,6 +72,7 @@ import pybullet
 from gymnasium import spaces
 
 from sa_envs.asv.hull import HullModel, HullSpec, build_body, mix
+from sa_envs.asv.scene import WaterSurface
 from sa_envs.asv.waves import SeaState, WaveField, draw_components
 from sa_envs.core.bullet import BulletSim
 from sa_envs.core.latent import Condition, ConditionSet, SwitchingSchedule
@@ -173,6 +174,7 @@ class LakeWavesEnv(gym.Env):
         self._prev_dist = 0.0
         self._last_wrench = None
         self._just_switched = False
+        self._water: WaterSurface | None = None
 
     # ------------------------------------------------------------------ reset
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -235,6 +237,7 @@ class LakeWavesEnv(gym.Env):
         orn = c.getQuaternionFromEuler([0.0, 0.0, float(start[2])])
         self._body = build_body(c, self.hull.spec, [start[0], start[1], z0 + h0[0]], orn)
         self._build_scenery()
+        self._water = None
         self._read_state()
         self._prev_dist = self._distance()
         self._just_switched = False
@@ -263,9 +266,10 @@ class LakeWavesEnv(gym.Env):
         c = self.sim.client
         half = self.lake_size / 2
         water = c.createVisualShape(
-            c.GEOM_BOX, halfExtents=[half, half, 0.002], rgbaColor=[0.15, 0.4, 0.75, 1]
+            c.GEOM_BOX, halfExtents=[half, half, 0.002], rgbaColor=[0.1, 0.3, 0.6, 1]
         )
-        c.createMultiBody(baseMass=0, baseVisualShapeIndex=water, basePosition=[0, 0, -0.002])
+        # Far-field water, below the deepest troughs; the rendered wave patch sits above it.
+        c.createMultiBody(baseMass=0, baseVisualShapeIndex=water, basePosition=[0, 0, -0.6])
         mark = c.createVisualShape(c.GEOM_SPHERE, radius=0.3, rgbaColor=[0.95, 0.2, 0.2, 1])
         self._marker = c.createMultiBody(
             baseMass=0, baseVisualShapeIndex=mark, basePosition=self._marker_pos()
@@ -395,6 +399,13 @@ class LakeWavesEnv(gym.Env):
         return info
 
     def render(self):
+        """``rgb_array``: a 320x240 TinyRenderer frame (headless) behind the boat, with a 12.5 m
+        patch of water tiles on the current wave surface (:mod:`sa_envs.asv.scene`)."""
+        if self.render_mode is None or self.waves is None:
+            return None
+        if self._water is None:  # visual only, built lazily: see sa_envs.asv.scene
+            self._water = WaterSurface(self.sim.client, n=25, spacing=0.5)
+        self._water.update(self.waves, self.time, self._state[:2])
         if self.render_mode != "rgb_array":
             return None
         return self.sim.render(

@@ -209,13 +209,20 @@ def test_asv_human_render_without_display_fails_cleanly(monkeypatch):
         LakeWavesEnv(render_mode="human")
 
 
-def test_asv_rgb_array_render_headless():
+def test_asv_rgb_array_render_headless_and_leaves_the_physics_alone():
+    actions = np.random.default_rng(2).uniform(-1, 1, (12, 2)).astype(np.float32)
+    plain, _ = _rollout(5, 12, actions)
     env = gym.make(ENV_ID, render_mode="rgb_array")
-    env.reset(seed=0)
-    env.step(env.action_space.sample())
-    img = env.render()
+    obs, _ = env.reset(seed=5)
+    rendered = [obs]
+    for a in actions:
+        obs, *_ = env.step(a)
+        img = env.render()
+        rendered.append(obs)
     assert img.shape == (240, 320, 3) and img.dtype == np.uint8 and img.std() > 1.0
+    assert len(env.unwrapped._water.tiles) == 25 * 25
     env.close()
+    np.testing.assert_array_equal(np.array(rendered), plain)
 
 
 def test_asv_truncates_after_max_episode_steps():
