@@ -5,33 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sa_envs.ugv.robot import WHEEL_RADIUS
+from sa_envs.ugv.probe import drive, plane
 from sa_envs.ugv.sim import UGVSim
 from sa_envs.ugv.surfaces import TERRAIN_CLASSES
 from sa_envs.ugv.terrain import Terrain
-
-
-def plane(slope_deg: float = 0.0, surface: str = "concrete", along_y: bool = False) -> Terrain:
-    """A 30 m x 30 m inclined plane of one surface class, rising along +x (or +y)."""
-    n, cell = 121, 0.25
-    c = (np.arange(n) - (n - 1) / 2) * cell
-    x, y = np.meshgrid(c, c)
-    h = (y if along_y else x) * np.tan(np.radians(slope_deg))
-    return Terrain(h - h.min(), np.full((n, n), TERRAIN_CLASSES.id_of(surface)), cell)
-
-
-def drive(terrain: Terrain, v: float = 1.0, omega: float = 0.0, seconds: float = 2.0):
-    """Drive from the origin facing +x; returns (x-y displacement, wheel-rim distance, sim)."""
-    sim = UGVSim(terrain)
-    sim.reset(np.zeros(2), 0.0)
-    start = sim.state()
-    rim = 0.0
-    for _ in range(int(seconds * 10)):
-        sim.step(v, omega)
-        speeds = [sim.client.getJointState(sim.robot.body, j)[1] for j in sim.robot.wheels]
-        rim += np.mean(np.abs(speeds)) * WHEEL_RADIUS * sim.dt
-    moved = sim.state()[:2] - start[:2]
-    return moved, rim, sim
 
 
 def slip(moved: np.ndarray, rim: float) -> float:

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import sa_envs  # noqa: F401  (registers the IDs)
+from sa_envs.ugv.probe import pursuit_action
 from sa_envs.ugv.surfaces import TERRAIN_CLASSES
 from sa_envs.ugv.worlds import (
     DIFFICULTY_PARAMS,
@@ -80,17 +81,14 @@ def test_inspection_world_waypoint_3_sits_above_a_steep_slippery_bank():
 
 
 def pursue(env, path, max_steps, options=None, reach=0.8):
-    """Pure pursuit through ``path``; returns the last info and the closest approach to WP3."""
+    """Pursue the points of ``path`` in turn; returns the last info and closest approach to WP3."""
     _, info = env.reset(seed=0, options=options)
     k, closest = 0, np.inf
     for _ in range(max_steps):
         s = info["state"]
         while k < len(path) - 1 and np.linalg.norm(path[k] - s[:2]) < reach:
             k += 1
-        d = path[k] - s[:2]
-        err = (np.arctan2(d[1], d[0]) - s[5] + np.pi) % (2 * np.pi) - np.pi
-        v = 0.8 if abs(err) < 0.3 else 0.2
-        _, _, term, trunc, info = env.step(np.array([v, np.clip(2.5 * err, -1.5, 1.5)], np.float32))
+        _, _, term, trunc, info = env.step(pursuit_action(s, path[k]))
         closest = min(closest, float(np.linalg.norm(info["state"][:2] - WP[2])))
         if term or trunc:
             break
