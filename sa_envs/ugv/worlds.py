@@ -1,9 +1,12 @@
 """The five fixed worlds: four Perlin difficulty worlds (D1-D4) and the Inspection World.
 
-D1-D4 use the paper's noise parameters on a 257 x 257 grid of 0.25 m cells (64 m x 64 m),
-noise sampled per grid point as in a heightmap image (``scale`` is in cells, so hills are
-~12 m across). The paper gives no height scale, so each world's amplitude is set from a
-slope target: heights are scaled until the 90th-percentile slope of the noise equals
+D1-D4 use the paper's noise parameters on a 257 x 257 grid of 0.25 m cells (64 m x 64 m;
+2^8 + 1 points like a Gazebo heightmap; 0.25 m resolves bumps on the Jackal's 0.26 m
+wheelbase, and 64 m holds many 8-15 m start/goal pairs with a 4 m margin), noise sampled
+per grid point as in a heightmap image (``scale`` is in cells, so hills are ~12 m across).
+Each world is fixed (like the paper's four): ``terrain_seed`` selects another draw, resets
+only draw new start/goal pairs. The paper gives no height scale, so each world's amplitude
+is set from a slope target: heights are scaled until the 90th-percentile slope of the noise equals
 ``P90_SLOPE_DEG`` (8, 10, 12, 14 deg). The noise parameters alone then decide how rugged a
 world is: D3/D4's high lacunarity puts most of their relief into cell-scale bumps (local
 bump std ~3 cm against D1's ~0.5 cm, comparable to the Jackal's 6 cm clearance and 9.8 cm
