@@ -17,8 +17,8 @@ add their bumps.
 
 The Inspection World stands in for Clearpath's Gazebo world: a 60 m x 60 m map (0.25 m
 cells) with ~10 m of relief: gentle Perlin hills on land rising to the north-east, a steep
-bank along the north edge, and a 3 m mesa. The mesa's bank facing waypoint 2 is steep (peak
-~29 deg) and, in a 30 deg sector, covered in wet leaves (friction 0.25: slipping beyond
+bank along the north edge, and a 3 m mesa. The mesa's bank facing waypoint 2 is steep (max
+~32 deg) and, in a 30 deg sector, covered in wet leaves (friction 0.25: slipping beyond
 14 deg); its sides are gentler (~16 deg) and a long ramp leads up the far side. A concrete
 track climbs the east side diagonally. So waypoint 3 on the rim must be approached along or
 from above the bank, never straight up it. Worlds are built once per (world, terrain_seed)
