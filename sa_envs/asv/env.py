@@ -75,6 +75,7 @@ from sa_envs.asv.hull import HullModel, HullSpec, build_body, mix
 from sa_envs.asv.scene import WaterSurface
 from sa_envs.asv.waves import SeaState, WaveField, draw_components
 from sa_envs.core.bullet import BulletSim
+from sa_envs.core.control import checked_action, yaw_frame_offset
 from sa_envs.core.latent import Condition, ConditionSet, SwitchingSchedule
 from sa_envs.core.state import GROUND_STATE_LAYOUT
 
@@ -283,12 +284,7 @@ class LakeWavesEnv(gym.Env):
     def step(self, action):
         if self.waves is None:
             raise RuntimeError("call reset() before step()")
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (2,):
-            raise ValueError(f"action must have shape (2,), got {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite, got {action}")
-        a = np.clip(a, -1.0, 1.0)
+        a = checked_action(action, self.action_space, "[thrust, yaw]")
         thrust = self.hull.thrust_command(mix(a[0], a[1]))
 
         latent = self.schedule.active
@@ -374,10 +370,7 @@ class LakeWavesEnv(gym.Env):
         return float(np.linalg.norm(self._current_target() - self._state[:2]))
 
     def _obs(self) -> np.ndarray:
-        d = self._current_target() - self._state[:2]
-        yaw = self._state[5]
-        cy, sy = np.cos(yaw), np.sin(yaw)
-        rel = np.array([cy * d[0] + sy * d[1], -sy * d[0] + cy * d[1], -self._state[2]])
+        rel = yaw_frame_offset(self._state, self._current_target(), -self._state[2])
         return np.concatenate([self._state, rel]).astype(np.float32)
 
     def _info(self, latent: int, switched: bool, reached: bool) -> dict[str, Any]:

@@ -45,6 +45,7 @@ import PyFlyt
 from gymnasium import spaces
 from PyFlyt.gym_envs.quadx_envs.quadx_gates_env import QuadXGatesEnv
 
+from sa_envs.core.control import checked_action
 from sa_envs.core.latent import ConditionSet, SwitchingSchedule
 from sa_envs.core.state import QUADX_STATE_LAYOUT
 from sa_envs.quadx.scenarios import SCENARIOS
@@ -143,8 +144,6 @@ class QuadXGatesWindEnv(QuadXGatesEnv):
         low = self.action_space.low.astype(np.float32)
         high = self.action_space.high.astype(np.float32)
         self.action_space = spaces.Box(low=low, high=high, dtype=np.float32)
-        self._act_low = low.astype(np.float64)
-        self._act_high = high.astype(np.float64)
         self.observation_space = spaces.Box(
             low=-np.inf, high=np.inf, shape=(len(OBS_NAMES),), dtype=np.float32
         )
@@ -209,12 +208,7 @@ class QuadXGatesWindEnv(QuadXGatesEnv):
         return self.state.copy(), self._info(self._schedule.active)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (4,):
-            raise ValueError(f"action must have shape (4,), got {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite (no NaN or inf), got {a}")
-        a = np.clip(a, self._act_low, self._act_high)
+        a = checked_action(action, self.action_space, "[p, q, r, thrust]")
 
         latent = self._schedule.active
         _, reward, terminated, truncated, _ = super().step(a)

@@ -43,6 +43,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from sa_envs.core.control import checked_action, yaw_frame_offset
 from sa_envs.core.state import GROUND_STATE_LAYOUT
 from sa_envs.ugv.sim import CONTROL_HZ, UGVSim
 from sa_envs.ugv.surfaces import TERRAIN_CLASSES
@@ -206,12 +207,7 @@ class UGVEnv(gym.Env):
     def step(self, action):
         if not self._started:
             raise RuntimeError("call reset() before step()")
-        a = np.asarray(action, dtype=np.float64).ravel()
-        if a.shape != (2,):
-            raise ValueError(f"action must have 2 entries [v, omega], got shape {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite, got {a.tolist()}")
-        a = np.clip(a, self.action_space.low, self.action_space.high)
+        a = checked_action(action, self.action_space, "[v, omega]")
         self.sim.step(float(a[0]), float(a[1]))
         self._t += self.sim.dt
         self._state = self.sim.state()
@@ -230,10 +226,8 @@ class UGVEnv(gym.Env):
     # ------------------------------------------------------------------ outputs
     def _target_relative(self) -> np.ndarray:
         target = self.task.target
-        x, y, z, yaw = self._state[0], self._state[1], self._state[2], self._state[5]
-        dx, dy = target[0] - x, target[1] - y
-        c, s = np.cos(yaw), np.sin(yaw)
-        return np.array([c * dx + s * dy, -s * dx + c * dy, self.terrain.height_at(target) - z])
+        dz = self.terrain.height_at(target) - self._state[2]
+        return yaw_frame_offset(self._state, target, dz)
 
     def _observation(self) -> np.ndarray:
         obs = np.concatenate([self._state, self._target_relative()]).astype(np.float32)

@@ -178,7 +178,7 @@ def test_non_finite_action_raises(d1, bad):
 
 def test_wrong_action_shape_raises(d1):
     d1.reset(seed=0)
-    with pytest.raises(ValueError, match="2 entries"):
+    with pytest.raises(ValueError, match=r"shape \(2,\)"):
         d1.step(np.zeros(3, dtype=np.float32))
 
 

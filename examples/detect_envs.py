@@ -1,0 +1,117 @@
+"""How well the situation identifier finds each env's hidden condition, against info["latent"].
+
+Drives each env with an exploratory policy (piecewise-constant random commands; hover thrust
+plus noise for the quadrotor), feeds the situation vectors through the identifier with the
+paper's settings (training mode, library growing) and scores, over the whole stream:
+changepoint F1 within +-10 steps of the true switches, median detection lag, and the
+normalized mutual information between situation ids and the true condition.
+
+    python examples/detect_envs.py [--steps 3000] [--ids sa_envs/QuadX-GatesWind-E3-v0,...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import gymnasium as gym
+import numpy as np
+from tqdm import tqdm
+
+import sa_envs
+from sa_agents import SituationObservationWrapper
+from sa_agents.situation.metrics import (
+    changepoint_f1,
+    detection_lags,
+    normalized_mutual_information,
+)
+from sa_agents.wrappers import paper_defaults
+
+
+def exploratory_policy(env: gym.Env, rng: np.random.Generator, hold: int = 10):
+    """Piecewise-constant random actions; hover thrust plus small rate noise for the drone."""
+    space = env.action_space
+    is_quad = "QuadX" in env.spec.id
+    current = {"a": None, "left": 0}
+
+    def act() -> np.ndarray:
+        if is_quad:
+            a = np.array([0.0, 0.0, 0.0, 0.31]) + rng.normal(scale=[0.3, 0.3, 0.3, 0.02])
+            return np.clip(a, space.low, space.high).astype(np.float32)
+        if current["left"] <= 0:
+            current["a"] = rng.uniform(space.low, space.high).astype(np.float32)
+            if "UGV" in env.spec.id:  # mostly forward driving
+                current["a"][0] = abs(current["a"][0])
+            current["left"] = hold
+        current["left"] -= 1
+        return current["a"]
+
+    return act
+
+
+def measure(env_id: str, steps: int, seed: int) -> dict:
+    env = SituationObservationWrapper(gym.make(env_id), **paper_defaults(env_id))
+    rng = np.random.default_rng(seed)
+    act = exploratory_policy(env, rng)
+    env.reset(seed=seed)
+    t, latents, ids, true_cps, located, declared, prev = 0, [], [], [], [], [], None
+    for _ in tqdm(range(steps), desc=env_id, leave=False):
+        _, _, term, trunc, info = env.step(act())
+        lat, sit = info["latent"], info["situation"]
+        if prev is not None and lat != prev:
+            true_cps.append(t)
+        if sit["changepoint"]:
+            # changepoint_at counts vectors since the episode began; convert to stream index
+            located.append(t - (sit["run_length"] - 1))
+            declared.append(t)
+        latents.append(lat)
+        ids.append(sit["id"])
+        prev, t = lat, t + 1
+        if term or trunc:
+            env.reset()
+            prev = None  # a reset is not a hidden switch
+    env.close()
+    f1 = changepoint_f1(np.array(true_cps), np.array(located), margin=10)
+    lags = detection_lags(np.array(true_cps), np.array(declared), np.array(located), margin=10)
+    known = np.array(ids) >= 0
+    nmi = (
+        normalized_mutual_information(np.array(latents)[known], np.array(ids)[known])
+        if known.any()
+        else 0.0
+    )
+    return {
+        "env": env_id,
+        "steps": steps,
+        "true_switches": len(true_cps),
+        "detected": len(located),
+        "precision": f1["precision"],
+        "recall": f1["recall"],
+        "f1": f1["f1"],
+        "median_lag": float(np.nanmedian(lags)) if np.isfinite(lags).any() else None,
+        "situations": len(env.identifier.library),
+        "nmi": nmi,
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=3000)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--ids", default=",".join(sa_envs.ENV_IDS))
+    ap.add_argument("--json", default=None, help="also write the rows to this JSON file")
+    args = ap.parse_args()
+    rows = [measure(env_id, args.steps, args.seed) for env_id in args.ids.split(",")]
+    print("| env | true switches | detected | precision | recall | F1 (+-10) | median lag | "
+          "situations | NMI |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        lag = "-" if r["median_lag"] is None else f"{r['median_lag']:.0f}"
+        print(f"| `{r['env']}` | {r['true_switches']} | {r['detected']} | {r['precision']:.2f} | "
+              f"{r['recall']:.2f} | {r['f1']:.2f} | {lag} | {r['situations']} | {r['nmi']:.2f} |")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(rows, f, indent=2)
+
+
+if __name__ == "__main__":
+    main()
