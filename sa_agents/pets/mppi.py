@@ -1,0 +1,239 @@
+"""Model Predictive Path Integral control in the PDDM / mbrl-lib form, written from scratch.
+
+Each call to :meth:`MPPI.plan` runs ``iterations`` rounds of: sample ``population`` action
+sequences around the current mean, filter the noise over the horizon, roll every candidate
+through a dynamics function, score it with a cost function, and move the mean to the
+reward-weighted average of the candidates, with weights ``exp(gamma (R - R_max))`` and
+``R = -cost``. The first action of the mean is executed; the mean is then shifted one step
+(warm start) for the next call.
+
+Differences from mbrl-lib 0.2.0's ``MPPIOptimizer``, and why:
+
+- **sigma is applied.** mbrl-lib overwrites the noise scale, so ``sigma`` has no effect
+  there. Here ``eps ~ N(0, sigma^2)`` for real (tests check the spread scales with sigma).
+- **Normalized action units.** Sampling, sigma, filtering and clipping happen in ``[-1, 1]``
+  per action dimension, mapped affinely to the env's bounds for the dynamics and the cost.
+  ``sigma = 0.4`` thus means the same thing for a UGV (``v`` in m/s, ``omega`` in rad/s) and
+  for a quadrotor (rates in rad/s, thrust in [0, 0.8]) — the paper uses one sigma for both.
+- **Correlated noise** (PDDM's filter) ``u_h = beta (mean_h + eps_h) + (1 - beta) u_{h-1}``
+  with ``u_{-1}`` the action executed last step, so the first action does not jump.
+- Non-finite costs (diverged rollouts) get zero weight instead of being replaced by a number.
+
+The dynamics function is ``(states [B, S], actions [B, a], t) -> next_states [B, S]`` and
+the cost function ``(states [B, H+1, S], actions [B, H, a]) -> cost [B]`` (``states[:, 0]`` is
+the current state): SA-PETS, PETS, CaDM and the analytic Dubins model all plan through this
+seam. Trajectory sampling (one ensemble member per candidate, symbol held constant) lives in
+the dynamics function, see :class:`sa_agents.pets.dynamics.EnsembleDynamics`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, replace
+
+import numpy as np
+import torch
+
+from sa_agents.situation.validation import single_thread
+
+DynamicsFn = Callable[[torch.Tensor, torch.Tensor, int], torch.Tensor]
+CostFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
+
+
+@dataclass(frozen=True)
+class MPPIConfig:
+    """MPPI hyperparameters (names as in the paper's tables).
+
+    ``sigma`` is the noise standard deviation in normalized action units (the action box
+    mapped to ``[-1, 1]``); ``beta = 1`` turns the noise filter off.
+    """
+
+    horizon: int = 10
+    population: int = 1500
+    iterations: int = 2
+    gamma: float = 0.9
+    sigma: float = 0.4
+    beta: float = 0.4
+
+    def __post_init__(self) -> None:
+        if self.horizon < 1 or self.population < 1 or self.iterations < 1:
+            raise ValueError(f"horizon, population and iterations must be >= 1: {self}")
+        if not (self.gamma > 0 and self.sigma >= 0 and 0 < self.beta <= 1):
+            raise ValueError(f"need gamma > 0, sigma >= 0, 0 < beta <= 1: {self}")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> MPPIConfig:
+        return cls(**d)
+
+    def with_(self, **changes) -> MPPIConfig:
+        return replace(self, **changes)
+
+
+#: The paper's MPPI tables. The paper does not state the horizon; H = 20 is 2 s of look-ahead
+#: for the 10 Hz ground robot (2 m at full speed, a quarter of the nearest goal distance) and
+#: 0.5 s for the 40 Hz quadrotor (a few gate widths at cruise speed).
+#: "cpu" presets: measured on the 2-core dev machine with the 3x200 ensemble (see
+#: ``examples/bench_planning.py``). Cost grows linearly in population x horizon x iterations;
+#: the horizon is kept at 10 (1 s ground / 0.25 s quadrotor), since a shorter horizon makes
+#: goal-seeking myopic around obstacles, and the population is cut instead: with a 2-D action
+#: (ground) a few hundred candidates already cover the action box densely at sigma 0.4.
+PRESETS: dict[str, dict[str, MPPIConfig]] = {
+    "paper": {
+        "ground": MPPIConfig(horizon=20, population=1500, iterations=2),
+        "quadrotor": MPPIConfig(horizon=20, population=1024, iterations=2),
+    },
+    "cpu": {
+        "ground": MPPIConfig(horizon=10, population=1000, iterations=2),
+        "quadrotor": MPPIConfig(horizon=10, population=1000, iterations=2),
+    },
+}
+
+
+def preset(name: str, platform: str) -> MPPIConfig:
+    """The MPPI preset ``name`` ("paper" or "cpu") for ``platform`` ("ground" or "quadrotor").
+
+    The boat (ASV) uses the ground presets: same layout, same goal-reaching cost.
+    """
+    try:
+        return PRESETS[name][platform]
+    except KeyError:
+        raise ValueError(
+            f"no MPPI preset {name!r} for {platform!r}; have "
+            f"{sorted(PRESETS)} x {sorted(PRESETS['paper'])}"
+        ) from None
+
+
+class MPPI:
+    """Sampling-based MPC over a horizon, warm-started across calls, seeded.
+
+    Args:
+        action_low, action_high: the action box (env units); actions are always inside it.
+        config: :class:`MPPIConfig`.
+        seed: seeds the planner's own ``torch.Generator`` (same seed, same plans).
+        device, dtype: where the population lives (must match the dynamics function's).
+    """
+
+    def __init__(
+        self,
+        action_low: np.ndarray,
+        action_high: np.ndarray,
+        config: MPPIConfig | None = None,
+        seed: int = 0,
+        device: str | torch.device = "cpu",
+        dtype: torch.dtype = torch.float32,
+    ):
+        low = np.asarray(action_low, dtype=np.float64).reshape(-1)
+        high = np.asarray(action_high, dtype=np.float64).reshape(-1)
+        if low.shape != high.shape or not np.all(np.isfinite(low) & np.isfinite(high)):
+            raise ValueError("action bounds must be finite and of the same shape")
+        if np.any(high <= low):
+            raise ValueError(f"need action_high > action_low, got {low} / {high}")
+        self.config = config or MPPIConfig()
+        self.device = torch.device(device)
+        self.dtype = dtype
+        self.action_dim = low.size
+        self._centre = torch.as_tensor((high + low) / 2, dtype=dtype, device=self.device)
+        self._half = torch.as_tensor((high - low) / 2, dtype=dtype, device=self.device)
+        self.seed = int(seed)
+        self.generator = torch.Generator(device=self.device)
+        self.reset(seed)
+        self.last_info: dict[str, float] = {}
+
+    # ------------------------------------------------------------------ state
+    def reset(self, seed: int | None = None) -> None:
+        """Forget the warm start (new episode); with ``seed``, reseed the generator too."""
+        h, a = self.config.horizon, self.action_dim
+        self.mean = torch.zeros(h, a, dtype=self.dtype, device=self.device)  # normalized units
+        self.past_action = torch.zeros(a, dtype=self.dtype, device=self.device)
+        if seed is not None:
+            self.seed = int(seed)
+            self.generator.manual_seed(self.seed)
+
+    def to_env(self, u: torch.Tensor) -> torch.Tensor:
+        """Normalized ``[-1, 1]`` actions to env units."""
+        return self._centre + self._half * u
+
+    def to_normalized(self, action: torch.Tensor) -> torch.Tensor:
+        return (action - self._centre) / self._half
+
+    @property
+    def mean_actions(self) -> np.ndarray:
+        """The current mean action sequence ``[H, a]`` in env units."""
+        return self.to_env(self.mean).cpu().numpy()
+
+    # --------------------------------------------------------------- sampling
+    def sample_population(self, n: int | None = None) -> torch.Tensor:
+        """``n`` (default: population) filtered, clipped candidates ``[n, H, a]``, normalized.
+
+        ``u_h = clip(beta (mean_h + eps_h) + (1 - beta) u_{h-1})``, ``eps ~ N(0, sigma^2)``,
+        ``u_{-1}`` = the last executed action.
+        """
+        cfg = self.config
+        n = cfg.population if n is None else int(n)
+        eps = torch.randn(
+            n,
+            cfg.horizon,
+            self.action_dim,
+            generator=self.generator,
+            dtype=self.dtype,
+            device=self.device,
+        )
+        raw = (self.mean + cfg.sigma * eps).clamp_(-1.0, 1.0)
+        if cfg.beta == 1.0:
+            return raw
+        out = torch.empty_like(raw)
+        prev = self.past_action.expand(n, -1)
+        for h in range(cfg.horizon):
+            prev = cfg.beta * raw[:, h] + (1.0 - cfg.beta) * prev
+            out[:, h] = prev
+        return out.clamp_(-1.0, 1.0)
+
+    def rollout(
+        self, state: torch.Tensor, actions: torch.Tensor, dynamics: DynamicsFn
+    ) -> torch.Tensor:
+        """States ``[B, H+1, S]`` from ``state [S]`` under env-unit ``actions [B, H, a]``."""
+        b, h = actions.shape[:2]
+        s = state.reshape(1, -1).expand(b, -1)
+        states = [s]
+        for t in range(h):
+            s = dynamics(s, actions[:, t], t)
+            states.append(s)
+        return torch.stack(states, dim=1)
+
+    # --------------------------------------------------------------- planning
+    @torch.no_grad()
+    def plan(
+        self, state: np.ndarray | torch.Tensor, dynamics: DynamicsFn, cost: CostFn
+    ) -> np.ndarray:
+        """Optimize the action sequence from ``state``; return its first action (env units).
+
+        The mean is shifted one step afterwards (the last entry repeats), so the next call
+        starts from the rest of this plan.
+        """
+        cfg = self.config
+        s0 = torch.as_tensor(np.asarray(state), dtype=self.dtype, device=self.device).reshape(-1)
+        best = float("inf")
+        with single_thread():
+            for _ in range(cfg.iterations):
+                u = self.sample_population()
+                actions = self.to_env(u)
+                states = self.rollout(s0, actions, dynamics)
+                c = cost(states, actions).reshape(-1).to(self.dtype)
+                if c.shape[0] != u.shape[0]:
+                    raise ValueError(f"cost returned {c.shape[0]} values for {u.shape[0]} plans")
+                reward = torch.where(torch.isfinite(c), -c, torch.full_like(c, -torch.inf))
+                r_max = reward.max()
+                if not torch.isfinite(r_max):
+                    continue  # every rollout diverged: keep the current mean
+                w = torch.exp(cfg.gamma * (reward - r_max))
+                w = w / w.sum()
+                self.mean = torch.einsum("n,nha->ha", w, u)
+                best = min(best, float(-r_max))
+        first = self.mean[0].clone()
+        self.past_action = first
+        self.mean = torch.cat([self.mean[1:], self.mean[-1:]], dim=0)
+        self.last_info = {"best_cost": best}
+        return self.to_env(first).cpu().numpy().astype(np.float64)
