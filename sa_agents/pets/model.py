@@ -151,19 +151,28 @@ def wrap_angle(a: Tensor) -> Tensor:
 def situation_weights(groups: np.ndarray, normalize: bool = True) -> np.ndarray:
     """The paper's ``w(theta_i) = |R| / count(theta_i)`` for every sample.
 
-    ``groups`` is a situation id per sample (or any hashable label; rows of a 2-D array are
-    labels). ``|R|`` is the number of samples. With ``normalize`` the weights are divided by
-    their mean, which is the number of distinct situations K, so they average 1 and every
-    situation carries the same total weight ``|R| / K``; the learning rate then means the same
-    with and without weighting.
+    ``groups`` is a situation id per sample (or any label; rows of a 2-D array, e.g. symbol
+    vectors, are labels). ``|R|`` is the number of labelled samples. A negative integer id
+    means "no situation yet" (the identifier's warm-up, each episode's first step): those
+    rows are not a situation and get weight 1 (after normalization), since treating them
+    as one tiny, very heavy "situation" was measured to hurt (examples/symbol_nll.py).
+    With ``normalize`` the labelled weights are divided by their mean (the number of
+    distinct situations K), so every weight averages 1, every situation carries the same
+    total weight, and the learning rate means the same with and without weighting.
     """
     g = np.asarray(groups)
-    if g.ndim == 2:
-        _, inv, counts = np.unique(g, axis=0, return_inverse=True, return_counts=True)
-    else:
-        _, inv, counts = np.unique(g, return_inverse=True, return_counts=True)
-    w = len(g) / counts[inv.reshape(-1)].astype(np.float64)
-    return w / w.mean() if normalize else w
+    labelled = np.ones(len(g), dtype=bool)
+    if g.ndim == 1 and np.issubdtype(g.dtype, np.integer):
+        labelled = g >= 0
+    w = np.ones(len(g), dtype=np.float64)
+    gl = g[labelled]
+    if len(gl) == 0:
+        return w
+    axis = 0 if gl.ndim == 2 else None
+    _, inv, counts = np.unique(gl, axis=axis, return_inverse=True, return_counts=True)
+    wl = len(gl) / counts[inv.reshape(-1)].astype(np.float64)
+    w[labelled] = wl / wl.mean() if normalize else wl
+    return w
 
 
 class _Features:

@@ -57,6 +57,8 @@ def test_situation_weights_formula():
     w = situation_weights(ids)
     assert w.mean() == pytest.approx(1.0)
     assert w[:8].sum() == pytest.approx(w[8:].sum())  # every situation weighs the same in total
+    with_unknown = situation_weights(np.array([-1, -1, 0, 0, 0, 1]))
+    assert np.allclose(with_unknown, [1, 1, 2 / 3, 2 / 3, 2 / 3, 2])  # -1: not a situation
     rows = np.array([[0.1, 2.0]] * 3 + [[0.5, 1.0]])
     assert np.allclose(situation_weights(rows, normalize=False), [4 / 3] * 3 + [4])
 

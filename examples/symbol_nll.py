@@ -1,0 +1,256 @@
+"""Does the situation symbol make the dynamics model better? Held-out one-step NLL and MSE.
+
+For each env whose hidden condition switches (default: ``sa_envs/QuadX-GatesWind-E3-v0`` and
+``sa_envs/UGV-Terrain-D4-v0``) and each seed:
+
+1. collect a training stream (env seeds from ``1000 * seed``) and a held-out test stream (a
+   different range of env seeds, so different episodes, switch times and terrain) with an
+   exploratory policy: for the quadrotor an attitude/altitude hold around hover thrust with
+   piecewise-constant random attitude set-points and noise (uniform random rates crash the
+   drone within ~60 steps); for the ground robot piecewise-constant random (v, omega);
+2. annotate both streams in order with the situation identifier (paper defaults for the
+   platform): training mode on the training stream, then frozen (test phase) on the test
+   stream; row t gets the symbol the identifier had before transition t (causal);
+3. train the same ensemble on the same training rows with four input sets:
+   - ``no symbol`` (PETS; PE-RPY for the ground robot), unweighted;
+   - ``SA symbol`` (the identifier's 1-D log-MGF symbol, situation-weighted loss: SA-PETS);
+   - ``SA symbol, unweighted`` (isolates the symbol from the weighting);
+   - ``oracle`` (one-hot of the true ``info["latent"]``, weighted by it): an upper bound
+     showing how much the identifier leaves on the table;
+4. score on the test stream: Gaussian NLL of the ensemble mixture per target dim (physical
+   units; lower is better) and MSE of the ensemble mean normalized by each target's
+   training variance (1.0 = predicting the training mean).
+
+Prints a markdown table (mean +- std over seeds) and writes JSON rows
+``{method, env, seed, metric, value}`` plus the table to ``--out``.
+
+    python examples/symbol_nll.py                 # CPU default, ~10-15 min on 2 cores
+    python examples/symbol_nll.py --seeds 0 --train-steps 1500 --test-steps 600   # quick look
+
+Default model: the 3x200 "mlp" ensemble for both platforms (``--quad-arch resmlp
+--quad-hidden 1024`` is the paper's quadrotor network; GPU-sized).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from sa_agents.pets.buffer import TransitionDataset, annotate_situations, collect
+from sa_agents.pets.model import DynamicsModel, ModelSpec
+from sa_agents.situation import SituationIdentifier, TransitionFeaturizer
+from sa_agents.situation.metrics import normalized_mutual_information
+from sa_agents.wrappers import paper_defaults
+from sa_envs.core.state import GROUND_STATE_LAYOUT, QUADX_STATE_LAYOUT
+
+ENVS = ("sa_envs/QuadX-GatesWind-E3-v0", "sa_envs/UGV-Terrain-D4-v0")
+HOVER_THRUST = 0.31
+METHODS = ("no symbol", "SA symbol", "SA symbol, unweighted", "oracle (true latent)")
+
+
+class QuadExplorer:
+    """Attitude + altitude hold around hover with random, piecewise-constant set-points."""
+
+    def __init__(self) -> None:
+        self.left, self.target = 0, np.zeros(3)
+
+    def reset(self) -> None:
+        self.left = 0
+
+    def __call__(self, obs: np.ndarray, info: dict, rng: np.random.Generator) -> np.ndarray:
+        wx, wy, wz, roll, pitch, _yaw, _vx, _vy, vz, _x, _y, z = info["state"]
+        if self.left <= 0:  # new (roll, pitch, altitude) set-point
+            self.target = np.array([*rng.uniform(-0.15, 0.15, 2), rng.uniform(0.7, 2.0)])
+            self.left = int(rng.integers(10, 40))
+        self.left -= 1
+        r_t, p_t, z_t = self.target
+        rates = np.array([2.0 * (r_t - roll) - 0.3 * wx, 2.0 * (p_t - pitch) - 0.3 * wy, -0.5 * wz])
+        thrust = HOVER_THRUST + 0.1 * (z_t - z) - 0.1 * vz
+        return np.r_[rates + rng.normal(0, 0.5, 3), thrust + rng.normal(0, 0.03)]
+
+
+class GroundExplorer:
+    """Piecewise-constant random (v, omega), mostly forward, held 5-30 steps."""
+
+    def __init__(self) -> None:
+        self.left, self.cmd = 0, np.zeros(2)
+
+    def reset(self) -> None:
+        self.left = 0
+
+    def __call__(self, obs: np.ndarray, info: dict, rng: np.random.Generator) -> np.ndarray:
+        if self.left <= 0:
+            v = rng.uniform(0.2, 1.0) if rng.random() < 0.85 else rng.uniform(-1.0, 0.0)
+            self.cmd = np.array([v, rng.uniform(-np.pi / 2, np.pi / 2)])
+            self.left = int(rng.integers(5, 30))
+        self.left -= 1
+        return self.cmd.copy()
+
+
+def platform(env_id: str, args: argparse.Namespace):
+    """(layout, explorer, base spec, max episode steps) for an env id."""
+    if "QuadX" in env_id:
+        spec = ModelSpec.quadx_sa(arch=args.quad_arch, hidden=args.quad_hidden)
+        return QUADX_STATE_LAYOUT, QuadExplorer, spec, 400
+    return GROUND_STATE_LAYOUT, GroundExplorer, ModelSpec.ground_sa(), 200
+
+
+def gather(env_id: str, steps: int, seed: int, explorer, max_steps: int) -> TransitionDataset:
+    """One stream of episodes (env seeds ``seed``, ``seed + 1``, ...) under a fresh explorer."""
+    return collect(env_id, steps, policy=explorer(), seed=seed, max_episode_steps=max_steps)
+
+
+def one_hot(latents: np.ndarray, k: int) -> np.ndarray:
+    out = np.zeros((len(latents), k))
+    out[np.arange(len(latents)), latents] = 1.0
+    return out
+
+
+def run_env_seed(env_id: str, seed: int, args: argparse.Namespace) -> tuple[list[dict], dict]:
+    layout, explorer, base, max_steps = platform(env_id, args)
+    t0 = time.time()
+    train = gather(env_id, args.train_steps, 1000 * seed, explorer, max_steps)
+    test = gather(env_id, args.test_steps, 1000 * seed + 500, explorer, max_steps)
+    t_collect = time.time() - t0
+    feat = TransitionFeaturizer(layout, train.action_dim)
+    ident = SituationIdentifier(feat.dim, **{**paper_defaults(env_id), **args.identifier})
+    train, ident = annotate_situations(train, layout, ident)
+    ident.set_training(False)
+    test, _ = annotate_situations(test, layout, ident)
+    k_lat = int(max(train.latents.max(), test.latents.max())) + 1
+    info = {
+        "env": env_id,
+        "seed": seed,
+        "train_rows": len(train),
+        "test_rows": len(test),
+        "train_episodes": int(train.episodes.max()) + 1,
+        "situations": len(ident.library),
+        "nmi_train": normalized_mutual_information(train.situation_ids, train.latents),
+        "nmi_test": normalized_mutual_information(test.situation_ids, test.latents),
+        "no_situation_fraction_test": float(np.mean(test.situation_ids < 0)),
+        "latent_counts_train": np.bincount(train.latents, minlength=k_lat).tolist(),
+        "collect_s": round(t_collect, 1),
+    }
+    print(
+        f"  {env_id} seed {seed}: {len(train)}+{len(test)} rows in {t_collect:.0f}s, "
+        f"{info['situations']} situations, NMI(ids, latent) train {info['nmi_train']:.2f} / "
+        f"test {info['nmi_test']:.2f}, latent counts {info['latent_counts_train']}",
+        flush=True,
+    )
+    common = {"max_epochs": args.max_epochs, "patience": args.patience}
+    variants = {
+        "no symbol": (base.without_symbol(), None, None, None, None, False),
+        "SA symbol": (base, train.symbols, train.situation_ids, test.symbols, 1, True),
+        "SA symbol, unweighted": (base, train.symbols, train.situation_ids, test.symbols, 1, False),
+        "oracle (true latent)": (
+            base,
+            one_hot(train.latents, k_lat),
+            train.latents,
+            one_hot(test.latents, k_lat),
+            k_lat,
+            True,
+        ),
+    }
+    rows = []
+    for method, (spec, sym_tr, ids, sym_te, k, weighted) in variants.items():
+        if method not in args.methods:
+            continue
+        spec = spec.__class__(**{**spec.to_dict(), **common, "weight_by_situation": weighted})
+        model = DynamicsModel(
+            spec, layout, train.action_dim, symbol_dim=k or 1, seed=seed, device=args.device
+        )
+        t0 = time.time()
+        hist = model.fit(train.states, train.actions, train.next_states, sym_tr, ids)
+        res = model.evaluate(test.states, test.actions, test.next_states, sym_te)
+        dt = time.time() - t0
+        print(
+            f"    {method:24s} NLL {res['nll']:8.3f}  MSE/var {res['mse_normalized']:.4f}  "
+            f"({hist['epochs']} epochs, best {hist['best_epoch']}, {dt:.0f}s)",
+            flush=True,
+        )
+        per_dim = {f"nll[{k}]": v for k, v in res["nll_per_dim"].items()}
+        per_dim.update({f"mse[{k}]": v for k, v in res["mse_per_dim"].items()})
+        for metric, value in {**res, **per_dim}.items():
+            if isinstance(value, dict) or metric == "n":
+                continue
+            rows.append(
+                {
+                    "method": method,
+                    "env": env_id,
+                    "seed": seed,
+                    "metric": metric,
+                    "value": value,
+                }
+            )
+        rows.append(
+            {
+                "method": method,
+                "env": env_id,
+                "seed": seed,
+                "metric": "epochs",
+                "value": hist["epochs"],
+            }
+        )
+    return rows, info
+
+
+def table(rows: list[dict], envs: list[str], methods: list[str]) -> str:
+    lines = [
+        "| env | model | test NLL per dim (lower better) | test MSE / var (lower better) |",
+        "|---|---|---|---|",
+    ]
+    for env in envs:
+        for m in methods:
+            cells = []
+            for metric, fmt in (("nll", "{:.3f} ± {:.3f}"), ("mse_normalized", "{:.4f} ± {:.4f}")):
+                v = [
+                    r["value"]
+                    for r in rows
+                    if r["env"] == env and r["method"] == m and r["metric"] == metric
+                ]
+                cells.append(fmt.format(np.mean(v), np.std(v)) if v else "-")
+            lines.append(f"| `{env.split('/')[-1]}` | {m} | {cells[0]} | {cells[1]} |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--envs", nargs="+", default=list(ENVS))
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--train-steps", type=int, default=3000)
+    p.add_argument("--test-steps", type=int, default=1000)
+    p.add_argument("--max-epochs", type=int, default=120)
+    p.add_argument("--patience", type=int, default=16)
+    p.add_argument("--quad-arch", default="mlp", choices=["mlp", "resmlp"])
+    p.add_argument("--quad-hidden", type=int, default=200)
+    p.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
+    p.add_argument("--tau", type=float, help="override the paper's tau for both platforms")
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--out", default="results/symbol_nll.json")
+    args = p.parse_args()
+    args.identifier = {} if args.tau is None else {"tau": args.tau}
+    t0 = time.time()
+    rows, infos = [], []
+    for env_id in args.envs:
+        for seed in args.seeds:
+            r, info = run_env_seed(env_id, seed, args)
+            rows += r
+            infos.append(info)
+    md = table(rows, args.envs, args.methods)
+    print()
+    print(md)
+    print(f"\n{len(args.seeds)} seeds, {time.time() - t0:.0f}s total")
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(
+        json.dumps({"args": vars(args), "rows": rows, "data": infos, "table": md}, indent=1)
+    )
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
