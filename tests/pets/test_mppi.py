@@ -162,3 +162,26 @@ def test_gates_cost_is_continuous_through_a_gate():
     crashed = s.clone()
     crashed[:, 1, 11] = 0.0
     assert (cost(crashed, torch.zeros(3, 1, 4)) > c + 99).all()
+
+
+class _Unwrapped:
+    """Just the attributes ``task_cost`` reads from an env (no simulation needed)."""
+
+    def __init__(self, **attrs):
+        self.__dict__.update(attrs)
+        self.unwrapped = self
+
+
+def test_task_cost_picks_the_platforms_cost():
+    from sa_agents.pets.costs import task_cost
+    from sa_envs.core.state import GROUND_STATE_LAYOUT, QUADX_STATE_LAYOUT
+
+    gates = [np.array([1.0, 0.0, 1.0]), np.array([2.0, 1.0, 1.5])]
+    quad = _Unwrapped(targets=gates, goal_reach_distance=0.3, state_layout=QUADX_STATE_LAYOUT)
+    c = task_cost(quad, {})
+    assert isinstance(c, GatesCost) and c.reach_distance == 0.3 and len(c.gates) == 2
+    ugv = _Unwrapped(obstacles=np.array([[1.0, 1.0, 0.3]]), state_layout=GROUND_STATE_LAYOUT)
+    c = task_cost(ugv, {"goal": np.array([4.0, 0.0])}, rho=2.0)
+    assert isinstance(c, GoalCost) and c.rho == 2.0 and len(c.obstacles) == 1
+    with pytest.raises(ValueError, match="no task cost"):
+        task_cost(_Unwrapped(state_layout=GROUND_STATE_LAYOUT), {})

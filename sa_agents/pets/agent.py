@@ -1,0 +1,474 @@
+"""SA-PETS: a situation-conditioned ensemble planned with MPPI, on any ``sa_envs`` env.
+
+Active mode (the paper's Algorithm 1, :meth:`SAPETSAgent.train`): at the start of every
+episode the ensemble is retrained on the whole replay buffer (the first episode, with an
+empty buffer, acts at random to explore); during the episode MPPI plans from the current
+state with the current situation symbol held constant over the horizon, the first action is
+executed, and ``(s, theta, a, s')`` is recorded while the situation identifier runs and grows
+its library. Test phase (:meth:`SAPETSAgent.evaluate`): library frozen (closest situation
+used), no retraining, nothing recorded.
+
+Passive mode (:meth:`SAPETSAgent.train_passive`): a :class:`TransitionDataset` is fed in order
+through the identifier (:func:`~sa_agents.pets.buffer.annotate_situations`) to label every
+transition with its situation, added to the buffer, and the model is trained. Passive then
+active (hybrid) works: the first active episode then already plans.
+
+Situations: with a plain env the agent runs its own :class:`SituationIdentifier` on
+:class:`TransitionFeaturizer` vectors of ``info["state"]``; with an env wrapped by
+:class:`~sa_agents.SituationObservationWrapper` it uses the wrapper's identifier and reads
+``info["situation"]`` (so the identifier is stepped exactly once per env step either way).
+The symbol recorded with a transition is the one the agent *had when it acted*, as in
+:mod:`sa_agents.pets.buffer`.
+"""
+
+from __future__ import annotations
+
+import csv
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from sa_agents.pets.buffer import TransitionDataset, annotate_situations, read_dataset
+from sa_agents.pets.costs import task_cost
+from sa_agents.pets.dynamics import EnsembleDynamics
+from sa_agents.pets.model import DynamicsModel, ModelSpec
+from sa_agents.pets.mppi import MPPI, MPPIConfig, preset
+from sa_agents.situation import SituationIdentifier, TransitionFeaturizer
+from sa_agents.situation.library import load_npz_checked, save_npz_atomic
+from sa_agents.wrappers import SituationObservationWrapper, paper_defaults
+from sa_envs.core.state import QUADX_STATE_LAYOUT
+
+FORMAT = "sa_agents.sapets_agent"
+VERSION = 1
+
+#: Columns of the per-episode metrics CSV.
+METRIC_FIELDS = (
+    "episode",
+    "phase",
+    "return",
+    "success",
+    "steps",
+    "situations",
+    "train_loss",
+    "val_loss",
+    "fit_epochs",
+    "plan_ms",
+    "wall_s",
+)
+
+
+def platform_of(env: gym.Env) -> str:
+    """``"quadrotor"`` for the PyFlyt state layout, else ``"ground"`` (UGV and boat)."""
+    return "quadrotor" if env.unwrapped.state_layout == QUADX_STATE_LAYOUT else "ground"
+
+
+def default_spec(env: gym.Env) -> ModelSpec:
+    """The paper's SA model for the env's platform (3x200 MLP ground, 1024 resmlp quadrotor)."""
+    return ModelSpec.quadx_sa() if platform_of(env) == "quadrotor" else ModelSpec.ground_sa()
+
+
+@dataclass
+class AgentConfig:
+    """Everything needed to rebuild an agent (saved with it).
+
+    ``planner`` may be a preset name ("paper", "cpu"), resolved for the env's platform.
+    ``identifier``: :class:`SituationIdentifier` keyword arguments (default: the paper's for
+    the env ID). ``cost``: keyword arguments of the task cost (:func:`task_cost`).
+    ``sample``: draw rollout states from each member's Gaussian (PETS) or use its mean.
+    ``val_fraction``: held out for early stopping at every retraining.
+    """
+
+    model: ModelSpec | None = None
+    planner: MPPIConfig | str = "cpu"
+    identifier: dict | None = None
+    cost: dict = field(default_factory=dict)
+    sample: bool = True
+    val_fraction: float = 0.1
+    seed: int = 0
+
+
+class _Situation:
+    """The current situation: own identifier stepped here, or the wrapper's ``info``."""
+
+    def __init__(self, identifier: SituationIdentifier, featurizer, external: bool):
+        self.identifier = identifier
+        self.featurizer = featurizer
+        self.external = external
+        self.none = identifier.symbol_of(-1)
+        self.symbol, self.id = self.none.copy(), -1
+
+    def reset(self) -> None:
+        """Episode start. The wrapper closes its run in its own ``reset``."""
+        if not self.external:
+            self.identifier.end_run()
+        self.symbol, self.id = self.none.copy(), -1
+
+    def update(self, s: np.ndarray, a: np.ndarray, s2: np.ndarray, info: dict) -> None:
+        if self.external:
+            sit = info["situation"]
+            self.symbol, self.id = np.asarray(sit["symbol"], dtype=np.float64), int(sit["id"])
+        else:
+            res = self.identifier.step(self.featurizer(s, a, s2))
+            self.symbol, self.id = res.symbol, res.id
+
+
+class SAPETSAgent:
+    """Situationally-aware PETS for any ``sa_envs`` env (optionally already wrapped).
+
+    Args:
+        env: a ``sa_envs`` env (``info["state"]``, ``unwrapped.state_layout``), plain or wrapped
+            by :class:`SituationObservationWrapper` (its identifier is then used).
+        config: :class:`AgentConfig`; default: the platform's paper model and the "cpu" planner.
+        identifier: an existing identifier (e.g. a loaded library); default: new, or the wrapper's.
+        device: torch device of the model and the planner.
+        metrics_csv: per-episode metrics are appended to this CSV when given.
+        progress: tqdm bars for episodes (and model fits).
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        config: AgentConfig | None = None,
+        identifier: SituationIdentifier | None = None,
+        device: str | torch.device = "cpu",
+        metrics_csv: str | Path | None = None,
+        progress: bool = False,
+    ):
+        self.env = env
+        self.config = cfg = config or AgentConfig()
+        self.device = torch.device(device)
+        self.metrics_csv = Path(metrics_csv) if metrics_csv is not None else None
+        self.progress = bool(progress)
+        u = env.unwrapped
+        self.layout = getattr(u, "state_layout", None)
+        if self.layout is None:
+            raise ValueError("SAPETSAgent needs an env with unwrapped.state_layout (sa_envs)")
+        space = env.action_space
+        if not isinstance(space, gym.spaces.Box):
+            raise TypeError(f"SAPETSAgent needs a Box action space, got {space}")
+        self.action_low = np.asarray(space.low, dtype=np.float64).reshape(-1)
+        self.action_high = np.asarray(space.high, dtype=np.float64).reshape(-1)
+        self.action_dim = self.action_low.size
+        self.platform = platform_of(env)
+
+        featurizer = TransitionFeaturizer(self.layout, self.action_dim)
+        wrapped = _find_wrapper(env)
+        if wrapped is not None:
+            if identifier is not None and identifier is not wrapped.identifier:
+                raise ValueError("the env's wrapper has its own identifier; do not pass another")
+            identifier = wrapped.identifier
+        elif identifier is None:
+            kwargs = cfg.identifier
+            if kwargs is None:
+                kwargs = paper_defaults(env.spec.id) if env.spec is not None else {}
+            identifier = SituationIdentifier(featurizer.dim, **kwargs)
+        if identifier.dim != featurizer.dim:
+            raise ValueError(f"identifier has dim {identifier.dim}, env needs {featurizer.dim}")
+        self.identifier = identifier
+        self.situation = _Situation(identifier, featurizer, external=wrapped is not None)
+
+        if cfg.model is None:
+            cfg.model = default_spec(env)
+        if isinstance(cfg.planner, str):
+            cfg.planner = preset(cfg.planner, self.platform)
+        self.model = DynamicsModel(
+            cfg.model,
+            self.layout,
+            self.action_dim,
+            symbol_dim=identifier.symbol_dim,
+            seed=cfg.seed,
+            device=self.device,
+        )
+        self.planner = MPPI(
+            self.action_low, self.action_high, cfg.planner, seed=cfg.seed, device=self.device
+        )
+        self.buffer = TransitionDataset(self.layout.size, self.action_dim, identifier.symbol_dim)
+        self.rng = np.random.default_rng(cfg.seed)
+        self.episode = 0
+        self.history: list[dict] = []
+
+    # ------------------------------------------------------------------ acting
+    @property
+    def symbol(self) -> np.ndarray:
+        """The current situation symbol (zeros before any situation exists)."""
+        return self.situation.symbol
+
+    def act(self, state: np.ndarray, info: dict) -> np.ndarray:
+        """One MPPI plan from ``state`` toward the task in ``info``; random before any fit."""
+        if not self.model.fitted:
+            return self.rng.uniform(self.action_low, self.action_high)
+        dyn = EnsembleDynamics(
+            self.model,
+            self.config.model.members,
+            symbol=self.symbol if self.config.model.uses_symbol else None,
+            sample=self.config.sample,
+            generator=self.planner.generator,
+            device=self.device,
+        )
+        cost = task_cost(self.env, info, **self.config.cost)
+        return self.planner.plan(np.asarray(state, dtype=np.float64), dyn, cost)
+
+    # ---------------------------------------------------------------- training
+    def train_model(self) -> dict:
+        """Fit the ensemble on the whole buffer (situation-weighted NLL when it reads symbols)."""
+        b = self.buffer
+        uses = self.config.model.uses_symbol
+        return self.model.fit(
+            b.states,
+            b.actions,
+            b.next_states,
+            symbols=b.symbols if uses else None,
+            situation_ids=b.situation_ids if uses else None,
+            val_fraction=self.config.val_fraction,
+            progress=self.progress,
+        )
+
+    def run_episode(
+        self, train: bool = True, seed: int | None = None, max_steps: int | None = None
+    ) -> dict:
+        """One episode; ``train``: retrain first, grow the library, record transitions."""
+        t0 = time.perf_counter()
+        fit: dict = {}
+        if train and len(self.buffer) >= 2:
+            fit = self.train_model()
+        self.identifier.set_training(train)
+        obs, info = self.env.reset(seed=seed)
+        self.situation.reset()
+        self.planner.reset()
+        ret, steps, plan_s, success = 0.0, 0, 0.0, False
+        while max_steps is None or steps < max_steps:
+            s = np.asarray(info["state"], dtype=np.float64)
+            tp = time.perf_counter()
+            a = np.clip(self.act(s, info), self.action_low, self.action_high)
+            plan_s += time.perf_counter() - tp
+            obs, r, terminated, truncated, info = self.env.step(a.astype(np.float32))
+            s2 = np.asarray(info["state"], dtype=np.float64)
+            if train:
+                self.buffer.add(
+                    s, a, s2, self.symbol, self.situation.id,
+                    int(info.get("latent", -1)), self.episode,
+                )  # fmt: skip
+            self.situation.update(s, a, s2, info)
+            ret += float(r)
+            steps += 1
+            success = bool(info.get("success", info.get("env_complete", False)))
+            if terminated or truncated:
+                break
+        row = {
+            "episode": self.episode,
+            "phase": "train" if train else "test",
+            "return": ret,
+            "success": int(success),
+            "steps": steps,
+            "situations": len(self.identifier.library),
+            "train_loss": fit["train_loss"][-1] if fit else float("nan"),
+            "val_loss": fit.get("best_val_loss", float("nan")),
+            "fit_epochs": fit.get("epochs", 0),
+            "plan_ms": 1e3 * plan_s / max(steps, 1),
+            "wall_s": time.perf_counter() - t0,
+        }
+        self.episode += 1
+        self._log(row)
+        return row
+
+    def train(self, episodes: int, seed: int = 0, max_steps: int | None = None) -> list[dict]:
+        """Active mode: ``episodes`` episodes of Algorithm 1 (env reset seeds ``seed + i``)."""
+        return self._episodes(episodes, True, seed, max_steps)
+
+    def evaluate(
+        self, episodes: int, seed: int = 10_000, max_steps: int | None = None
+    ) -> list[dict]:
+        """Test phase: library frozen, no retraining, nothing recorded."""
+        was = self.identifier.training
+        try:
+            return self._episodes(episodes, False, seed, max_steps)
+        finally:
+            self.identifier.set_training(was)
+
+    def _episodes(self, n: int, train: bool, seed: int, max_steps: int | None) -> list[dict]:
+        from tqdm.auto import tqdm
+
+        rows = []
+        bar = tqdm(range(n), desc="train" if train else "test", disable=not self.progress)
+        for i in bar:
+            row = self.run_episode(train, seed + i, max_steps)
+            rows.append(row)
+            bar.set_postfix(ret=f"{row['return']:.2f}", ok=row["success"], sit=row["situations"])
+        return rows
+
+    def train_passive(
+        self, dataset: TransitionDataset | str | Path, fit: bool = True
+    ) -> TransitionDataset:
+        """Passive mode: annotate ``dataset`` in order with the identifier, add it, train.
+
+        Returns the annotated copy. The identifier must be in training mode to grow its
+        library (it is switched on here, as in the active loop).
+        """
+        ds = read_dataset(dataset) if isinstance(dataset, (str, Path)) else dataset
+        if (ds.state_dim, ds.action_dim) != (self.layout.size, self.action_dim):
+            raise ValueError(
+                f"dataset has state/action dims {(ds.state_dim, ds.action_dim)}, the env "
+                f"{(self.layout.size, self.action_dim)}"
+            )
+        self.identifier.set_training(True)
+        annotated, _ = annotate_situations(ds, self.layout, identifier=self.identifier)
+        arrays = dict(annotated.arrays())
+        arrays["episodes"] = arrays["episodes"] + self.episode  # keep episodes distinct
+        self.buffer.extend(TransitionDataset.from_arrays(arrays))
+        self.episode = int(self.buffer.episodes.max()) + 1 if len(self.buffer) else self.episode
+        if fit:
+            hist = self.train_model()
+            self._log({"episode": self.episode - 1, "phase": "passive",
+                       "train_loss": hist["train_loss"][-1], "val_loss": hist["best_val_loss"],
+                       "fit_epochs": hist["epochs"], "situations": len(self.identifier.library),
+                       "steps": len(ds)})  # fmt: skip
+        return annotated
+
+    def _log(self, row: dict) -> None:
+        row = {k: row.get(k, "") for k in METRIC_FIELDS}
+        self.history.append(row)
+        if self.metrics_csv is None:
+            return
+        self.metrics_csv.parent.mkdir(parents=True, exist_ok=True)
+        new = not self.metrics_csv.exists() or self.metrics_csv.stat().st_size == 0
+        with self.metrics_csv.open("a", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=METRIC_FIELDS)
+            if new:
+                w.writeheader()
+            w.writerow(row)
+
+    # ------------------------------------------------------------- persistence
+    def save(self, path: str | Path) -> Path:
+        """One ``.npz`` (atomic): model weights and normalizers, situation library, replay
+        buffer, planner warm start and RNG states, config. The identifier's current run (its
+        changepoint window) is not kept: save between episodes."""
+        cfg = self.config
+        sd = self.model.state_dict()
+        arrays: dict[str, np.ndarray] = {}
+        for group in ("weights", "normalizers"):
+            for k, v in sd[group].items():
+                arrays[f"model/{group}/{k}"] = v.numpy()
+        model_meta = {k: v for k, v in sd.items() if k not in ("weights", "normalizers")}
+        for k, v in self.buffer.arrays().items():
+            arrays[f"buffer/{k}"] = v
+        arrays["planner/mean"] = self.planner.mean.cpu().numpy()
+        arrays["planner/past_action"] = self.planner.past_action.cpu().numpy()
+        arrays["planner/generator"] = self.planner.generator.get_state().numpy()
+        arrays["situation/symbol"] = np.asarray(self.situation.symbol)
+        ident = self.identifier
+        has_library = ident.prior is not None
+        if has_library:
+            with tempfile.TemporaryDirectory() as tmp:
+                p = ident.save(Path(tmp) / "identifier.npz")
+                arrays["identifier"] = np.frombuffer(p.read_bytes(), dtype=np.uint8)
+        header = {
+            "format": FORMAT,
+            "version": VERSION,
+            "config": {
+                "model": cfg.model.to_dict(),
+                "planner": cfg.planner.to_dict(),
+                "identifier": cfg.identifier,
+                "cost": cfg.cost,
+                "sample": cfg.sample,
+                "val_fraction": cfg.val_fraction,
+                "seed": cfg.seed,
+            },
+            "model": model_meta,
+            "identifier": {
+                "saved": has_library,
+                "dim": ident.dim,
+                "config": ident.config,
+                "symbol": ident.encoder.config(),
+                "training": ident.training,
+            },
+            "situation_id": self.situation.id,
+            "episode": self.episode,
+            "rng": self.rng.bit_generator.state,
+            "env_id": self.env.spec.id if self.env.spec is not None else None,
+        }
+        return save_npz_atomic(path, header, arrays)
+
+    @classmethod
+    def load(
+        cls,
+        path: str | Path,
+        env: gym.Env,
+        device: str | torch.device = "cpu",
+        metrics_csv: str | Path | None = None,
+        progress: bool = False,
+    ) -> SAPETSAgent:
+        """Rebuild a saved agent on ``env``; ``ValueError`` if the file is wrong or corrupt."""
+        header, arrays = load_npz_checked(path, FORMAT, VERSION)
+        try:
+            c = header["config"]
+            config = AgentConfig(
+                model=ModelSpec.from_dict(c["model"]),
+                planner=MPPIConfig.from_dict(c["planner"]),
+                identifier=c["identifier"],
+                cost=dict(c["cost"]),
+                sample=bool(c["sample"]),
+                val_fraction=float(c["val_fraction"]),
+                seed=int(c["seed"]),
+            )
+            identifier = _load_identifier(header["identifier"], arrays)
+            if _find_wrapper(env) is not None:
+                raise ValueError("load on a plain env: the saved identifier replaces the wrapper's")
+            agent = cls(env, config, identifier, device, metrics_csv, progress)
+            sd = dict(header["model"])
+            for group in ("weights", "normalizers"):
+                prefix = f"model/{group}/"
+                sd[group] = {
+                    k[len(prefix) :]: torch.from_numpy(v.copy())
+                    for k, v in arrays.items()
+                    if k.startswith(prefix)
+                }
+            agent.model = DynamicsModel.from_state_dict(sd, agent.layout, device=agent.device)
+            buf = {k[len("buffer/") :]: v for k, v in arrays.items() if k.startswith("buffer/")}
+            agent.buffer = TransitionDataset.from_arrays(buf)
+            if agent.buffer.symbol_dim != identifier.symbol_dim:
+                raise ValueError("saved buffer and identifier disagree on the symbol size")
+            p = agent.planner
+            p.mean = torch.as_tensor(arrays["planner/mean"], device=p.device, dtype=p.dtype)
+            p.past_action = torch.as_tensor(
+                arrays["planner/past_action"], device=p.device, dtype=p.dtype
+            )
+            p.generator.set_state(torch.from_numpy(arrays["planner/generator"].copy()))
+            agent.situation.symbol = np.asarray(arrays["situation/symbol"], dtype=np.float64)
+            agent.situation.id = int(header["situation_id"])
+            agent.episode = int(header["episode"])
+            agent.rng.bit_generator.state = header["rng"]
+        except (KeyError, TypeError, RuntimeError) as e:
+            raise ValueError(f"{path} is not a valid SA-PETS agent file: {e!r}") from e
+        return agent
+
+
+def _find_wrapper(env: gym.Env) -> SituationObservationWrapper | None:
+    e = env
+    while isinstance(e, gym.Wrapper):
+        if isinstance(e, SituationObservationWrapper):
+            return e
+        e = e.env
+    return None
+
+
+def _load_identifier(meta: dict, arrays: dict[str, np.ndarray]) -> SituationIdentifier:
+    """The saved library, or (saved during warm-up, before a prior existed) a fresh one."""
+    if meta["saved"]:
+        with tempfile.TemporaryDirectory() as tmp:
+            p = Path(tmp) / "identifier.npz"
+            p.write_bytes(arrays["identifier"].tobytes())
+            return SituationIdentifier.load(p, training=bool(meta["training"]))
+    sym = dict(meta["symbol"])
+    encoding = sym.pop("encoding")
+    return SituationIdentifier(
+        int(meta["dim"]),
+        training=bool(meta["training"]),
+        symbol=encoding,
+        symbol_kwargs=sym,
+        **meta["config"],
+    )
