@@ -49,8 +49,10 @@ def exploratory_policy(env: gym.Env, rng: np.random.Generator, hold: int = 10):
     return act
 
 
-def measure(env_id: str, steps: int, seed: int) -> dict:
-    env = SituationObservationWrapper(gym.make(env_id), **paper_defaults(env_id))
+def measure(env_id: str, steps: int, seed: int, detector: str = "joint") -> dict:
+    env = SituationObservationWrapper(
+        gym.make(env_id), detector=detector, **paper_defaults(env_id)
+    )
     rng = np.random.default_rng(seed)
     act = exploratory_policy(env, rng)
     env.reset(seed=seed)
@@ -81,6 +83,7 @@ def measure(env_id: str, steps: int, seed: int) -> dict:
     )
     return {
         "env": env_id,
+        "detector": detector,
         "steps": steps,
         "true_switches": len(true_cps),
         "detected": len(located),
@@ -98,16 +101,22 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=3000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--ids", default=",".join(sa_envs.ENV_IDS))
+    ap.add_argument("--detectors", default="joint,conditional")
     ap.add_argument("--json", default=None, help="also write the rows to this JSON file")
     args = ap.parse_args()
-    rows = [measure(env_id, args.steps, args.seed) for env_id in args.ids.split(",")]
-    print("| env | true switches | detected | precision | recall | F1 (+-10) | median lag | "
-          "situations | NMI |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    rows = [
+        measure(env_id, args.steps, args.seed, det)
+        for env_id in args.ids.split(",")
+        for det in args.detectors.split(",")
+    ]
+    print("| env | detector | true switches | detected | precision | recall | F1 (+-10) | "
+          "median lag | situations | NMI |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         lag = "-" if r["median_lag"] is None else f"{r['median_lag']:.0f}"
-        print(f"| `{r['env']}` | {r['true_switches']} | {r['detected']} | {r['precision']:.2f} | "
-              f"{r['recall']:.2f} | {r['f1']:.2f} | {lag} | {r['situations']} | {r['nmi']:.2f} |")
+        print(f"| `{r['env']}` | {r['detector']} | {r['true_switches']} | {r['detected']} | "
+              f"{r['precision']:.2f} | {r['recall']:.2f} | {r['f1']:.2f} | {lag} | "
+              f"{r['situations']} | {r['nmi']:.2f} |")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rows, f, indent=2)

@@ -84,6 +84,8 @@ class SituationObservationWrapper(gym.Wrapper):
             dim = getattr(featurizer, "dim", None)
             if dim is None:
                 raise ValueError("pass an identifier, or a featurizer with a .dim attribute")
+            if identifier_kwargs.get("detector") == "conditional":
+                identifier_kwargs.setdefault("n_inputs", getattr(featurizer, "input_dim", None))
             identifier = SituationIdentifier(int(dim), **identifier_kwargs)
         elif identifier_kwargs:
             raise TypeError(f"identifier given, so these are not used: {sorted(identifier_kwargs)}")

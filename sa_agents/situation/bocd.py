@@ -28,6 +28,7 @@ import torch
 from scipy.special import gammaln
 
 from sa_agents.situation.normal_wishart import LOG_PI, NormalWishart
+from sa_agents.situation.regression import MatrixNormalInverseWishart
 from sa_agents.situation.validation import as_vector, single_thread
 
 
@@ -48,8 +49,9 @@ class BOCDStep:
     segment_start: int
 
 
-class MultivariateBOCD:
-    """Online changepoint detector for a stream of d-dimensional vectors.
+class RunLengthDetector:
+    """Bayesian online changepoint detection with the change criterion below, for any
+    conjugate run model (subclasses hold the per-run statistics and their predictive).
 
     Change criterion (fires on sustained changes, not on single outliers):
 
@@ -60,16 +62,18 @@ class MultivariateBOCD:
        new run holds at least ``confirm`` observations.
     3. Outlier guard: the candidate run, without the two points at its boundary, must be better
        explained by a fresh run from the prior than by a continuation of the old segment
-       (closed-form Bayes factor of two Normal-Wishart evidences). A lone outlier makes BOCD
-       start a run at or right after itself, but the points after it fit the old segment, so
-       the guard rejects it (and leaves it out of later comparisons).
+       (closed-form Bayes factor of two evidences under the run model). A lone outlier makes
+       BOCD start a run at or right after itself, but the points after it fit the old segment,
+       so the guard rejects it (and leaves it out of later comparisons).
 
     Then ``changepoint`` is True, ``changepoint_at = c_t`` and the segment start moves there.
     """
 
+    prior_type: type = object
+
     def __init__(
         self,
-        prior: NormalWishart,
+        prior,
         hazard_lambda: float = 60.0,
         max_run_length: int | None = 300,
         confirm: int = 5,
@@ -77,8 +81,10 @@ class MultivariateBOCD:
         outlier_guard: bool = True,
         refactor_every: int = 50,
     ):
-        if not isinstance(prior, NormalWishart):
-            raise TypeError(f"prior must be a NormalWishart, got {type(prior).__name__}")
+        if not isinstance(prior, self.prior_type):
+            raise TypeError(
+                f"prior must be a {self.prior_type.__name__}, got {type(prior).__name__}"
+            )
         if not (math.isfinite(hazard_lambda) and hazard_lambda > 1.0):
             raise ValueError(f"hazard_lambda must be > 1 (H = 1/lambda), got {hazard_lambda}")
         if max_run_length is not None and int(max_run_length) < 1:
@@ -95,14 +101,36 @@ class MultivariateBOCD:
         self.dim = prior.dim
         self._log_h = -math.log(self.hazard_lambda)
         self._log_1mh = math.log1p(-1.0 / self.hazard_lambda)
-        self._prior_tinv = np.linalg.inv(prior.scale)
-        self._prior_tinv = 0.5 * (self._prior_tinv + self._prior_tinv.T)
-        self._prior_logdet = float(np.linalg.slogdet(prior.scale)[1])
+        self._prepare_prior()
         self.reset()
+
+    # hooks a run model implements ------------------------------------------------
+    def _prepare_prior(self) -> None:
+        """Precompute what every new run starts from."""
+        raise NotImplementedError
+
+    def _alloc_stats(self, cap: int) -> None:
+        """Allocate per-slot statistics for ``cap`` hypotheses, all set to the prior."""
+        raise NotImplementedError
+
+    def _stats(self) -> tuple[np.ndarray, ...]:
+        """The per-slot statistic arrays (slot on axis 0)."""
+        raise NotImplementedError
+
+    def _set_prior(self, slot: int) -> None:
+        raise NotImplementedError
+
+    def _predict_and_update(self, x: np.ndarray, n: int, rl: np.ndarray) -> np.ndarray:
+        """Log predictive density of ``x`` under the runs in slots ``0..n-1`` (run lengths
+        ``rl``), then fold ``x`` into each of them. Must be O(n * cost of one rank-one step)."""
+        raise NotImplementedError
+
+    def _refactor(self) -> None:
+        """Rebuild every held run's statistics exactly from the data window."""
+        raise NotImplementedError
 
     # ------------------------------------------------------------------ state
     # Hypotheses live in a ring of ``cap`` slots; the slot of run length k is (head - k) % cap.
-    # kappa and nu are not stored: a run of length k has kappa0 + k and nu0 + k.
     def reset(self) -> None:
         """Forget everything: the next observation starts a run from the prior (P(r_0=0) = 1)."""
         cap = 64 if self.max_run_length is None else self.max_run_length + 1
@@ -120,33 +148,8 @@ class MultivariateBOCD:
 
     def _alloc(self, cap: int) -> None:
         self._cap = cap
-        self._mu = np.tile(self.prior.mu, (cap, 1))
-        self._tinv = np.tile(self._prior_tinv, (cap, 1, 1))
-        self._tinv_t = torch.from_numpy(self._tinv)  # shares memory with _tinv
-        self._logdet = np.full(cap, self._prior_logdet)
         self._logp = np.full(cap, -np.inf)
-        self._tables(cap)
-
-    def _tables(self, cap: int) -> None:
-        """Per-run-length constants of the Student-t predictive and the update."""
-        d = self.dim
-        k = np.arange(cap + 1, dtype=np.float64)
-        kappa = self.prior.kappa + k
-        df = self.prior.nu + k - d + 1.0
-        self._c = kappa / (kappa + 1.0)
-        self._inv_kp1 = 1.0 / (kappa + 1.0)
-        self._half_df_d = 0.5 * (df + d)
-        self._const = (
-            gammaln((df + d) / 2.0)
-            - gammaln(df / 2.0)
-            - 0.5 * d * (np.log(df) + LOG_PI)
-            - 0.5 * d * np.log((kappa + 1.0) / (kappa * df))
-        )
-
-    def _set_prior(self, slot: int) -> None:
-        self._mu[slot] = self.prior.mu
-        self._tinv[slot] = self._prior_tinv
-        self._logdet[slot] = self._prior_logdet
+        self._alloc_stats(cap)
 
     def _slots(self) -> np.ndarray:
         """Slot index of run lengths 0..n-1."""
@@ -154,10 +157,11 @@ class MultivariateBOCD:
 
     def _grow_capacity(self) -> None:
         order = self._slots()[::-1]  # oldest first: afterwards run length k sits at n-1-k
-        old = (self._mu[order], self._tinv[order], self._logdet[order], self._logp[order])
+        old = [a[order] for a in (*self._stats(), self._logp)]
         self._alloc(2 * self._cap)
         n = self._n
-        self._mu[:n], self._tinv[:n], self._logdet[:n], self._logp[:n] = old
+        for new, values in zip((*self._stats(), self._logp), old, strict=True):
+            new[:n] = values
         self._head = n - 1
 
     def _window(self, k: int) -> np.ndarray:
@@ -166,69 +170,17 @@ class MultivariateBOCD:
         idx = (self.t - k + np.arange(k)) % cap
         return self._xbuf[idx]
 
-    def _refactor(self) -> None:
-        """Rebuild T for every hypothesis exactly from the data window and re-invert it."""
-        slots = self._slots()
-        k_max = self._n - 1  # longest run length held
-        p = self.prior
-        with single_thread():
-            X = torch.from_numpy(self._window(k_max)[::-1].copy())  # newest first
-            ks = torch.arange(1, k_max + 1, dtype=torch.float64)
-            sx = torch.cumsum(X, dim=0)  # sum of the last k observations, k = 1..k_max
-            sxx = torch.cumsum(X[:, :, None] * X[:, None, :], dim=0)
-            xbar = sx / ks[:, None]
-            delta = xbar - torch.from_numpy(p.mu)
-            coef = p.kappa * ks / (p.kappa + ks)
-            # T_k = T0 + S_k + kappa0 k / (kappa0 + k) delta delta^T, S_k = sxx - k xbar xbar^T
-            T = (
-                torch.from_numpy(p.scale)
-                + sxx
-                - ks[:, None, None] * xbar[:, :, None] * xbar[:, None, :]
-                + coef[:, None, None] * delta[:, :, None] * delta[:, None, :]
-            )
-            T = 0.5 * (T + T.transpose(1, 2))
-            L, info = torch.linalg.cholesky_ex(T)
-            if bool((info != 0).any()):
-                raise FloatingPointError(
-                    "a run's scale matrix lost positive definiteness; the prior scale is too "
-                    "small for the data (use NormalWishart.from_data or a larger scale)"
-                )
-            tinv = torch.cholesky_inverse(L)
-            logdet = 2.0 * torch.log(torch.diagonal(L, dim1=1, dim2=2)).sum(dim=1)
-            mu = (p.kappa * torch.from_numpy(p.mu) + sx) / (p.kappa + ks)[:, None]
-        target = slots[1:]
-        self._tinv[target] = tinv.numpy()
-        self._logdet[target] = logdet.numpy()
-        self._mu[target] = mu.numpy()
-
     # ------------------------------------------------------------------ API
     def update(self, x: np.ndarray) -> BOCDStep:
         """Feed one observation; returns the run-length posterior and the change decision."""
         x = as_vector(x, "x", self.dim)
         cap, head, n = self._cap, self._head, self._n
-        # active slots are always 0..n-1 (the ring only wraps once it is full), so views of
-        # the first n slots cover every hypothesis without gather/scatter copies
-        mu, tinv, logdet = self._mu[:n], self._tinv[:n], self._logdet[:n]
+        # active slots are always 0..n-1 (the ring only wraps once it is full)
         rl = (head - np.arange(n)) % cap  # run length held by each slot
-
-        # predictive log density of x under every hypothesis: O(n d^2)
-        D = x - mu
-        u = np.matmul(tinv, D[:, :, None])[:, :, 0]
-        cq = self._c[rl] * np.einsum("ri,ri->r", u, D)
-        logpdf = self._const[rl] - 0.5 * logdet - self._half_df_d[rl] * np.log1p(cq)
-        joint = self._logp[:n] + logpdf
+        joint = self._logp[:n] + self._predict_and_update(x, n, rl)
         step_evidence = _logsumexp(joint)
         self.log_evidence += step_evidence
         growth = joint + (self._log_1mh - step_evidence)
-
-        # posterior of every run after x (corrected Lemma 2), T^-1 by Sherman-Morrison
-        mu += D * self._inv_kp1[rl][:, None]
-        us = u * np.sqrt(self._c[rl] / (1.0 + cq))[:, None]
-        with single_thread():  # in-place batched rank-one update, no (n, d, d) temporary
-            self._tinv_t[:n].baddbmm_(
-                torch.from_numpy(us[:, :, None]), torch.from_numpy(us[:, None, :]), alpha=-1.0
-            )
-        logdet += np.log1p(cq)
 
         cap_x = self._xbuf.shape[0]
         if self.max_run_length is None and self.t >= cap_x:
@@ -297,7 +249,7 @@ class MultivariateBOCD:
         covariance so that a run right after it wins. Both boundary points (``start - 1`` and
         ``start``) are therefore left out, as are points already judged outliers, and the
         remaining new points are scored as "continuing the old segment" against "a new run
-        from the prior" by their Normal-Wishart evidences and hazard terms.
+        from the prior" by their evidences under the run model and the hazard terms.
         """
         first_held = max(self.segment_start, self.t - self._xbuf.shape[0])
         old_idx = [i for i in range(first_held, start - 1) if i not in self._outliers]
@@ -325,3 +277,203 @@ def _logsumexp(a: np.ndarray) -> float:
     """log(sum(exp(a))) for a 1-D array with at least one finite entry (faster than scipy's)."""
     m = float(np.max(a))
     return m + math.log(float(np.sum(np.exp(a - m))))
+
+
+class MultivariateBOCD(RunLengthDetector):
+    """BOCD on the joint Normal-Wishart model of the situation vectors (the paper's).
+
+    Every hypothesis keeps ``mu``, ``T^-1`` and ``log|T|``; kappa and nu follow from the run
+    length (a run of length k has kappa0 + k and nu0 + k).
+    """
+
+    prior_type = NormalWishart
+
+    def _prepare_prior(self) -> None:
+        tinv = np.linalg.inv(self.prior.scale)
+        self._prior_tinv = 0.5 * (tinv + tinv.T)
+        self._prior_logdet = float(np.linalg.slogdet(self.prior.scale)[1])
+
+    def _alloc_stats(self, cap: int) -> None:
+        self._mu = np.tile(self.prior.mu, (cap, 1))
+        self._tinv = np.tile(self._prior_tinv, (cap, 1, 1))
+        self._tinv_t = torch.from_numpy(self._tinv)  # shares memory with _tinv
+        self._logdet = np.full(cap, self._prior_logdet)
+        self._tables(cap)
+
+    def _stats(self) -> tuple[np.ndarray, ...]:
+        return self._mu, self._tinv, self._logdet
+
+    def _tables(self, cap: int) -> None:
+        """Per-run-length constants of the Student-t predictive and the update."""
+        d = self.dim
+        k = np.arange(cap + 1, dtype=np.float64)
+        kappa = self.prior.kappa + k
+        df = self.prior.nu + k - d + 1.0
+        self._c = kappa / (kappa + 1.0)
+        self._inv_kp1 = 1.0 / (kappa + 1.0)
+        self._half_df_d = 0.5 * (df + d)
+        self._const = (
+            gammaln((df + d) / 2.0)
+            - gammaln(df / 2.0)
+            - 0.5 * d * (np.log(df) + LOG_PI)
+            - 0.5 * d * np.log((kappa + 1.0) / (kappa * df))
+        )
+
+    def _set_prior(self, slot: int) -> None:
+        self._mu[slot] = self.prior.mu
+        self._tinv[slot] = self._prior_tinv
+        self._logdet[slot] = self._prior_logdet
+
+    def _predict_and_update(self, x: np.ndarray, n: int, rl: np.ndarray) -> np.ndarray:
+        mu, tinv, logdet = self._mu[:n], self._tinv[:n], self._logdet[:n]
+        # predictive log density of x under every hypothesis: O(n d^2)
+        D = x - mu
+        u = np.matmul(tinv, D[:, :, None])[:, :, 0]
+        cq = self._c[rl] * np.einsum("ri,ri->r", u, D)
+        logpdf = self._const[rl] - 0.5 * logdet - self._half_df_d[rl] * np.log1p(cq)
+        # posterior of every run after x (corrected Lemma 2), T^-1 by Sherman-Morrison
+        mu += D * self._inv_kp1[rl][:, None]
+        us = u * np.sqrt(self._c[rl] / (1.0 + cq))[:, None]
+        with single_thread():  # in-place batched rank-one update, no (n, d, d) temporary
+            self._tinv_t[:n].baddbmm_(
+                torch.from_numpy(us[:, :, None]), torch.from_numpy(us[:, None, :]), alpha=-1.0
+            )
+        logdet += np.log1p(cq)
+        return logpdf
+
+    def _refactor(self) -> None:
+        """Rebuild T for every hypothesis exactly from the data window and re-invert it."""
+        slots = self._slots()
+        k_max = self._n - 1  # longest run length held
+        p = self.prior
+        with single_thread():
+            X = torch.from_numpy(self._window(k_max)[::-1].copy())  # newest first
+            ks = torch.arange(1, k_max + 1, dtype=torch.float64)
+            sx = torch.cumsum(X, dim=0)  # sum of the last k observations, k = 1..k_max
+            sxx = torch.cumsum(X[:, :, None] * X[:, None, :], dim=0)
+            xbar = sx / ks[:, None]
+            delta = xbar - torch.from_numpy(p.mu)
+            coef = p.kappa * ks / (p.kappa + ks)
+            # T_k = T0 + S_k + kappa0 k / (kappa0 + k) delta delta^T, S_k = sxx - k xbar xbar^T
+            T = (
+                torch.from_numpy(p.scale)
+                + sxx
+                - ks[:, None, None] * xbar[:, :, None] * xbar[:, None, :]
+                + coef[:, None, None] * delta[:, :, None] * delta[:, None, :]
+            )
+            T = 0.5 * (T + T.transpose(1, 2))
+            L, info = torch.linalg.cholesky_ex(T)
+            if bool((info != 0).any()):
+                raise FloatingPointError(
+                    "a run's scale matrix lost positive definiteness; the prior scale is too "
+                    "small for the data (use NormalWishart.from_data or a larger scale)"
+                )
+            tinv = torch.cholesky_inverse(L)
+            logdet = 2.0 * torch.log(torch.diagonal(L, dim1=1, dim2=2)).sum(dim=1)
+            mu = (p.kappa * torch.from_numpy(p.mu) + sx) / (p.kappa + ks)[:, None]
+        target = slots[1:]
+        self._tinv[target] = tinv.numpy()
+        self._logdet[target] = logdet.numpy()
+        self._mu[target] = mu.numpy()
+
+
+
+class RegressionBOCD(RunLengthDetector):
+    """BOCD on the conditional model ``f(s) | f(s_prev), a`` (matrix-normal inverse-Wishart).
+
+    A change means the *dynamics* changed; a new command or a new heading alone is not one
+    (see :mod:`sa_agents.situation.regression`). Every hypothesis keeps ``V``, ``M``,
+    ``Psi^-1`` and ``log|Psi|``, all updated by rank-one steps: O(R (p^2 + pq + q^2)).
+    """
+
+    prior_type = MatrixNormalInverseWishart
+
+    def _prepare_prior(self) -> None:
+        p = self.prior
+        pinv = np.linalg.inv(p.Psi)
+        self._prior_pinv = 0.5 * (pinv + pinv.T)
+        self._prior_logdet = float(np.linalg.slogdet(p.Psi)[1])
+        self._ni = p.n_inputs
+
+    def _alloc_stats(self, cap: int) -> None:
+        p = self.prior
+        self._V = np.tile(p.V, (cap, 1, 1))
+        self._M = np.tile(p.M, (cap, 1, 1))
+        self._pinv = np.tile(self._prior_pinv, (cap, 1, 1))
+        self._logdet = np.full(cap, self._prior_logdet)
+        self._V_t, self._M_t, self._pinv_t = (torch.from_numpy(a) for a in self._stats()[:3])
+        q = p.n_outputs
+        df = p.nu + np.arange(cap + 1, dtype=np.float64) - q + 1.0
+        self._const = (
+            gammaln((df + q) / 2.0)
+            - gammaln(df / 2.0)
+            - 0.5 * q * (np.log(df) + LOG_PI)
+            + 0.5 * q * np.log(df)  # the shape's 1/df, folded in here
+        )
+        self._half_df_q = 0.5 * (df + q)
+
+    def _stats(self) -> tuple[np.ndarray, ...]:
+        return self._V, self._M, self._pinv, self._logdet
+
+    def _set_prior(self, slot: int) -> None:
+        self._V[slot] = self.prior.V
+        self._M[slot] = self.prior.M
+        self._pinv[slot] = self._prior_pinv
+        self._logdet[slot] = self._prior_logdet
+
+    def _predict_and_update(self, x: np.ndarray, n: int, rl: np.ndarray) -> np.ndarray:
+        q = self.prior.n_outputs
+        z = np.append(x[: self._ni], 1.0)
+        y = x[self._ni :]
+        V, M, pinv, logdet = self._V[:n], self._M[:n], self._pinv[:n], self._logdet[:n]
+        Vz = V @ z  # (n, p)
+        s = 1.0 + Vz @ z  # 1 + h
+        e = y - np.einsum("rpq,p->rq", M, z)  # residuals (n, q)
+        Pe = np.matmul(pinv, e[:, :, None])[:, :, 0]
+        g = np.einsum("rq,rq->r", e, Pe)
+        logpdf = (
+            self._const[rl]
+            - 0.5 * (logdet + q * np.log(s))
+            - self._half_df_q[rl] * np.log1p(g / s)
+        )
+        a = Vz / s[:, None]
+        with single_thread():
+            self._M_t[:n].baddbmm_(torch.from_numpy(a[:, :, None]), torch.from_numpy(e[:, None, :]))
+            b = torch.from_numpy(Vz / np.sqrt(s)[:, None])
+            self._V_t[:n].baddbmm_(b[:, :, None], b[:, None, :], alpha=-1.0)
+            c = torch.from_numpy(Pe / np.sqrt(s + g)[:, None])
+            self._pinv_t[:n].baddbmm_(c[:, :, None], c[:, None, :], alpha=-1.0)
+        logdet += np.log1p(g / s)
+        return logpdf
+
+    def _refactor(self) -> None:
+        slots = self._slots()
+        k_max = self._n - 1
+        pr = self.prior
+        with single_thread():
+            X = self._window(k_max)[::-1].copy()  # newest first: run length k uses rows :k
+            Z = torch.from_numpy(np.hstack([X[:, : self._ni], np.ones((k_max, 1))]))
+            Y = torch.from_numpy(X[:, self._ni :].copy())
+            V0inv = torch.from_numpy(np.linalg.inv(pr.V))
+            M0 = torch.from_numpy(pr.M)
+            ZZ = torch.cumsum(Z[:, :, None] * Z[:, None, :], dim=0)
+            ZY = torch.cumsum(Z[:, :, None] * Y[:, None, :], dim=0)
+            YY = torch.cumsum(Y[:, :, None] * Y[:, None, :], dim=0)
+            Vn_inv = V0inv + ZZ
+            Vn = torch.linalg.inv(Vn_inv)
+            Mn = Vn @ (V0inv @ M0 + ZY)
+            Psin = (
+                torch.from_numpy(pr.Psi) + YY + M0.T @ V0inv @ M0
+                - Mn.transpose(1, 2) @ Vn_inv @ Mn
+            )
+            Psin = 0.5 * (Psin + Psin.transpose(1, 2))
+            L, info = torch.linalg.cholesky_ex(Psin)
+            if bool((info != 0).any()):
+                raise FloatingPointError("a run's residual scale lost positive definiteness")
+            target = slots[1:]
+            self._V[target] = (0.5 * (Vn + Vn.transpose(1, 2))).numpy()
+            self._M[target] = Mn.numpy()
+            self._pinv[target] = torch.cholesky_inverse(L).numpy()
+            self._logdet[target] = (
+                2.0 * torch.log(torch.diagonal(L, dim1=1, dim2=2)).sum(dim=1)
+            ).numpy()

@@ -44,6 +44,11 @@ class TransitionFeaturizer:
         return 2 * self.state_feature_dim + self.action_dim
 
     @property
+    def input_dim(self) -> int:
+        """Entries of ``x`` before ``f(s_t)``: the regressors of the conditional detector."""
+        return self.state_feature_dim + self.action_dim
+
+    @property
     def names(self) -> tuple[str, ...]:
         prev = tuple(f"{n}_prev" for n in self.state_feature_names)
         act = tuple(f"a{i}" for i in range(self.action_dim))

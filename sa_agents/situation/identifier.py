@@ -20,18 +20,26 @@ from pathlib import Path
 
 import numpy as np
 
-from sa_agents.situation.bocd import MultivariateBOCD
+from sa_agents.situation.bocd import MultivariateBOCD, RegressionBOCD
 from sa_agents.situation.library import (
     SituationLibrary,
     load_npz_checked,
     save_npz_atomic,
 )
 from sa_agents.situation.normal_wishart import NormalWishart
+from sa_agents.situation.regression import MatrixNormalInverseWishart
 from sa_agents.situation.symbol import SymbolEncoder
 from sa_agents.situation.validation import as_vector
 
 FORMAT = "sa_agents.situation_identifier"
 VERSION = 1
+
+#: The run models a detector can use: the paper's joint model of the situation vectors, or
+#: the conditional (dynamics-only) regression model, which needs ``n_inputs``.
+DETECTORS = {
+    "joint": (MultivariateBOCD, NormalWishart),
+    "conditional": (RegressionBOCD, MatrixNormalInverseWishart),
+}
 
 
 @dataclass(frozen=True)
@@ -114,8 +122,20 @@ class SituationIdentifier:
         shrinkage: float = 0.1,
         min_variance: float = 1e-6,
         confirm: int = 5,
+        detector: str = "joint",
+        n_inputs: int | None = None,
     ):
         self.dim = int(dim)
+        if detector not in DETECTORS:
+            raise ValueError(f"unknown detector {detector!r}; choose from {sorted(DETECTORS)}")
+        if detector == "conditional" and (n_inputs is None or not 0 < n_inputs < self.dim):
+            raise ValueError(
+                "the conditional detector needs n_inputs: how many leading entries of the "
+                "situation vector are regressors (f(s_prev) and a)"
+            )
+        prior_type = DETECTORS[detector][1]
+        if prior is not None and not isinstance(prior, prior_type):
+            raise TypeError(f"the {detector} detector needs a {prior_type.__name__} prior")
         if prior is not None and prior.dim != self.dim:
             raise ValueError(f"prior has dimension {prior.dim}, identifier expects {self.dim}")
         if tau <= 0 or int(min_support) < 2:
@@ -129,6 +149,8 @@ class SituationIdentifier:
             "shrinkage": float(shrinkage),
             "min_variance": float(min_variance),
             "confirm": int(confirm),
+            "detector": detector,
+            "n_inputs": None if n_inputs is None else int(n_inputs),
         }
         self.encoder = SymbolEncoder(self.dim, symbol, **(symbol_kwargs or {}))
         self.library = SituationLibrary(self.dim, shrinkage, min_variance)
@@ -164,7 +186,7 @@ class SituationIdentifier:
 
     def _make_detector(self) -> None:
         c = self.config
-        self.detector = MultivariateBOCD(
+        self.detector = DETECTORS[c["detector"]][0](
             self.prior,
             hazard_lambda=c["hazard_lambda"],
             max_run_length=c["max_run_length"],
@@ -194,9 +216,11 @@ class SituationIdentifier:
             if len(self._warm) < self.config["warmup"]:
                 self._window.append(x, self.library.distances(x)[0])
                 return self._result()
-            self.prior = NormalWishart.from_data(
-                np.array(self._warm), min_variance=self.config["min_variance"]
-            )
+            warm = np.array(self._warm)
+            if self.config["detector"] == "conditional":
+                self.prior = MatrixNormalInverseWishart.from_data(warm, self.config["n_inputs"])
+            else:
+                self.prior = NormalWishart.from_data(warm, min_variance=self.config["min_variance"])
             self._make_detector()
             current_run = self._warm[self._warm_run_start :]
             self._warm, self._warm_run_start = [], 0
@@ -252,11 +276,11 @@ class SituationIdentifier:
             "dim": self.dim,
             "config": self.config,
             "symbol": self.encoder.config(),
-            "prior": {"kappa": self.prior.kappa, "nu": self.prior.nu},
         }
+        meta, prior_arrays = self.prior.state()
+        header["prior"] = meta
         arrays = self.library.to_arrays()
-        arrays["prior_mu"] = self.prior.mu
-        arrays["prior_scale"] = self.prior.scale
+        arrays.update({f"prior_{k}": v for k, v in prior_arrays.items()})
         return save_npz_atomic(path, header, arrays)
 
     @classmethod
@@ -267,10 +291,9 @@ class SituationIdentifier:
             dim = int(header["dim"])
             cfg = dict(header["config"])
             sym = dict(header["symbol"])
-            prior = NormalWishart(
-                arrays["prior_mu"], header["prior"]["kappa"], header["prior"]["nu"],
-                arrays["prior_scale"],
-            )
+            prior_type = DETECTORS[cfg.get("detector", "joint")][1]
+            prior_arrays = {k[6:]: v for k, v in arrays.items() if k.startswith("prior_")}
+            prior = prior_type.from_state(header["prior"], prior_arrays)
             encoding = sym.pop("encoding")
             ident = cls(dim, prior=prior, training=True, symbol=encoding, symbol_kwargs=sym, **cfg)
             lib = SituationLibrary.from_arrays(

@@ -188,6 +188,16 @@ class NormalWishart:
             - 0.5 * n * self.dim * (LOG_PI + math.log(2.0))
         )
 
+    def state(self) -> tuple[dict, dict[str, np.ndarray]]:
+        """(JSON-able scalars, arrays) for saving; inverse of :meth:`from_state`."""
+        return {"kind": "normal_wishart", "kappa": self.kappa, "nu": self.nu}, {
+            "mu": self.mu, "scale": self.scale
+        }
+
+    @classmethod
+    def from_state(cls, meta: dict, arrays: dict[str, np.ndarray]) -> NormalWishart:
+        return cls(arrays["mu"], meta["kappa"], meta["nu"], arrays["scale"])
+
     def expected_covariance(self) -> np.ndarray:
         """E[Sigma] = T / (nu - d - 1), defined for nu > d + 1."""
         if self.nu <= self.dim + 1:

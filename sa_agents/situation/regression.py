@@ -1,0 +1,177 @@
+"""Matrix-normal inverse-Wishart prior for the *conditional* transition model.
+
+The paper models the joint distribution of ``x = [f(s_prev); a; f(s)]``. Its marginal part
+(where the robot is headed, what the policy commands) changes all the time without any
+hidden condition changing, and every new run must pay to re-learn it. The dynamics are the
+conditional ``p(f(s) | f(s_prev), a)``; modelling just that, as a Bayesian multivariate
+linear regression ``y = B^T z + e``, ``e ~ N(0, Sigma)``, ``z = [f(s_prev); a; 1]``,
+``y = f(s)``, makes a changepoint mean "the dynamics changed", not "the policy changed".
+
+Conjugate prior ``Sigma ~ IW(nu, Psi)``, ``B | Sigma ~ MN(M, V, Sigma)``. One-sample update
+with ``h = z^T V z`` and residual ``e = y - M^T z``::
+
+    V' = V - (V z)(V z)^T / (1 + h),   M' = M + (V z) e^T / (1 + h),
+    Psi' = Psi + e e^T / (1 + h),       nu' = nu + 1
+
+Predictive of ``y`` given ``z``: Student-t, ``nu - q + 1`` dof, location ``M^T z``, shape
+``Psi (1 + h) / (nu - q + 1)``. Rows passed to this class are whole situation vectors ``x``;
+the first ``n_inputs`` entries are the regressors.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.special import multigammaln
+
+from sa_agents.situation.normal_wishart import LOG_PI, student_t_logpdf
+from sa_agents.situation.validation import as_matrix, as_vector
+
+
+class MatrixNormalInverseWishart:
+    """MNIW(M, V, nu, Psi) over the regression of ``x[n_inputs:]`` on ``[x[:n_inputs], 1]``."""
+
+    def __init__(self, M: np.ndarray, V: np.ndarray, nu: float, Psi: np.ndarray, n_inputs: int):
+        M = np.asarray(M, dtype=np.float64)
+        if M.ndim != 2 or M.shape[0] != int(n_inputs) + 1:
+            raise ValueError(f"M must have shape ({int(n_inputs) + 1}, q), got {M.shape}")
+        p, q = M.shape
+        V = as_matrix(V, p, "V")
+        Psi = as_matrix(Psi, q, "Psi")
+        if not np.all(np.isfinite(M)):
+            raise ValueError("M has non-finite entries")
+        for name, A in (("V", V), ("Psi", Psi)):
+            if A.shape[0] != A.shape[1] or not np.allclose(A, A.T, rtol=1e-8, atol=1e-12):
+                raise ValueError(f"{name} must be square and symmetric")
+            try:
+                np.linalg.cholesky(A)
+            except np.linalg.LinAlgError:
+                raise ValueError(f"{name} must be positive definite") from None
+        nu = float(nu)
+        if not (math.isfinite(nu) and nu > q - 1):
+            raise ValueError(f"nu must exceed q - 1 = {q - 1}, got {nu}")
+        self.M, self.V, self.nu, self.Psi = M, 0.5 * (V + V.T), nu, 0.5 * (Psi + Psi.T)
+        self.n_inputs = int(n_inputs)
+
+    @property
+    def n_outputs(self) -> int:
+        return self.M.shape[1]
+
+    @property
+    def dim(self) -> int:
+        """Length of the situation vectors this model reads."""
+        return self.n_inputs + self.n_outputs
+
+    def split(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Regressors ``Z`` (with a constant column) and targets ``Y`` of rows ``X`` (n, dim)."""
+        X = as_matrix(X, self.dim, "X")
+        Z = np.hstack([X[:, : self.n_inputs], np.ones((len(X), 1))])
+        return Z, X[:, self.n_inputs :]
+
+    @classmethod
+    def from_data(
+        cls,
+        X: np.ndarray,
+        n_inputs: int,
+        strength: float = 0.1,
+        nu: float | None = None,
+        min_variance: float = 1e-6,
+    ) -> MatrixNormalInverseWishart:
+        """A weak prior from warm-up vectors: the pooled least-squares dynamics as the mean,
+        ``strength`` pseudo-observations' worth of confidence in them (a g-prior), and the
+        pooled residual variances (diagonal) as ``E[Sigma]`` with ``2q`` pseudo-observations
+        (``nu = 3q + 1``; see ``NormalWishart.from_data`` for why a proper, not minimal, nu).
+        """
+        X = as_matrix(X, None, "X")
+        n_inputs = int(n_inputs)
+        if not 0 < n_inputs < X.shape[1]:
+            raise ValueError(f"n_inputs must be in (0, {X.shape[1]}), got {n_inputs}")
+        if X.shape[0] < 2:
+            raise ValueError("from_data needs at least 2 samples")
+        Z = np.hstack([X[:, :n_inputs], np.ones((len(X), 1))])
+        Y = X[:, n_inputs:]
+        n, p = Z.shape
+        q = Y.shape[1]
+        G = Z.T @ Z / n
+        ridge = 1e-3 * max(float(np.mean(np.diag(G))), 1e-12) * np.eye(p)
+        M = np.linalg.solve(G + ridge, Z.T @ Y / n)
+        resid = Y - Z @ M
+        var = np.mean(resid**2, axis=0) + min_variance
+        nu = float(3 * q + 1) if nu is None else float(nu)
+        if nu <= q + 1:
+            raise ValueError(f"nu must exceed q + 1 = {q + 1} so E[Sigma] exists, got {nu}")
+        V = np.linalg.inv(strength * (G + ridge))
+        return cls(M, V, nu, np.diag(var) * (nu - q - 1), n_inputs)
+
+    def update(self, x: np.ndarray) -> MatrixNormalInverseWishart:
+        """Posterior after one more situation vector (the rank-one update above)."""
+        x = as_vector(x, "x", self.dim)
+        z = np.append(x[: self.n_inputs], 1.0)
+        e = x[self.n_inputs :] - self.M.T @ z
+        Vz = self.V @ z
+        s = 1.0 + z @ Vz
+        return MatrixNormalInverseWishart(
+            self.M + np.outer(Vz, e) / s,
+            self.V - np.outer(Vz, Vz) / s,
+            self.nu + 1.0,
+            self.Psi + np.outer(e, e) / s,
+            self.n_inputs,
+        )
+
+    def update_batch(self, X: np.ndarray) -> MatrixNormalInverseWishart:
+        """Posterior after rows ``X`` (n, dim) at once."""
+        Z, Y = self.split(X)
+        if len(Z) == 0:
+            return self
+        V0inv = np.linalg.inv(self.V)
+        Vn_inv = V0inv + Z.T @ Z
+        Vn = np.linalg.inv(Vn_inv)
+        Mn = Vn @ (V0inv @ self.M + Z.T @ Y)
+        Psin = self.Psi + Y.T @ Y + self.M.T @ V0inv @ self.M - Mn.T @ Vn_inv @ Mn
+        return MatrixNormalInverseWishart(
+            Mn, 0.5 * (Vn + Vn.T), self.nu + len(Z), 0.5 * (Psin + Psin.T), self.n_inputs
+        )
+
+    def predictive(self, x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        """Student-t predictive of the targets given the regressors of ``x`` (its targets are
+        ignored): ``(df, loc, shape)``."""
+        x = as_vector(x, "x", self.dim)
+        z = np.append(x[: self.n_inputs], 1.0)
+        df = self.nu - self.n_outputs + 1.0
+        return df, self.M.T @ z, self.Psi * (1.0 + z @ self.V @ z) / df
+
+    def logpdf(self, x: np.ndarray) -> float:
+        """log p(y | z) of one situation vector under the predictive."""
+        df, loc, shape = self.predictive(x)
+        return float(
+            student_t_logpdf(x[self.n_inputs :], df, loc, np.linalg.cholesky(shape))
+        )
+
+    def log_marginal_likelihood(self, X: np.ndarray) -> float:
+        """log p(Y | Z) of rows ``X`` in closed form."""
+        post = self.update_batch(X)
+        n, q = len(X), self.n_outputs
+        if n == 0:
+            return 0.0
+        ld = lambda A: float(np.linalg.slogdet(A)[1])  # noqa: E731
+        return (
+            -0.5 * n * q * LOG_PI
+            + float(multigammaln(post.nu / 2.0, q) - multigammaln(self.nu / 2.0, q))
+            + 0.5 * self.nu * ld(self.Psi)
+            - 0.5 * post.nu * ld(post.Psi)
+            + 0.5 * q * (ld(post.V) - ld(self.V))
+        )
+
+    def state(self) -> tuple[dict, dict[str, np.ndarray]]:
+        """(JSON-able scalars, arrays) for saving; inverse of :meth:`from_state`."""
+        meta = {"kind": "matrix_normal_inverse_wishart", "nu": self.nu, "n_inputs": self.n_inputs}
+        return meta, {"M": self.M, "V": self.V, "Psi": self.Psi}
+
+    @classmethod
+    def from_state(cls, meta: dict, arrays: dict[str, np.ndarray]) -> MatrixNormalInverseWishart:
+        return cls(arrays["M"], arrays["V"], meta["nu"], arrays["Psi"], meta["n_inputs"])
+
+    def __repr__(self) -> str:
+        p, q = self.M.shape
+        return f"MatrixNormalInverseWishart(p={p}, q={q}, nu={self.nu:g})"
