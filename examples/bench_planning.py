@@ -6,6 +6,7 @@ untrained (random weights): the cost of a forward pass does not depend on the we
 
 - ``mlp``: the paper's ground-robot model (3 x 200, LeakyReLU), UGV state and goal cost.
 - ``resmlp``: the paper's quadrotor model (1024 wide, residual), QuadX state and gates cost.
+- ``mlp-quadx``: the 3 x 200 MLP on the quadrotor's full state (the CPU option there).
 
 Usage: ``python examples/bench_planning.py [--repeats 7] [--device cpu]``. Prints a table of
 median (and min) ms per plan step; run on an idle machine, timings are noisy when shared.
@@ -36,6 +37,14 @@ ARCHS = {
         [np.pi, np.pi, np.pi, 0.8],
         "quadrotor",
     ),
+    # the CPU route for the quadrotor: the ground robot's 3 x 200 MLP on the full state
+    "mlp-quadx": (
+        lambda: ModelSpec.quadx_sa(arch="mlp", hidden=200, lr_plateau=False),
+        QUADX_STATE_LAYOUT,
+        [-np.pi, -np.pi, -np.pi, 0.0],
+        [np.pi, np.pi, np.pi, 0.8],
+        "quadrotor",
+    ),
 }
 
 
@@ -46,7 +55,7 @@ def bench(arch: str, preset_name: str, repeats: int, device: str) -> list[float]
     model = DynamicsModel(spec, layout, len(low), symbol_dim=1, seed=0, device=device)
     cfg = preset(preset_name, platform)
     planner = MPPI(np.array(low), np.array(high), cfg, seed=0, device=device)
-    if platform == "ground":
+    if platform == "ground":  # start, goal, one obstacle in between
         state = np.zeros(12)
         cost = GoalCost([5.0, 3.0], obstacles=np.array([[2.0, 1.0, 0.5]]))
     else:

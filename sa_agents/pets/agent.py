@@ -26,7 +26,7 @@ from __future__ import annotations
 import csv
 import tempfile
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import gymnasium as gym
@@ -140,7 +140,7 @@ class SAPETSAgent:
         progress: bool = False,
     ):
         self.env = env
-        self.config = cfg = config or AgentConfig()
+        self.config = cfg = replace(config) if config is not None else AgentConfig()
         self.device = torch.device(device)
         self.metrics_csv = Path(metrics_csv) if metrics_csv is not None else None
         self.progress = bool(progress)
@@ -402,7 +402,11 @@ class SAPETSAgent:
         metrics_csv: str | Path | None = None,
         progress: bool = False,
     ) -> SAPETSAgent:
-        """Rebuild a saved agent on ``env``; ``ValueError`` if the file is wrong or corrupt."""
+        """Rebuild a saved agent on ``env``; ``ValueError`` if the file is wrong or corrupt.
+
+        If ``env`` is wrapped by :class:`SituationObservationWrapper`, the wrapper gets the
+        saved identifier (its observations then carry the saved library's symbols).
+        """
         header, arrays = load_npz_checked(path, FORMAT, VERSION)
         try:
             c = header["config"]
@@ -416,8 +420,9 @@ class SAPETSAgent:
                 seed=int(c["seed"]),
             )
             identifier = _load_identifier(header["identifier"], arrays)
-            if _find_wrapper(env) is not None:
-                raise ValueError("load on a plain env: the saved identifier replaces the wrapper's")
+            wrapper = _find_wrapper(env)
+            if wrapper is not None:  # the saved library replaces the wrapper's
+                wrapper.identifier = identifier
             agent = cls(env, config, identifier, device, metrics_csv, progress)
             sd = dict(header["model"])
             for group in ("weights", "normalizers"):

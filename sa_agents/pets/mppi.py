@@ -74,20 +74,25 @@ class MPPIConfig:
 
 #: The paper's MPPI tables. The paper does not state the horizon; H = 20 is 2 s of look-ahead
 #: for the 10 Hz ground robot (2 m at full speed, a quarter of the nearest goal distance) and
-#: 0.5 s for the 40 Hz quadrotor (a few gate widths at cruise speed).
-#: "cpu" presets: measured on the 2-core dev machine with the 3x200 ensemble (see
-#: ``examples/bench_planning.py``). Cost grows linearly in population x horizon x iterations;
-#: the horizon is kept at 10 (1 s ground / 0.25 s quadrotor), since a shorter horizon makes
-#: goal-seeking myopic around obstacles, and the population is cut instead: with a 2-D action
-#: (ground) a few hundred candidates already cover the action box densely at sigma 0.4.
+#: 0.5 s for the 40 Hz quadrotor.
+#:
+#: "cpu": one plan step under ~100 ms on the 2-core dev machine with the 3x200 ensemble
+#: (``examples/bench_planning.py``). The cost is linear in population x horizon x
+#: iterations, so something must shrink 3x; the horizon is kept and the population cut. On
+#: the unicycle with 6 obstacles between start and goal (12 seeded scenes, 250 steps, same
+#: compute budget) H 10 / N 1000 reached 3 goals, H 15 / N 650 8, H 20 / N 500 9 (median 121
+#: steps), H 20 / N 250 also 9: a short horizon leaves the planner stuck in front of
+#: obstacles, while a few hundred candidates already cover a 2-D action box at sigma 0.4.
+#: For the quadrotor the 1024-wide resmlp is seconds per step on a CPU (GPU only); the "cpu"
+#: quadrotor preset is meant for a 3x200 ``arch="mlp"`` model.
 PRESETS: dict[str, dict[str, MPPIConfig]] = {
     "paper": {
         "ground": MPPIConfig(horizon=20, population=1500, iterations=2),
         "quadrotor": MPPIConfig(horizon=20, population=1024, iterations=2),
     },
     "cpu": {
-        "ground": MPPIConfig(horizon=10, population=1000, iterations=2),
-        "quadrotor": MPPIConfig(horizon=10, population=1000, iterations=2),
+        "ground": MPPIConfig(horizon=20, population=500, iterations=2),
+        "quadrotor": MPPIConfig(horizon=20, population=500, iterations=2),
     },
 }
 

@@ -152,14 +152,20 @@ def test_corrupt_or_foreign_file_is_a_clear_error(env, tmp_path):
         SAPETSAgent.load(truncated, env)
 
 
-def test_uses_the_wrappers_identifier():
+def test_uses_the_wrappers_identifier(tmp_path):
     wrapped = SituationObservationWrapper(gym.make(UGV))
     agent = SAPETSAgent(wrapped, tiny_config())
     assert agent.identifier is wrapped.identifier
     agent.train(1, max_steps=60)  # past the warm-up: the wrapper's detector exists
     assert wrapped.identifier.detector is not None
     assert agent.buffer.symbol_dim == wrapped.identifier.symbol_dim
+    path = agent.save(tmp_path / "agent.npz")
+    other = SituationObservationWrapper(gym.make(UGV))
+    clone = SAPETSAgent.load(path, other)
+    assert other.identifier is clone.identifier  # the saved library replaced the wrapper's
+    np.testing.assert_array_equal(clone.identifier.prior.mu, agent.identifier.prior.mu)
     wrapped.close()
+    other.close()
 
 
 def test_rejects_envs_without_state_layout():
