@@ -71,9 +71,9 @@ def test_beta_filters_noise_over_the_horizon():
 
 def test_warm_start_shifts_the_mean():
     planner = MPPI(LOW, HIGH, MPPIConfig(horizon=6, population=100, iterations=1), seed=3)
-    _drive(planner, goal=[2.0, 1.0], steps=1)
-    before = planner.mean.clone()  # already shifted once; plan again with a cost-free call
-    planner.config = planner.config.with_(iterations=1)
+    _, path = _drive(planner, goal=[2.0, 1.0], steps=1)
+    assert np.linalg.norm(path[-1]) > 0  # it moved: the plan is not trivial
+    before = planner.mean.clone()  # the optimized plan, shifted once already
     first = planner.mean[0].clone()
     planner.plan(np.zeros(12), DubinsDynamics(), lambda s, a: torch.full((a.shape[0],), np.nan))
     # every rollout "diverged" (NaN cost): the mean is kept, then shifted by one step
