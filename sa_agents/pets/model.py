@@ -470,9 +470,14 @@ class DynamicsModel:
         the dtype of ``states``: the target entries advanced by the member's delta (a draw
         from its Gaussian when ``sample``, else its mean), angles wrapped to ``[-pi, pi)``,
         other entries held. Candidates are grouped by member into one padded
-        ``[M, max_count, in]`` batch, so the cost is one ensemble forward of ~B rows. Does not
-        change torch's thread count: wrap planning loops in ``single_thread()``.
+        ``[M, max_count, in]`` batch, so the cost is one ensemble forward of ~B rows. Runs on
+        one torch thread (like :meth:`fit` and :meth:`predict`; entering the context costs
+        ~10 us, two threads were measured 10-30x slower on these matmuls).
         """
+        with single_thread():
+            return self._step(states, actions, symbols, members, sample, generator)
+
+    def _step(self, states, actions, symbols, members, sample, generator) -> Tensor:
         s32 = states.to(self.device, torch.float32)
         a32 = actions.to(self.device, torch.float32)
         sym = None
