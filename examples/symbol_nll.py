@@ -24,8 +24,9 @@ For each env whose hidden condition switches (default: ``sa_envs/QuadX-GatesWind
 Prints a markdown table (mean +- std over seeds) and writes JSON rows
 ``{method, env, seed, metric, value}`` plus the table to ``--out``.
 
-    python examples/symbol_nll.py                 # CPU default, ~10-15 min on 2 cores
+    python examples/symbol_nll.py                 # CPU default: 564 s measured on 2 cores
     python examples/symbol_nll.py --seeds 0 --train-steps 1500 --test-steps 600   # quick look
+    python examples/symbol_nll.py --from-json results/symbol_nll.json            # re-print
 
 Default model: the 3x200 "mlp" ensemble for both platforms (``--quad-arch resmlp
 --quad-hidden 1024`` is the paper's quadrotor network; GPU-sized).
@@ -198,22 +199,32 @@ def run_env_seed(env_id: str, seed: int, args: argparse.Namespace) -> tuple[list
     return rows, info
 
 
+def _values(rows: list[dict], env: str, method: str, metric: str) -> dict[int, float]:
+    return {
+        r["seed"]: r["value"]
+        for r in rows
+        if r["env"] == env and r["method"] == method and r["metric"] == metric
+    }
+
+
 def table(rows: list[dict], envs: list[str], methods: list[str]) -> str:
+    """Markdown: mean +- std over seeds, and the paired (same data, same seed) difference
+    to the "no symbol" model, which removes the between-dataset spread."""
     lines = [
-        "| env | model | test NLL per dim (lower better) | test MSE / var (lower better) |",
-        "|---|---|---|---|",
+        "| env | model | test NLL/dim | Δ NLL (paired) | test MSE/var | Δ MSE/var (paired) |",
+        "|---|---|---|---|---|---|",
     ]
     for env in envs:
         for m in methods:
             cells = []
-            for metric, fmt in (("nll", "{:.3f} ± {:.3f}"), ("mse_normalized", "{:.4f} ± {:.4f}")):
-                v = [
-                    r["value"]
-                    for r in rows
-                    if r["env"] == env and r["method"] == m and r["metric"] == metric
-                ]
-                cells.append(fmt.format(np.mean(v), np.std(v)) if v else "-")
-            lines.append(f"| `{env.split('/')[-1]}` | {m} | {cells[0]} | {cells[1]} |")
+            for metric, f in (("nll", "{:.3f} ± {:.3f}"), ("mse_normalized", "{:.4f} ± {:.4f}")):
+                v = _values(rows, env, m, metric)
+                base = _values(rows, env, "no symbol", metric)
+                cells.append(f.format(np.mean(list(v.values())), np.std(list(v.values()))))
+                paired = [v[k] - base[k] for k in v if k in base]
+                no_diff = m == "no symbol" or not paired
+                cells.append("-" if no_diff else f.format(np.mean(paired), np.std(paired)))
+            lines.append(f"| `{env.split('/')[-1]}` | {m} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -231,7 +242,13 @@ def main() -> None:
     p.add_argument("--tau", type=float, help="override the paper's tau for both platforms")
     p.add_argument("--device", default="cpu")
     p.add_argument("--out", default="results/symbol_nll.json")
+    p.add_argument("--from-json", help="only re-print the table of a saved run")
     args = p.parse_args()
+    if args.from_json:
+        saved = json.loads(Path(args.from_json).read_text())
+        a = saved["args"]
+        print(table(saved["rows"], a["envs"], a["methods"]))
+        return
     args.identifier = {} if args.tau is None else {"tau": args.tau}
     t0 = time.time()
     rows, infos = [], []
