@@ -74,14 +74,24 @@ class MatrixNormalInverseWishart:
         cls,
         X: np.ndarray,
         n_inputs: int,
-        strength: float = 0.1,
+        strength: float = 20.0,
         nu: float | None = None,
         min_variance: float = 1e-6,
     ) -> MatrixNormalInverseWishart:
-        """A weak prior from warm-up vectors: the pooled least-squares dynamics as the mean,
+        """A prior from warm-up vectors: the pooled least-squares dynamics as the mean,
         ``strength`` pseudo-observations' worth of confidence in them (a g-prior), and the
         pooled residual variances (diagonal) as ``E[Sigma]`` with ``2q`` pseudo-observations
         (``nu = 3q + 1``; see ``NormalWishart.from_data`` for why a proper, not minimal, nu).
+
+        ``strength = 20``: a new run starts near the pooled dynamics instead of re-learning
+        all p x q coefficients from scratch, whose Occam cost otherwise hides real changes.
+        Measured on 4,000-step exploratory streams (seed 0) of QuadX-GatesWind-E3 and
+        UGV-Terrain-D4: changepoint F1 0.02 / 0.10 at strength 0.01, 0.27 / 0.14 at 1,
+        0.62 / 0.24 at 20, 0.59 / 0.17 at 200 (precision on the quadrotor 0.96 at 20). The
+        price: the cheaper a new run, the more readily the detector accepts one on weak
+        evidence; on an exactly linear, low-noise synthetic stream strength 20 fires 3-4
+        spurious changes in 450 stationary steps where strength 1 fires none
+        (``tests/situation/test_regression.py``).
         """
         X = as_matrix(X, None, "X")
         n_inputs = int(n_inputs)

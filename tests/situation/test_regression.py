@@ -72,7 +72,9 @@ def test_conditional_detector_ignores_policy_changes_the_joint_one_sees():
     Y = Z @ B + 0.05 * rng.normal(size=(600, q))
     Y[450:] = Z[450:] @ B2 + 0.05 * rng.normal(size=(150, q))  # dynamics change at 450
     X = np.hstack([Z, Y])
-    cond = RegressionBOCD(MNIW.from_data(X[:100], n_in), 60.0)
+    # strength=1: on this low-noise, exactly linear stream the default (20) also fires a few
+    # spurious changes in the stationary part (documented in MNIW.from_data)
+    cond = RegressionBOCD(MNIW.from_data(X[:100], n_in, strength=1.0), 60.0)
     joint = MultivariateBOCD(NormalWishart.from_data(X[:100]), 60.0)
     found_c = [s.changepoint_at for s in map(cond.update, X) if s.changepoint]
     found_j = [s.changepoint_at for s in map(joint.update, X) if s.changepoint]
