@@ -236,9 +236,11 @@ class SAPETSAgent:
         fit: dict = {}
         if train and len(self.buffer) >= 2:
             fit = self.train_model()
-        self.identifier.set_training(train)
         obs, info = self.env.reset(seed=seed)
+        # close the previous episode's run under the previous mode (it may become a situation
+        # if that was training), then switch: test phase = frozen library
         self.situation.reset()
+        self.identifier.set_training(train)
         self.planner.reset()
         ret, steps, plan_s, success = 0.0, 0, 0.0, False
         while max_steps is None or steps < max_steps:

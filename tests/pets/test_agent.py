@@ -104,12 +104,16 @@ def test_passive_mode_annotates_and_trains(env, tmp_path):
 
 
 def test_test_phase_freezes_and_records_nothing(env):
-    agent = SAPETSAgent(env, tiny_config())
-    agent.train(2, max_steps=10)
+    # tiny tau: every closed run of >= 20 vectors is novel and becomes a situation
+    agent = SAPETSAgent(env, tiny_config(identifier={"min_support": 20, "tau": 1e-9}))
+    agent.train(2, max_steps=70)
     n, lib = len(agent.buffer), len(agent.identifier.library)
-    rows = agent.evaluate(1, max_steps=8)
+    rows = agent.evaluate(2, max_steps=30)
     assert rows[0]["phase"] == "test" and rows[0]["fit_epochs"] == 0
-    assert len(agent.buffer) == n and len(agent.identifier.library) == lib
+    assert len(agent.buffer) == n
+    # the last training run was closed (as training) when the test episode reset; the test
+    # episodes' own runs were not added
+    assert len(agent.identifier.library) == lib + 1
     assert agent.identifier.training  # restored after the test phase
 
 
