@@ -15,8 +15,8 @@ For each env whose hidden condition switches (default: ``sa_envs/QuadX-GatesWind
    - ``no symbol`` (PETS; PE-RPY for the ground robot), unweighted;
    - ``SA symbol`` (the identifier's 1-D log-MGF symbol, situation-weighted loss: SA-PETS);
    - ``SA symbol, unweighted`` (isolates the symbol from the weighting);
-   - ``oracle`` (one-hot of the true ``info["latent"]``, weighted by it): an upper bound
-     showing how much the identifier leaves on the table;
+   - ``oracle`` (one-hot of the true ``info["latent"]``), weighted by it and unweighted:
+     an upper bound showing how much the identifier leaves on the table;
 4. score on the test stream: Gaussian NLL of the ensemble mixture per target dim (physical
    units; lower is better) and MSE of the ensemble mean normalized by each target's
    training variance (1.0 = predicting the training mean).
@@ -42,7 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from sa_agents.pets.buffer import TransitionDataset, annotate_situations, collect
-from sa_agents.pets.model import DynamicsModel, ModelSpec
+from sa_agents.pets.model import PRESETS, DynamicsModel, ModelSpec
 from sa_agents.situation import SituationIdentifier, TransitionFeaturizer
 from sa_agents.situation.metrics import normalized_mutual_information
 from sa_agents.wrappers import paper_defaults
@@ -50,7 +50,13 @@ from sa_envs.core.state import GROUND_STATE_LAYOUT, QUADX_STATE_LAYOUT
 
 ENVS = ("sa_envs/QuadX-GatesWind-E3-v0", "sa_envs/UGV-Terrain-D4-v0")
 HOVER_THRUST = 0.31
-METHODS = ("no symbol", "SA symbol", "SA symbol, unweighted", "oracle (true latent)")
+METHODS = (
+    "no symbol",
+    "SA symbol",
+    "SA symbol, unweighted",
+    "oracle (true latent)",
+    "oracle, unweighted",
+)
 
 
 class QuadExplorer:
@@ -97,7 +103,7 @@ def platform(env_id: str, args: argparse.Namespace):
     if "QuadX" in env_id:
         spec = ModelSpec.quadx_sa(arch=args.quad_arch, hidden=args.quad_hidden)
         return QUADX_STATE_LAYOUT, QuadExplorer, spec, 400
-    return GROUND_STATE_LAYOUT, GroundExplorer, ModelSpec.ground_sa(), 200
+    return GROUND_STATE_LAYOUT, GroundExplorer, PRESETS[args.ground_spec]().with_symbol(), 200
 
 
 def gather(env_id: str, steps: int, seed: int, explorer, max_steps: int) -> TransitionDataset:
@@ -143,18 +149,13 @@ def run_env_seed(env_id: str, seed: int, args: argparse.Namespace) -> tuple[list
         flush=True,
     )
     common = {"max_epochs": args.max_epochs, "patience": args.patience}
+    oh_tr, oh_te = one_hot(train.latents, k_lat), one_hot(test.latents, k_lat)
     variants = {
         "no symbol": (base.without_symbol(), None, None, None, None, False),
         "SA symbol": (base, train.symbols, train.situation_ids, test.symbols, 1, True),
         "SA symbol, unweighted": (base, train.symbols, train.situation_ids, test.symbols, 1, False),
-        "oracle (true latent)": (
-            base,
-            one_hot(train.latents, k_lat),
-            train.latents,
-            one_hot(test.latents, k_lat),
-            k_lat,
-            True,
-        ),
+        "oracle (true latent)": (base, oh_tr, train.latents, oh_te, k_lat, True),
+        "oracle, unweighted": (base, oh_tr, train.latents, oh_te, k_lat, False),
     }
     rows = []
     for method, (spec, sym_tr, ids, sym_te, k, weighted) in variants.items():
@@ -236,6 +237,12 @@ def main() -> None:
     p.add_argument("--test-steps", type=int, default=1000)
     p.add_argument("--max-epochs", type=int, default=120)
     p.add_argument("--patience", type=int, default=16)
+    p.add_argument(
+        "--ground-spec",
+        default="ground_sa",
+        choices=["ground_sa", "pe_y", "pe_rpy_vw", "full"],
+        help="ground robot input set (plus the symbol); ground_sa is the paper's",
+    )
     p.add_argument("--quad-arch", default="mlp", choices=["mlp", "resmlp"])
     p.add_argument("--quad-hidden", type=int, default=200)
     p.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 import torch
@@ -43,7 +43,10 @@ class ModelSpec:
     ``targets``: state names whose change ``s' - s`` is predicted (angles wrapped). Training
     defaults are the paper's (Adam 1e-3, batch 256, early-stopping patience 16, at most 256
     epochs); ``lr_plateau`` adds ReduceLROnPlateau (factor 0.1, patience 10) on the
-    validation loss, as the paper does for its quadrotor model.
+    validation loss, as the paper does for its quadrotor model. ``weight_by_situation``:
+    the loss weighting of :func:`situation_weights` (when situation labels are given).
+    ``bound_coef``: weight of the log-variance bound penalty (PETS: 0.01). ``hidden``:
+    width (the paper's quadrotor "resmlp" uses 1024, the preset's default).
     """
 
     inputs: tuple[str, ...]
@@ -60,7 +63,6 @@ class ModelSpec:
     weight_by_situation: bool = True
     bound_coef: float = 0.01
     min_epochs: int = 1
-    extra: dict = field(default_factory=dict, compare=False, hash=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "inputs", tuple(self.inputs))
