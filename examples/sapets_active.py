@@ -31,10 +31,10 @@ def dubins_reference(env: gym.Env, planner: str, seed: int, max_steps: int) -> d
     dyn = DubinsDynamics(dt=0.1)
     _, info = env.reset(seed=seed)
     ret, steps, t0 = 0.0, 0, time.perf_counter()
-    for steps in range(1, max_steps + 1):
+    while steps < max_steps:
         a = p.plan(info["state"], dyn, task_cost(env, info))
         _, r, terminated, truncated, info = env.step(a.astype(np.float32))
-        ret += r
+        ret, steps = ret + r, steps + 1
         if terminated or truncated:
             break
     return {"return": ret, "success": int(info["success"]), "steps": steps,
