@@ -166,7 +166,14 @@ def run_env_seed(env_id: str, seed: int, args: argparse.Namespace) -> tuple[list
             spec, layout, train.action_dim, symbol_dim=k or 1, seed=seed, device=args.device
         )
         t0 = time.time()
-        hist = model.fit(train.states, train.actions, train.next_states, sym_tr, ids)
+        hist = model.fit(
+            train.states,
+            train.actions,
+            train.next_states,
+            sym_tr,
+            ids,
+            episodes=train.episodes if args.val_by_episode else None,
+        )
         res = model.evaluate(test.states, test.actions, test.next_states, sym_te)
         dt = time.time() - t0
         print(
@@ -246,6 +253,11 @@ def main() -> None:
     p.add_argument("--quad-arch", default="mlp", choices=["mlp", "resmlp"])
     p.add_argument("--quad-hidden", type=int, default=200)
     p.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
+    p.add_argument(
+        "--val-by-episode",
+        action="store_true",
+        help="early-stop on held-out whole training episodes instead of random rows",
+    )
     p.add_argument("--tau", type=float, help="override the paper's tau for both platforms")
     p.add_argument("--device", default="cpu")
     p.add_argument("--out", default="results/symbol_nll.json")

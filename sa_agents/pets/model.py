@@ -329,10 +329,14 @@ class DynamicsModel:
         situation_ids: np.ndarray | None = None,
         val_fraction: float = 0.1,
         progress: bool = False,
+        episodes: np.ndarray | None = None,
     ) -> dict:
         """Train from scratch on transitions; returns the training history.
 
-        A random ``val_fraction`` of the rows is held out for early stopping (patience
+        A random ``val_fraction`` of the rows is held out for early stopping; with
+        ``episodes`` (an episode id per row) whole random episodes are held out instead (rows
+        of one episode are strongly correlated, so random rows overstate generalization to
+        new episodes). Patience
         ``spec.patience`` epochs on the validation loss; the best epoch's weights are kept).
         Normalizers come from the training rows. Each member trains on its own bootstrap
         resample of the training rows. With ``spec.weight_by_situation`` and situation
@@ -360,10 +364,9 @@ class DynamicsModel:
         if groups is not None:
             w = torch.as_tensor(situation_weights(groups), dtype=torch.float32).to(self.device)
         gen = torch.Generator().manual_seed(self.seed)
-        perm = torch.randperm(n, generator=gen).to(self.device)
-        n_val = int(round(val_fraction * n)) if val_fraction > 0 else 0
-        n_val = min(max(n_val, 1 if val_fraction > 0 else 0), n - 1)
-        val, train = perm[:n_val], perm[n_val:]
+        val, train = _split(n, val_fraction, episodes, gen)
+        val, train = val.to(self.device), train.to(self.device)
+        n_val = val.shape[0]
         xt, yt = x[train], y[train]
         self.in_mean, self.in_std = xt.mean(0), _safe_std(xt)
         self.out_mean, self.out_std = yt.mean(0), _safe_std(yt)
@@ -602,6 +605,33 @@ class DynamicsModel:
         model.fitted = bool(d.get("fitted", True))
         model.net.eval()
         return model
+
+
+def _split(
+    n: int, val_fraction: float, episodes: np.ndarray | None, gen: torch.Generator
+) -> tuple[Tensor, Tensor]:
+    """(validation, training) row indices: random rows, or whole random episodes."""
+    if val_fraction <= 0:
+        return torch.zeros(0, dtype=torch.long), torch.randperm(n, generator=gen)
+    if episodes is None:
+        perm = torch.randperm(n, generator=gen)
+        n_val = min(max(int(round(val_fraction * n)), 1), n - 1)
+        return perm[:n_val], perm[n_val:]
+    ep = np.asarray(episodes).reshape(-1)
+    if ep.shape[0] != n:
+        raise ValueError(f"episodes has {ep.shape[0]} rows, expected {n}")
+    uniq = np.unique(ep)
+    if len(uniq) < 2:
+        raise ValueError("holding out whole episodes needs at least 2 episodes")
+    order = uniq[torch.randperm(len(uniq), generator=gen).numpy()]
+    held, count = [], 0
+    for e in order[:-1]:  # always keep at least one episode for training
+        if count >= val_fraction * n:
+            break
+        held.append(e)
+        count += int(np.sum(ep == e))
+    mask = np.isin(ep, held)
+    return torch.as_tensor(np.flatnonzero(mask)), torch.as_tensor(np.flatnonzero(~mask))
 
 
 def _safe_std(x: Tensor, floor: float = 1e-6) -> Tensor:

@@ -77,6 +77,20 @@ def test_fit_reduces_loss_and_history():
         m.predict(s[:5], a[:5])
 
 
+def test_validation_by_episode_holds_out_whole_episodes():
+    from sa_agents.pets.model import _split
+
+    ep = np.repeat(np.arange(10), 30)
+    val, train = _split(len(ep), 0.2, ep, torch.Generator().manual_seed(0))
+    assert len(val) + len(train) == len(ep) and len(val) >= 0.2 * len(ep)
+    assert not set(ep[val.numpy()]) & set(ep[train.numpy()])
+    s, a, s2, sym, sid = toy_data(300)
+    m = DynamicsModel(ModelSpec.ground_sa(max_epochs=3, **SMALL), GROUND_STATE_LAYOUT, 2)
+    assert m.fit(s, a, s2, sym, sid, episodes=ep)["epochs"] == 3
+    with pytest.raises(ValueError, match="2 episodes"):
+        m.fit(s, a, s2, sym, sid, episodes=np.zeros(300, dtype=int))
+
+
 def test_early_stopping_and_plateau_schedule():
     s, a, s2, sym, sid = toy_data(400)
     spec = ModelSpec.quadx_sa(hidden=32, members=2, max_epochs=200, patience=3, lr=0.05)
