@@ -79,7 +79,7 @@ class RunLengthDetector:
         confirm: int = 5,
         start_tolerance: int = 2,
         outlier_guard: bool = True,
-        refactor_every: int = 50,
+        refactor_every: int = 100,
     ):
         if not isinstance(prior, self.prior_type):
             raise TypeError(

@@ -108,13 +108,14 @@ def test_pruning_keeps_mass_and_agrees_before_the_cap(small_stream):
             assert b[-1] >= a[6] - 1e-12
 
 
-def test_capped_run_statistics_stay_exact_after_long_streams():
+@pytest.mark.parametrize("refactor_every", [50, 100])
+def test_capped_run_statistics_stay_exact_after_long_streams(refactor_every):
     """Sherman-Morrison drift is removed by refactoring; every held run equals its batch fit."""
     rng = np.random.default_rng(0)
     d, R = 26, 40
     X = rng.normal(size=(1600, d)) * rng.uniform(0.01, 10, size=d)  # badly scaled features
     prior = NormalWishart.from_data(X[:200])
-    det = MultivariateBOCD(prior, hazard_lambda=60.0, max_run_length=R, refactor_every=50)
+    det = MultivariateBOCD(prior, 60.0, max_run_length=R, refactor_every=refactor_every)
     for x in X[:1537]:
         det.update(x)
     slots = det._slots()
