@@ -308,7 +308,7 @@ class DynamicsModel:
             raise ValueError("states and actions must have the same number of rows")
         return self.features(s, a, self._symbols(symbols, s.shape[0]))
 
-    def target_deltas(self, states, next_states) -> Tensor:
+    def target_deltas(self, states: np.ndarray, next_states: np.ndarray) -> Tensor:
         """``s'[targets] - s[targets]`` with angle deltas wrapped (float32, [N, n_targets])."""
         s = self._tensor(states, self.layout.size, "states")
         s2 = self._tensor(next_states, self.layout.size, "next_states")
@@ -453,7 +453,9 @@ class DynamicsModel:
                 variances.append(torch.exp(logvar) * self.out_std**2)
         return torch.cat(means, dim=1), torch.cat(variances, dim=1)
 
-    def predict(self, states, actions, symbols=None) -> tuple[np.ndarray, np.ndarray]:
+    def predict(
+        self, states: np.ndarray, actions: np.ndarray, symbols: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """De-normalized mean and variance of the target deltas, every member: ``[M, N, T]``."""
         mean, var = self._predict_tensors(states, actions, symbols)
         return mean.cpu().numpy(), var.cpu().numpy()
@@ -519,7 +521,13 @@ class DynamicsModel:
         return out
 
     # --------------------------------------------------------------------- evaluation
-    def evaluate(self, states, actions, next_states, symbols=None) -> dict:
+    def evaluate(
+        self,
+        states: np.ndarray,
+        actions: np.ndarray,
+        next_states: np.ndarray,
+        symbols: np.ndarray | None = None,
+    ) -> dict:
         """Held-out one-step scores, in the targets' physical units, averaged per target dim.
 
         - ``nll``: Gaussian NLL (with its ``0.5 log 2 pi`` constant) of the uniform mixture
