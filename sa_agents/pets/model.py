@@ -258,11 +258,8 @@ class DynamicsModel:
         angles = set(layout.angles)
         self.target_is_angle = torch.tensor([i in angles for i in self.target_idx.tolist()])
         self._angle_targets = self.target_idx[self.target_is_angle]
-        with torch.random.fork_rng(devices=[]):
-            torch.manual_seed(self.seed)
-            self.net = ProbabilisticEnsemble(
-                self.features.dim, len(spec.targets), spec.members, spec.arch, spec.hidden
-            ).to(self.device)
+        self._fits = 0
+        self.net = self._new_net(self.seed)
         n_in, n_out = self.features.dim, len(spec.targets)
         self.in_mean = torch.zeros(n_in, device=self.device)
         self.in_std = torch.ones(n_in, device=self.device)
@@ -320,6 +317,14 @@ class DynamicsModel:
         return self.net(xn.expand(self.spec.members, -1, -1))
 
     # ----------------------------------------------------------------------- training
+    def _new_net(self, seed: int) -> ProbabilisticEnsemble:
+        sp = self.spec
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seed)
+            return ProbabilisticEnsemble(
+                self.features.dim, len(sp.targets), sp.members, sp.arch, sp.hidden
+            ).to(self.device)
+
     def fit(
         self,
         states: np.ndarray,
@@ -330,8 +335,13 @@ class DynamicsModel:
         val_fraction: float = 0.1,
         progress: bool = False,
         episodes: np.ndarray | None = None,
+        reinit: bool = True,
     ) -> dict:
-        """Train from scratch on transitions; returns the training history.
+        """Train on transitions; returns the training history.
+
+        ``reinit=True`` (default) starts from freshly initialized weights, as the paper does
+        at every episode of the MBRL loop (seeded by ``seed`` and the number of earlier fits,
+        so runs reproduce); ``reinit=False`` continues from the current weights.
 
         A random ``val_fraction`` of the rows is held out for early stopping; with
         ``episodes`` (an episode id per row) whole random episodes are held out instead (rows
@@ -352,6 +362,9 @@ class DynamicsModel:
         n = x.shape[0]
         if n < 2:
             raise ValueError("need at least 2 transitions")
+        if reinit and self._fits > 0:
+            self.net = self._new_net(self.seed + 1_000_003 * self._fits)
+        self._fits += 1
         groups = None
         if sp.weight_by_situation:
             if situation_ids is not None:
@@ -572,6 +585,7 @@ class DynamicsModel:
             "action_dim": self.action_dim,
             "symbol_dim": self.symbol_dim,
             "seed": self.seed,
+            "fits": self._fits,
             "fitted": self.fitted,
             "weights": {k: v.detach().cpu().clone() for k, v in self.net.state_dict().items()},
             "normalizers": {
@@ -604,6 +618,7 @@ class DynamicsModel:
             d["seed"],
             device=device,
         )
+        model._fits = int(d.get("fits", 0))
         try:
             model.net.load_state_dict(d["weights"])
         except RuntimeError as e:

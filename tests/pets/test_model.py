@@ -77,6 +77,25 @@ def test_fit_reduces_loss_and_history():
         m.predict(s[:5], a[:5])
 
 
+def test_each_fit_starts_from_fresh_weights():
+    """The MBRL loop retrains from scratch every episode: a second fit must not depend on
+    what the first one saw (and reinit=False continues instead)."""
+    s, a, s2, sym, sid = toy_data()
+    spec = ModelSpec.ground_sa(max_epochs=3, patience=3, **SMALL)
+    one, two = (DynamicsModel(spec, GROUND_STATE_LAYOUT, 2) for _ in range(2))
+    one.fit(s[:200], a[:200], s2[:200], sym[:200], sid[:200])
+    two.fit(s[200:], a[200:], s2[200:], sym[200:], sid[200:])
+    for m in (one, two):
+        m.fit(s, a, s2, sym, sid)
+    np.testing.assert_array_equal(one.predict(s[:20], a[:20], sym[:20])[0],
+                                  two.predict(s[:20], a[:20], sym[:20])[0])
+    warm = DynamicsModel(spec, GROUND_STATE_LAYOUT, 2)
+    warm.fit(s[:200], a[:200], s2[:200], sym[:200], sid[:200])
+    warm.fit(s, a, s2, sym, sid, reinit=False)
+    assert not np.array_equal(warm.predict(s[:20], a[:20], sym[:20])[0],
+                              one.predict(s[:20], a[:20], sym[:20])[0])
+
+
 def test_validation_by_episode_holds_out_whole_episodes():
     from sa_agents.pets.model import _split
 
