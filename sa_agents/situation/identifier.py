@@ -11,6 +11,10 @@ is frozen and only lookup happens.
 Because the detector confirms a change a few steps after it began, the window is split
 exactly at ``changepoint_at`` instead of being emptied: the vectors after it already belong to
 the new run. An episode end (:meth:`SituationIdentifier.end_run`) also closes the run.
+
+``detector="joint"`` (default, the paper's) segments on the joint model of the vectors;
+``detector="conditional"`` on the dynamics alone
+(:class:`~sa_agents.situation.bocd.RegressionBOCD`), which ignores changes of the policy. The library and the symbol are the same for both.
 """
 
 from __future__ import annotations
