@@ -14,7 +14,8 @@ the new run. An episode end (:meth:`SituationIdentifier.end_run`) also closes th
 
 ``detector="joint"`` (default, the paper's) segments on the joint model of the vectors;
 ``detector="conditional"`` on the dynamics alone
-(:class:`~sa_agents.situation.bocd.RegressionBOCD`), which ignores changes of the policy. The library and the symbol are the same for both.
+(:class:`~sa_agents.situation.bocd.RegressionBOCD`), which ignores changes of the policy.
+The library and the symbol are the same for both.
 """
 
 from __future__ import annotations
