@@ -1,4 +1,9 @@
-"""Multivariate Bayesian online changepoint detection (Adams & MacKay 2007), Normal-Wishart model.
+"""Multivariate Bayesian online changepoint detection (Adams & MacKay 2007).
+
+:class:`RunLengthDetector` holds the run-length recursion and the change criterion; the run
+model is a subclass: :class:`MultivariateBOCD` (the paper's joint Normal-Wishart model of the
+situation vectors) or :class:`RegressionBOCD` (the dynamics alone, matrix-normal
+inverse-Wishart).
 
 Run-length convention: after observation ``x_t`` the run length ``r_t = k`` means the last ``k``
 observations form the current run; ``r_t = 0`` means ``x_t`` closed the previous run and the
@@ -8,12 +13,12 @@ next observation starts a new one from the prior. With a constant hazard ``H = 1
     P(r_t = 0,     x_1:t) = H * sum_k P(r_{t-1} = k, x_1:t-1) p(x_t | run k)
 
 so ``P(r_t = 0 | x_1:t) = H`` at every step: "changepoint probability > growth probability"
-can never fire and is not used here. The change criterion (see :class:`MultivariateBOCD`) looks
-instead at where the most probable current run *started*.
+can never fire and is not used here. The change criterion (see :class:`RunLengthDetector`)
+looks instead at where the most probable current run *started*.
 
-Cost: every hypothesis keeps ``T^-1`` and ``log|T|``; the predictive Mahalanobis term
+Cost (joint model): every hypothesis keeps ``T^-1`` and ``log|T|``; the predictive Mahalanobis term
 ``q = D^T T^-1 D`` serves both the Student-t density and the Sherman-Morrison update of
-``T^-1``, so a step is O(R d^2) for R hypotheses. Every ``refactor_every`` steps ``T`` is
+``T^-1``, so a step is O(R d^2) for R hypotheses. Every ``refactor_every`` steps the statistics are
 rebuilt exactly from the stored window of observations and re-inverted by Cholesky, which
 removes the drift of repeated rank-one updates and checks positive definiteness.
 """
