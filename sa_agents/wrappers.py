@@ -20,6 +20,7 @@ import gymnasium as gym
 import numpy as np
 
 from sa_agents.situation import SituationIdentifier, TransitionFeaturizer
+from sa_envs.core.control import checked_action
 
 StateFn = Callable[[Any, dict], np.ndarray]
 Featurizer = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
@@ -102,11 +103,11 @@ class SituationObservationWrapper(gym.Wrapper):
         return np.concatenate([flat, symbol.astype(np.float32)])
 
     def _action_vector(self, action: Any) -> np.ndarray:
+        """The action as the env applied it (sa_envs clip to the box, see checked_action)."""
         space = self.env.action_space
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
         if isinstance(space, gym.spaces.Box):
-            a = np.clip(a, space.low.reshape(-1), space.high.reshape(-1))
-        return a
+            return checked_action(action, space)
+        return np.asarray(action, dtype=np.float64).reshape(-1)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         obs, info = self.env.reset(seed=seed, options=options)

@@ -91,7 +91,6 @@ class _Window:
         self.dist_sum = self.dist_sum + dists
 
     def replace(self, X: np.ndarray, library: SituationLibrary) -> None:
-        self.n = 0
         self._x[: len(X)] = X
         self.n = len(X)
         self.dist_sum = library.distances(X).sum(axis=0) if self.n else np.zeros(len(library))
