@@ -191,6 +191,7 @@ class SAPETSAgent:
         self.rng = np.random.default_rng(cfg.seed)
         self.episode = 0
         self.history: list[dict] = []
+        self._recording = False
 
     # ------------------------------------------------------------------ acting
     @property
@@ -202,7 +203,15 @@ class SAPETSAgent:
         """One MPPI plan from ``state`` toward the task in ``info``; random before any fit."""
         if not self.model.fitted:
             return self.rng.uniform(self.action_low, self.action_high)
-        dyn = EnsembleDynamics(
+        cost = task_cost(self.env, info, **self.config.cost)
+        return self.planner.plan(np.asarray(state, dtype=np.float64), self.dynamics(), cost)
+
+    def dynamics(self):
+        """The planner's dynamics ``(states, actions, t) -> next`` for the current situation.
+
+        Subclasses (baselines) override this to plan with another model through the same MPPI.
+        """
+        return EnsembleDynamics(
             self.model,
             self.config.model.members,
             symbol=self.symbol if self.config.model.uses_symbol else None,
@@ -210,8 +219,33 @@ class SAPETSAgent:
             generator=self.planner.generator,
             device=self.device,
         )
-        cost = task_cost(self.env, info, **self.config.cost)
-        return self.planner.plan(np.asarray(state, dtype=np.float64), dyn, cost)
+
+    def predict_next(self, state: np.ndarray, action: np.ndarray) -> np.ndarray | None:
+        """The model's mean next state for one executed command (control inconsistency);
+        ``None`` before the first fit."""
+        if not self.model.fitted:
+            return None
+        m = self.config.model.members
+        sym = self.symbol if self.config.model.uses_symbol else None
+        return mean_next_state(self.model, state, action, sym, m, self.layout, self.device)
+
+    def start_episode(self, train: bool) -> None:
+        """After ``env.reset``: close the previous run under the previous mode (it may become a
+        situation if that was training), then switch (test phase = frozen library)."""
+        self.situation.reset()
+        self.identifier.set_training(train)
+        self.planner.reset()
+        self._recording = bool(train)
+
+    def observe(self, s: np.ndarray, a: np.ndarray, s2: np.ndarray, info: dict) -> None:
+        """After every env step: record ``(s, theta, a, s')`` when training (theta = the symbol
+        the agent had when it acted), then update the situation."""
+        if self._recording:
+            self.buffer.add(
+                s, a, s2, self.symbol, self.situation.id,
+                int(info.get("latent", -1)), self.episode,
+            )  # fmt: skip
+        self.situation.update(s, a, s2, info)
 
     # ---------------------------------------------------------------- training
     def train_model(self) -> dict:
@@ -237,11 +271,7 @@ class SAPETSAgent:
         if train and len(self.buffer) >= 2:
             fit = self.train_model()
         obs, info = self.env.reset(seed=seed)
-        # close the previous episode's run under the previous mode (it may become a situation
-        # if that was training), then switch: test phase = frozen library
-        self.situation.reset()
-        self.identifier.set_training(train)
-        self.planner.reset()
+        self.start_episode(train)
         ret, steps, plan_s, success = 0.0, 0, 0.0, False
         while max_steps is None or steps < max_steps:
             s = np.asarray(info["state"], dtype=np.float64)
@@ -250,12 +280,7 @@ class SAPETSAgent:
             plan_s += time.perf_counter() - tp
             obs, r, terminated, truncated, info = self.env.step(a.astype(np.float32))
             s2 = np.asarray(info["state"], dtype=np.float64)
-            if train:
-                self.buffer.add(
-                    s, a, s2, self.symbol, self.situation.id,
-                    int(info.get("latent", -1)), self.episode,
-                )  # fmt: skip
-            self.situation.update(s, a, s2, info)
+            self.observe(s, a, s2, info)
             ret += float(r)
             steps += 1
             success = bool(info.get("success", info.get("env_complete", False)))
@@ -452,6 +477,34 @@ class SAPETSAgent:
         except (KeyError, TypeError, RuntimeError) as e:
             raise ValueError(f"{path} is not a valid SA-PETS agent file: {e!r}") from e
         return agent
+
+
+def mean_next_state(
+    model,
+    state: np.ndarray,
+    action: np.ndarray,
+    context: np.ndarray | None,
+    members: int,
+    layout,
+    device: torch.device | str = "cpu",
+) -> np.ndarray:
+    """Ensemble-mean next state of a ``step(states, actions, context, members, sample)`` model
+    for one ``(state, action)``: every member's mean, deltas averaged (angles wrapped)."""
+    dev = torch.device(device)
+    s = torch.as_tensor(np.asarray(state, dtype=np.float32), device=dev).reshape(1, -1)
+    a = torch.as_tensor(np.asarray(action, dtype=np.float32), device=dev).reshape(1, -1)
+    ctx = None
+    if context is not None:
+        ctx = torch.as_tensor(np.asarray(context, dtype=np.float32), device=dev).reshape(1, -1)
+        ctx = ctx.expand(members, -1)
+    idx = torch.arange(members, device=dev)
+    nxt = model.step(s.expand(members, -1), a.expand(members, -1), ctx, idx, sample=False)
+    delta = (nxt - s).double().cpu().numpy()
+    ang = list(layout.angles)
+    delta[:, ang] = np.arctan2(np.sin(delta[:, ang]), np.cos(delta[:, ang]))
+    out = np.asarray(state, dtype=np.float64) + delta.mean(axis=0)
+    out[ang] = np.arctan2(np.sin(out[ang]), np.cos(out[ang]))
+    return out
 
 
 def _find_wrapper(env: gym.Env) -> SituationObservationWrapper | None:
