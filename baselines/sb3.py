@@ -209,7 +209,12 @@ def train_sb3(
         raise ValueError(f"timesteps must be a positive integer, got {timesteps}")
     torch.set_num_threads(1)
     venv = make_vec_env(
-        env_id, n_envs, seed, situation, vec, identifier_kwargs=identifier_kwargs,
+        env_id,
+        n_envs,
+        seed,
+        situation,
+        vec,
+        identifier_kwargs=identifier_kwargs,
         env_kwargs=env_kwargs,
     )
     if not isinstance(venv.action_space, gym.spaces.Box) and key != "PPO":
@@ -230,8 +235,9 @@ def load_sb3(path: str | Path, algo: str, device: str = "cpu") -> BaseAlgorithm:
     return cls.load(str(path), device=device)
 
 
-def save_situation_library(model_or_env: BaseAlgorithm | VecEnv, path: str | Path,
-                           index: int = 0) -> Path:
+def save_situation_library(
+    model_or_env: BaseAlgorithm | VecEnv, path: str | Path, index: int = 0
+) -> Path:
     """Save sub-env ``index``'s situation library so test envs can load it frozen.
 
     The harness must test a ``situation=True`` policy with the library it was trained with

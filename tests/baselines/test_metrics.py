@@ -51,8 +51,10 @@ def test_straight_line_and_parabola_jerk_zero():
 def test_jerk_is_mean_of_norms_of_third_difference():
     rng = np.random.default_rng(0)
     p = rng.normal(size=(20, 3))
-    ref = np.mean([np.linalg.norm(p[i + 3] - 3 * p[i + 2] + 3 * p[i + 1] - p[i])
-                   for i in range(17)]) / DT**3
+    ref = (
+        np.mean([np.linalg.norm(p[i + 3] - 3 * p[i + 2] + 3 * p[i + 1] - p[i]) for i in range(17)])
+        / DT**3
+    )
     assert position_jerk(p, DT) == pytest.approx(ref)
 
 

@@ -144,8 +144,7 @@ def test_bad_arguments_raise(kwargs, match):
 
 
 def test_subproc_save_load_and_frozen_library(tmp_path):
-    model = train_sb3("PPO", UGV, situation=True, timesteps=128, seed=0, n_envs=2,
-                      vec="subproc")
+    model = train_sb3("PPO", UGV, situation=True, timesteps=128, seed=0, n_envs=2, vec="subproc")
     assert isinstance(model.get_env(), SubprocVecEnv)
     lib = save_situation_library(model, tmp_path / "lib.npz")
     model.save(tmp_path / "ppo.zip")
