@@ -161,7 +161,7 @@ class ContextModel:
         raise NotImplementedError
 
     def _aux_loss(self, rows: Tensor, ctx: Tensor, data: dict) -> Tensor | None:
-        """Extra training loss for the minibatch ``rows`` (flat) with contexts ``ctx``."""
+        """Extra training loss for the minibatch ``rows`` with their contexts ``ctx``."""
         return None
 
     def _config(self) -> dict:
@@ -219,11 +219,12 @@ class ContextModel:
         """Train encoder and ensemble jointly on ``dataset`` (fresh seeded weights each call).
 
         Gaussian NLL of the normalized target deltas (plus the ensemble's log-variance bound
-        penalty and the subclass's auxiliary loss), Adam, each member on its own bootstrap of
-        the training rows (the encoder is shared), early stopping on the NLL of a random
-        ``val_fraction`` of the rows (patience ``spec.patience``, best epoch kept), the same
-        protocol as :meth:`DynamicsModel.fit` in the SA-PETS agent. Normalizers come from the
-        training rows. Returns ``{"train_loss", "val_loss", "epochs", "best_epoch",
+        penalty and the subclass's auxiliary loss), Adam, each member's loss weighted by its
+        own bootstrap resample of the training rows (the encoder is shared), early stopping
+        on the NLL of a random ``val_fraction`` of the rows (patience ``spec.patience``, best
+        epoch kept): the protocol of :meth:`DynamicsModel.fit` in the SA-PETS agent.
+        Normalizers come from the training rows. Returns ``{"train_loss", "val_loss",
+        "epochs", "best_epoch",
         "best_val_loss"}``.
         """
         sp, b, c = self.spec, self.base, self.context_dim
@@ -256,7 +257,12 @@ class ContextModel:
         hpad = self._padded_history(s, a, s2)
         idx, lengths = self._index(dataset.episodes, n)
         n_tr, M = train.shape[0], sp.members
+        # Bootstrap as per-member row counts: all members see the same minibatch, so the
+        # shared encoder runs once per row instead of once per member (5x cheaper for the LSTM)
         boot = train[torch.randint(0, n_tr, (M, n_tr), generator=gen).to(self.device)]
+        counts = torch.zeros(M, n, device=self.device).scatter_add_(
+            1, boot, torch.ones(M, n_tr, device=self.device)
+        )
         params = list(b.net.parameters()) + list(self.nets.parameters())
         opt = torch.optim.Adam(params, lr=sp.lr, weight_decay=sp.weight_decay)
         hist: dict = {"train_loss": [], "val_loss": []}
@@ -270,25 +276,23 @@ class ContextModel:
             for epoch in range(sp.max_epochs):
                 b.net.train()
                 self.nets.train()
-                order = torch.argsort(torch.rand(M, n_tr, generator=gen), dim=1).to(self.device)
-                idx_all = torch.gather(boot, 1, order)
+                order = train[torch.randperm(n_tr, generator=gen).to(self.device)]
                 tot, cnt = 0.0, 0
                 for start in range(0, n_tr, sp.batch_size):
-                    rows = idx_all[:, start : start + sp.batch_size]
-                    flat = rows.reshape(-1)
-                    ctx = self._contexts(hpad, idx, lengths, flat)
-                    xin = torch.cat([ctx, data["xn"][flat, c:]], dim=1)
-                    mean, logvar = b.net(xin.reshape(M, rows.shape[1], -1))
-                    loss = gaussian_nll(mean, logvar, data["yn"][rows])
+                    rows = order[start : start + sp.batch_size]
+                    ctx = self._contexts(hpad, idx, lengths, rows)
+                    xin = torch.cat([ctx, data["xn"][rows, c:]], dim=1)
+                    mean, logvar = b.net(xin.expand(M, -1, -1))
+                    loss = gaussian_nll(mean, logvar, data["yn"][rows], counts[:, rows])
                     full = loss + sp.bound_coef * b.net.bound_penalty()
-                    aux = self._aux_loss(flat, ctx, data)
+                    aux = self._aux_loss(rows, ctx, data)
                     if aux is not None:
                         full = full + aux
                     opt.zero_grad(set_to_none=True)
                     full.backward()
                     opt.step()
-                    tot += float(loss.detach()) * rows.shape[1]
-                    cnt += rows.shape[1]
+                    tot += float(loss.detach()) * rows.shape[0]
+                    cnt += rows.shape[0]
                 hist["train_loss"].append(tot / cnt)
                 v = (
                     self._val_loss(hpad, idx, lengths, val, data)

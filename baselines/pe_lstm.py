@@ -70,11 +70,20 @@ class PELSTMModel(ContextModel):
         return nn.ModuleDict({"encoder": lstm})
 
     def _encode(self, windows: Tensor, lengths: Tensor) -> Tensor:
-        packed = pack_padded_sequence(
-            windows, lengths.clamp(min=1).cpu(), batch_first=True, enforce_sorted=False
-        )
-        _, (h, _) = self.nets["encoder"](packed)
-        return h[-1] * (lengths > 0).to(h.dtype)[:, None]
+        """Final hidden state; full windows run unpacked (packing was measured 5x slower on
+        CPU), shorter ones packed, empty ones get zeros."""
+        lstm = self.nets["encoder"]
+        out = windows.new_zeros(windows.shape[0], self.lstm_hidden)
+        full = lengths == windows.shape[1]
+        part = (lengths > 0) & ~full
+        if bool(full.any()):
+            out[full] = lstm(windows[full])[1][0][-1]
+        if bool(part.any()):
+            packed = pack_padded_sequence(
+                windows[part], lengths[part].cpu(), batch_first=True, enforce_sorted=False
+            )
+            out[part] = lstm(packed)[1][0][-1]
+        return out
 
 
 def make_pe_lstm_agent(
