@@ -1,0 +1,188 @@
+"""``sa-compare``: run a comparison, write JSON + a markdown table + figures, print the table.
+
+    sa-compare navigate --env sa_envs/UGV-Terrain-D1-v0 --methods SA-PETS,PETS,Dubins \\
+        --pairs 50 --preset cpu --out results/navigate
+    sa-compare quadx --methods SA-PETS,PETS --preset cpu
+    sa-compare detect --preset smoke
+    sa-compare report --out results/navigate      # re-make table and figures from the JSON
+    sa-compare list                               # methods and experiments
+
+Every run is resumable: rerunning the same command with the same ``--out`` skips the jobs
+(method x env x seed) already finished. ``--workers N`` runs jobs in N processes;
+``--backend ray`` sends them to Ray instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+from baselines.compare.experiments import EXPERIMENTS, Job, check_methods
+from baselines.compare.presets import PRESETS, Preset, get_preset
+from baselines.compare.report import curve_summary, curve_table, make_figures, markdown_table
+from baselines.compare.report import summarize as summarize_rows
+from baselines.compare.runner import collect_rows, run_jobs, write_json_atomic
+
+RESULTS_FORMAT = "sa-compare.results"
+
+
+def _split(s: str) -> list[str]:
+    return [x.strip() for x in s.split(",") if x.strip()]
+
+
+def _apply_overrides(preset: Preset, sets: list[str], pairs: int | None) -> Preset:
+    fields = {f.name: f for f in dataclasses.fields(Preset)}
+    changes: dict = {}
+    for item in sets:
+        key, sep, value = item.partition("=")
+        if not sep or key not in fields or key == "name":
+            known = sorted(k for k in fields if k != "name")
+            raise ValueError(f"--set takes key=value with key one of {known}; got {item!r}")
+        current = getattr(preset, key)
+        try:
+            changes[key] = json.loads(value) if not isinstance(current, str) else value
+        except ValueError:
+            raise ValueError(f"--set {key}: {value!r} is not valid JSON") from None
+        if isinstance(current, int) and not isinstance(changes[key], int):
+            raise ValueError(f"--set {key} needs an integer, got {value!r}")
+    if pairs is not None:
+        if pairs < 1:
+            raise ValueError("--pairs must be >= 1")
+        changes["pairs"] = pairs
+    return dataclasses.replace(preset, **changes) if changes else preset
+
+
+def _versions() -> dict:
+    import gymnasium
+    import numpy
+    import torch
+
+    return {"python": platform.python_version(), "numpy": numpy.__version__,
+            "torch": torch.__version__, "gymnasium": gymnasium.__version__}  # fmt: skip
+
+
+def _write_outputs(out: Path, experiment: str, methods: list[str], rows: list[dict],
+                   meta: dict) -> str:  # fmt: skip
+    exp = EXPERIMENTS[experiment]
+    summary = summarize_rows(rows)
+    curves = curve_summary(rows)
+    table = markdown_table(summary, exp.metrics, methods)
+    if experiment == "curves":
+        table += "\n" + curve_table(curves, "waypoints", methods)
+    write_json_atomic(out / "results.json", {
+        "format": RESULTS_FORMAT, "version": 1, "experiment": experiment, "methods": methods,
+        **meta, "summary": summary, "rows": rows,
+    })  # fmt: skip
+    (out / "table.md").write_text(table)
+    make_figures(summary, curves, exp.metrics, methods, out / "figures")
+    return table
+
+
+def _run(args: argparse.Namespace) -> int:
+    exp = EXPERIMENTS[args.experiment]
+    preset = _apply_overrides(get_preset(args.preset), args.set or [], args.pairs)
+    envs = _split(args.env) if args.env else list(exp.envs)
+    methods = _split(args.methods) if args.methods else list(exp.methods)
+    check_methods(args.experiment, methods)
+    import sa_envs
+
+    bad = [e for e in envs if e not in sa_envs.ENV_IDS]
+    if bad:
+        raise ValueError(f"unknown env(s) {bad}; choose from {', '.join(sa_envs.ENV_IDS)}")
+    n_seeds = args.seeds if args.seeds is not None else preset.seeds
+    seeds = [args.seed + i for i in range(n_seeds)]
+    out = Path(args.out or f"results/{args.experiment}")
+    jobs = [Job(args.experiment, m, e, s) for e in envs for m in methods for s in seeds]
+    t0 = time.perf_counter()
+    status = run_jobs(jobs, preset, out, args.workers, args.backend, not args.no_progress)
+    rows = collect_rows(out, jobs)
+    meta = {
+        "preset": preset.name, "preset_config": preset.to_dict(), "envs": envs, "seeds": seeds,
+        "command": " ".join(["sa-compare", *sys.argv[1:]]), "wall_s": time.perf_counter() - t0,
+        "machine": {"platform": platform.platform(), "cpus": _cpus()}, "versions": _versions(),
+        "jobs": len(jobs), "skipped": len(status["skipped"]), "failed": status["failed"],
+    }  # fmt: skip
+    table = _write_outputs(out, args.experiment, methods, rows, meta)
+    print(table)
+    print(f"wrote {out}/results.json, table.md, figures/ "
+          f"({len(status['done'])} run, {len(status['skipped'])} resumed, "
+          f"{len(status['failed'])} failed)")  # fmt: skip
+    return 1 if status["failed"] else 0
+
+
+def _cpus() -> int:
+    import os
+
+    return os.cpu_count() or 1
+
+
+def _report(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    try:
+        res = json.loads((out / "results.json").read_text())
+    except (OSError, ValueError) as e:
+        raise ValueError(f"{out}/results.json is missing or not JSON: {e}") from e
+    if res.get("format") != RESULTS_FORMAT:
+        raise ValueError(f"{out}/results.json is not an sa-compare results file")
+    meta = {k: v for k, v in res.items()
+            if k not in ("format", "version", "experiment", "methods", "summary", "rows")}
+    rows = collect_rows(out) or res["rows"]
+    print(_write_outputs(out, res["experiment"], res["methods"], rows, meta))
+    return 0
+
+
+def _list(args: argparse.Namespace) -> int:
+    from baselines.methods import METHODS
+
+    print("methods:")
+    for m in METHODS.values():
+        print(f"  {m.name:10s} {m.family:12s} {m.description}")
+    print("experiments:")
+    for e in EXPERIMENTS.values():
+        print(f"  {e.name:9s} {e.help}; default envs {', '.join(e.envs)}; "
+              f"default methods {', '.join(e.methods)}")  # fmt: skip
+    print("presets: " + ", ".join(PRESETS))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="sa-compare", description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+    for name, exp in EXPERIMENTS.items():
+        p = sub.add_parser(name, help=exp.help)
+        p.set_defaults(func=_run, experiment=name)
+        p.add_argument("--env", help=f"comma-separated env IDs (default: {','.join(exp.envs)})")
+        p.add_argument("--methods", help=f"comma-separated (default: {','.join(exp.methods)})")
+        p.add_argument("--preset", default="cpu", choices=sorted(PRESETS))
+        p.add_argument("--seed", type=int, default=0, help="first seed")
+        p.add_argument("--seeds", type=int, help="number of seeds (default: the preset's)")
+        p.add_argument("--out", help=f"output folder (default: results/{name})")
+        p.add_argument("--workers", type=int, default=1, help="processes (default 1)")
+        p.add_argument("--backend", default="process", choices=["process", "ray"])
+        p.add_argument("--pairs", type=int, help="start/goal pairs per world (navigate)")
+        p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                       help="override a preset field, e.g. --set train_episodes=8")
+        p.add_argument("--no-progress", action="store_true")
+    p = sub.add_parser("report", help="re-make table and figures from an --out folder")
+    p.add_argument("--out", required=True)
+    p.set_defaults(func=_report)
+    sub.add_parser("list", help="methods, experiments, presets").set_defaults(func=_list)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ValueError as e:
+        print(f"sa-compare: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,370 @@
+"""The experiments of ``sa-compare``: one function per experiment, one call per job.
+
+A job is ``(experiment, method, env, seed)``; it builds everything it needs, runs, and
+returns plain rows ``{experiment, method, env, seed, metric, value[, episode]}``. Tables
+and figures are made from those rows afterwards (:mod:`baselines.compare.report`), never
+inside a job, so an interrupted comparison resumes from the jobs already written.
+
+Seeds: training episodes of seed ``k`` reset with ``1000 k + i``; evaluation start/goal
+pairs use ``PAIR_SEED + i`` for every method and seed, so all methods face the same pairs.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+
+import gymnasium as gym
+import numpy as np
+
+import sa_envs  # noqa: F401  (registers the IDs)
+from baselines.compare.presets import Preset
+from baselines.compare.rollout import Episode, run_episode
+from baselines.dubins import control_dt
+from baselines.methods import METHODS, PlanningMethod, build_method
+
+PAIR_SEED = 100_000
+QUAD_EVAL_SEED = 200_000
+POSE = slice(0, 6)  # x, y, z, roll, pitch, yaw in the ground layout
+DETECTORS = ("joint", "conditional")
+
+
+@dataclass(frozen=True)
+class Job:
+    """One unit of work; ``key`` names its result file (resume skips finished keys)."""
+
+    experiment: str
+    method: str
+    env: str
+    seed: int
+
+    @property
+    def key(self) -> str:
+        env = self.env.replace("sa_envs/", "").replace("/", "_")
+        method = self.method.replace("+", "plus").replace("/", "_")
+        return f"{self.experiment}__{method}__{env}__s{self.seed}"
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _row(job: Job, metric: str, value: float, **extra) -> dict:
+    v = float(value) if value is not None else float("nan")
+    return {**job.to_dict(), "metric": metric, "value": v, **extra}
+
+
+def _mean(xs) -> float:
+    xs = [x for x in xs if x is not None and np.isfinite(x)]
+    return float(np.mean(xs)) if xs else float("nan")
+
+
+def _train_planning(
+    env: gym.Env, method: PlanningMethod, job: Job, episodes: int, max_steps: int, dt: float,
+    budget: int | None = None,
+) -> list[Episode]:  # fmt: skip
+    """Active training episodes (Algorithm 1); with ``budget``, until that many transitions."""
+    eps = []
+    i = 0
+    while (budget is None and i < episodes) or (budget is not None and method.transitions < budget):
+        cap = max_steps if budget is None else min(max_steps, budget - method.transitions)
+        eps.append(run_episode(env, method, True, 1000 * job.seed + i, cap, dt))
+        i += 1
+    return eps
+
+
+def _train(job: Job, preset: Preset, env: gym.Env, method, dt: float, budget=None):
+    """Train ``method``; returns (env to evaluate on, training rows)."""
+    rows = []
+    if method.trains_by == "timesteps":
+        curve = method.fit_timesteps(budget or preset.sb3_timesteps)
+        rows += [_row(job, "train_return", r["return"], episode=i) for i, r in enumerate(curve)]
+        return method.env, rows
+    eps = _train_planning(env, method, job, preset.train_episodes, preset.train_max_steps, dt,
+                          budget)  # fmt: skip
+    rows += [_row(job, "train_return", e.ret, episode=i) for i, e in enumerate(eps)]
+    return env, rows
+
+
+# ------------------------------------------------------------------------- navigation
+def navigate(job: Job, preset: Preset) -> list[dict]:
+    """Train on the world, then drive ``preset.pairs`` seeded start/goal pairs (test phase).
+
+    Per job: success rate, and over the pairs the mean position jerk, orientation vibration,
+    orientation jerk (:mod:`baselines.metrics`), control inconsistency (model-based methods),
+    time to goal over the successful pairs, plan time per step.
+    """
+    from baselines.metrics import control_inconsistency, success_rate, trajectory_metrics
+
+    env = gym.make(job.env)
+    dt = control_dt(env)
+    method = build_method(job.method, env, job.env, job.seed, preset)
+    env, rows = _train(job, preset, env, method, dt)
+    successes, per_pair, ci, goal_t, plan = [], [], [], [], []
+    for p in range(preset.pairs):
+        ep = run_episode(env, method, False, PAIR_SEED + p, preset.eval_max_steps, dt)
+        successes.append(ep.success)
+        per_pair.append(trajectory_metrics(ep.states, dt, ep.success))
+        if ep.predicted is not None and np.isfinite(ep.predicted).all():
+            ci.append(control_inconsistency(ep.predicted[:, POSE], ep.states[1:, POSE],
+                                            angle_columns=(3, 4, 5)))  # fmt: skip
+        if ep.success:
+            goal_t.append(ep.sim_time)
+        plan.append(ep.plan_ms)
+    env.close()
+    rows.append(_row(job, "success_rate", success_rate(successes)))
+    for k in ("position_jerk", "orientation_vibration", "orientation_jerk"):
+        rows.append(_row(job, k, _mean(m[k] for m in per_pair)))
+    rows.append(_row(job, "control_inconsistency", _mean(ci)))
+    rows.append(_row(job, "time_to_goal_s", _mean(goal_t)))
+    rows.append(_row(job, "plan_ms", _mean(plan)))
+    rows.append(_row(job, "situations", method.situations))
+    return rows
+
+
+# ---------------------------------------------------------------- training curves
+def curves(job: Job, preset: Preset) -> list[dict]:
+    """Inspection World learning curves: waypoints reached and time to each, per episode."""
+    env = gym.make(job.env)
+    dt = control_dt(env)
+    method = build_method(job.method, env, job.env, job.seed, preset)
+    rows = []
+    if method.trains_by == "timesteps":  # SB3: Monitor returns (= waypoints reached here)
+        for i, r in enumerate(method.fit_timesteps(preset.sb3_timesteps)):
+            rows.append(_row(job, "waypoints", r["return"], episode=i))
+        return rows
+    for i in range(preset.curve_episodes):
+        ep = run_episode(env, method, True, 1000 * job.seed + i, preset.curve_max_steps, dt)
+        rows.append(_row(job, "waypoints", ep.final_info.get("waypoints_reached", ep.ret),
+                         episode=i))  # fmt: skip
+        rows.append(_row(job, "return", ep.ret, episode=i))
+        rows.append(_row(job, "episode_time_s", ep.sim_time, episode=i))
+        for k, t in enumerate(ep.waypoint_times):
+            rows.append(_row(job, f"time_to_waypoint_{k + 1}_s", t, episode=i))
+    env.close()
+    return rows
+
+
+# ------------------------------------------------------------------------- quadrotor
+def quadx(job: Job, preset: Preset) -> list[dict]:
+    """Train on ``preset.quad_budget`` transitions, then the task reward over test episodes."""
+    env = gym.make(job.env)
+    dt = control_dt(env)
+    method = build_method(job.method, env, job.env, job.seed, preset)
+    cap = min(int(env.unwrapped.max_steps), preset.eval_max_steps)
+    if method.trains_by == "timesteps":
+        env, rows = _train(job, preset, env, method, dt, budget=preset.quad_budget)
+    else:
+        eps = _train_planning(env, method, job, 0, cap, dt, budget=preset.quad_budget)
+        rows = [_row(job, "train_return", e.ret, episode=i) for i, e in enumerate(eps)]
+    rewards, gates, done, steps = [], [], [], []
+    for i in range(preset.quad_eval_episodes):
+        ep = run_episode(env, method, False, QUAD_EVAL_SEED + i, cap, dt)
+        rewards.append(ep.ret)
+        gates.append(ep.final_info.get("num_targets_reached", 0))
+        done.append(ep.success)
+        steps.append(ep.steps)
+    env.close()
+    rows += [
+        _row(job, "reward", _mean(rewards)),
+        _row(job, "reward_std", float(np.std(rewards))),
+        _row(job, "gates_reached", _mean(gates)),
+        _row(job, "success_rate", _mean(done)),
+        _row(job, "episode_steps", _mean(steps)),
+        _row(job, "train_transitions", method.transitions),
+        _row(job, "situations", method.situations),
+    ]
+    return rows
+
+
+# ------------------------------------------------------------------------ prediction
+def _stream(env_id: str, steps: int, seed: int):
+    from sa_agents.pets.buffer import collect
+    from sa_agents.pets.exploration import explorer_for
+
+    cap = 400 if "QuadX" in env_id else 200
+    return collect(env_id, steps, explorer_for(env_id), seed=seed, max_episode_steps=cap)
+
+
+def predict(job: Job, preset: Preset) -> list[dict]:
+    """Held-out one-step NLL and MSE after passive training on an exploratory stream.
+
+    Training stream: env seeds from ``1000 seed + 1``; test stream from ``1000 seed + 500``
+    (other episodes, switch times, terrain draws). The identifier labels the test stream
+    with its library frozen; the situation ids are scored against the true latent (NMI).
+    """
+    from sa_agents.pets.buffer import annotate_situations
+    from sa_agents.pets.model import DynamicsModel
+    from sa_agents.situation.metrics import normalized_mutual_information
+
+    env = gym.make(job.env)
+    method = build_method(job.method, env, job.env, job.seed, preset)
+    if not isinstance(method, PlanningMethod):
+        raise ValueError(f"{job.method} has no dynamics model to score")
+    agent = method.agent
+    train = _stream(job.env, preset.predict_train_steps, 1000 * job.seed + 1)
+    test = _stream(job.env, preset.predict_test_steps, 1000 * job.seed + 500)
+    agent.train_passive(train)
+    agent.identifier.set_training(False)
+    test_a, _ = annotate_situations(test, agent.layout, identifier=agent.identifier)
+    model = agent.model
+    if hasattr(agent, "kinematics"):  # Dubins: a point prediction, no density
+        scores = {"nll": float("nan"), "mse": _point_mse(agent, test, model.spec.targets)}
+    elif isinstance(model, DynamicsModel):
+        sym = test_a.symbols if model.spec.uses_symbol else None
+        scores = model.evaluate(test.states, test.actions, test.next_states, sym)
+    else:
+        scores = model.evaluate(test)
+    env.close()
+    known = test_a.situation_ids >= 0
+    nmi = (
+        normalized_mutual_information(test_a.latents[known], test_a.situation_ids[known])
+        if known.any()
+        else 0.0
+    )
+    return [
+        _row(job, "nll", scores["nll"]),
+        _row(job, "mse", scores["mse"]),
+        _row(job, "situations", len(agent.identifier.library)),
+        _row(job, "test_nmi", nmi),
+    ]
+
+
+def _point_mse(agent, ds, targets: tuple[str, ...]) -> float:
+    idx = agent.layout.indices(*targets)
+    ang = set(agent.layout.angles)
+    errs = []
+    for s, a, s2 in zip(ds.states, ds.actions, ds.next_states, strict=True):
+        d = agent.predict_next(s, a)[idx] - s2[idx]
+        for j, i in enumerate(idx):
+            if i in ang:
+                d[j] = math.atan2(math.sin(d[j]), math.cos(d[j]))
+        errs.append(d**2)
+    return float(np.mean(errs))
+
+
+# ------------------------------------------------------------------------- detection
+def detect(job: Job, preset: Preset) -> list[dict]:
+    """Changepoint F1 (+-10 steps), median lag and NMI of situation ids vs the true latent.
+
+    ``job.method`` is the detector ("joint" or "conditional"); identifier settings are the
+    paper's for the platform; the stream is exploratory driving/flying
+    (:mod:`sa_agents.pets.exploration`), episodes reset on termination (a reset is not a
+    hidden switch).
+    """
+    from sa_agents.pets.exploration import explorer_for
+    from sa_agents.situation.metrics import (
+        changepoint_f1,
+        detection_lags,
+        normalized_mutual_information,
+    )
+    from sa_agents.wrappers import SituationObservationWrapper, paper_defaults
+
+    if job.method not in DETECTORS:
+        raise ValueError(f"detect runs the detectors {DETECTORS}, not {job.method!r}")
+    env = SituationObservationWrapper(
+        gym.make(job.env), detector=job.method, **paper_defaults(job.env)
+    )
+    policy = explorer_for(job.env)
+    rng = np.random.default_rng(job.seed)
+    ep_seed = 1000 * job.seed
+    obs, info = env.reset(seed=ep_seed)
+    policy.reset()
+    latents, ids, true_cps, located, declared, prev = [], [], [], [], [], None
+    for t in range(preset.detect_steps):
+        obs, _, term, trunc, info = env.step(np.asarray(policy(obs, info, rng), np.float32))
+        lat, sit = int(info["latent"]), info["situation"]
+        if prev is not None and lat != prev:
+            true_cps.append(t)
+        if sit["changepoint"]:
+            located.append(t - (sit["run_length"] - 1))
+            declared.append(t)
+        latents.append(lat)
+        ids.append(sit["id"])
+        prev = lat
+        if term or trunc:
+            ep_seed += 1
+            obs, info = env.reset(seed=ep_seed)
+            policy.reset()
+            prev = None
+    env.close()
+    f1 = changepoint_f1(np.array(true_cps), np.array(located), margin=10)
+    lags = detection_lags(np.array(true_cps), np.array(declared), np.array(located), margin=10)
+    ids_a, lat_a = np.array(ids), np.array(latents)
+    known = ids_a >= 0
+    nmi = normalized_mutual_information(lat_a[known], ids_a[known]) if known.any() else 0.0
+    return [
+        _row(job, "true_switches", len(true_cps)),
+        _row(job, "detections", len(located)),
+        _row(job, "precision", f1["precision"]),
+        _row(job, "recall", f1["recall"]),
+        _row(job, "f1", f1["f1"]),
+        _row(job, "median_lag", float(np.nanmedian(lags)) if np.isfinite(lags).any() else None),
+        _row(job, "situations", len(env.identifier.library)),
+        _row(job, "nmi", nmi),
+    ]
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """A subcommand: its job function, defaults, and the metrics its table shows."""
+
+    name: str
+    run: Callable[[Job, Preset], list[dict]]
+    envs: tuple[str, ...]
+    methods: tuple[str, ...]
+    metrics: tuple[str, ...]
+    help: str
+
+
+EXPERIMENTS: dict[str, Experiment] = {
+    e.name: e
+    for e in (
+        Experiment(
+            "navigate", navigate,
+            tuple(f"sa_envs/UGV-Terrain-D{i}-v0" for i in range(1, 5)),
+            ("SA-PETS", "PETS", "Dubins"),
+            ("success_rate", "position_jerk", "orientation_vibration", "orientation_jerk",
+             "control_inconsistency", "time_to_goal_s", "plan_ms"),
+            "goal reaching over seeded start/goal pairs on the difficulty worlds",
+        ),
+        Experiment(
+            "curves", curves, ("sa_envs/UGV-InspectionWorld-v0",), ("SA-PETS", "PETS"),
+            ("waypoints", "episode_time_s"),
+            "learning curves in the Inspection World (waypoints, time to each)",
+        ),
+        Experiment(
+            "quadx", quadx, ("sa_envs/QuadX-GatesWind-E3-v0",), ("SA-PETS", "PETS"),
+            ("reward", "gates_reached", "success_rate", "episode_steps", "situations"),
+            "quadrotor gates task reward after a fixed transition budget",
+        ),
+        Experiment(
+            "predict", predict,
+            ("sa_envs/QuadX-GatesWind-E3-v0", "sa_envs/UGV-Terrain-D4-v0"),
+            ("SA-PETS", "PETS"),
+            ("nll", "mse", "situations", "test_nmi"),
+            "held-out one-step NLL / MSE on switching data",
+        ),
+        Experiment(
+            "detect", detect,
+            ("sa_envs/UGV-Terrain-D4-v0", "sa_envs/QuadX-GatesWind-E3-v0",
+             "sa_envs/ASV-LakeWaves-v0"),
+            DETECTORS,
+            ("true_switches", "detections", "precision", "recall", "f1", "median_lag",
+             "situations", "nmi"),
+            "situation detection against info['latent'] (F1, lag, NMI)",
+        ),
+    )
+}  # fmt: skip
+
+
+def check_methods(experiment: str, methods: list[str]) -> None:
+    """``ValueError`` for a method the experiment cannot run (before any job starts)."""
+    known = DETECTORS if experiment == "detect" else tuple(METHODS)
+    bad = [m for m in methods if m not in known]
+    if bad:
+        raise ValueError(f"{experiment}: unknown method(s) {bad}; choose from {', '.join(known)}")
+    if experiment == "predict":
+        free = [m for m in methods if METHODS[m].family == "model-free"]
+        if free:
+            raise ValueError(f"predict scores dynamics models; {free} have none")

@@ -1,0 +1,111 @@
+"""Experiment sizes: ``smoke`` (about a minute, the tests), ``cpu`` (this 2-core machine,
+hours at most) and ``paper`` (the paper's scale; a GPU is recommended).
+
+A preset is plain data; every experiment reads only the fields it needs, so adding an
+experiment adds fields here rather than new knobs on the command line.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+
+@dataclass(frozen=True)
+class Preset:
+    """Sizes for every ``sa-compare`` experiment.
+
+    ``planner``: the agent's MPPI preset ("cpu"/"paper") and ``planner_overrides`` on top of
+    it. ``model``: :class:`~sa_agents.pets.model.ModelSpec` overrides per platform
+    ("ground", "quadrotor"); ``context_model``: keyword arguments of the PE+LSTM and CaDM
+    models. Navigation: ``train_episodes`` active episodes (the first explores at random) of
+    at most ``train_max_steps`` on the world itself, then ``pairs`` seeded start/goal pairs
+    of at most ``eval_max_steps``. Curves: ``curve_episodes`` active episodes in the
+    Inspection World. Quadrotor: train until ``quad_budget`` transitions, then
+    ``quad_eval_episodes`` test episodes. SB3 methods get ``sb3_timesteps`` (navigation,
+    curves) or ``quad_budget`` transitions. Prediction: ``predict_train_steps`` /
+    ``predict_test_steps`` transitions of exploratory driving. Detection: ``detect_steps``.
+    """
+
+    name: str
+    planner: str = "cpu"
+    planner_overrides: dict = field(default_factory=dict)
+    model: dict = field(default_factory=dict)
+    context_model: dict = field(default_factory=dict)
+    train_episodes: int = 5
+    train_max_steps: int = 300
+    pairs: int = 10
+    eval_max_steps: int = 400
+    curve_episodes: int = 10
+    curve_max_steps: int = 600
+    quad_budget: int = 2000
+    quad_eval_episodes: int = 10
+    sb3_timesteps: int = 20_000
+    predict_train_steps: int = 3000
+    predict_test_steps: int = 1000
+    detect_steps: int = 3000
+    seeds: int = 3
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+_SMOKE_MODEL = {"members": 2, "hidden": 16, "max_epochs": 3, "patience": 2}
+
+PRESETS: dict[str, Preset] = {
+    "smoke": Preset(
+        name="smoke",
+        planner_overrides={"population": 32, "horizon": 4, "iterations": 1},
+        model={"ground": _SMOKE_MODEL, "quadrotor": {**_SMOKE_MODEL, "arch": "mlp"}},
+        context_model={"hidden": 16, "max_epochs": 2, "members": 2},
+        train_episodes=2,
+        train_max_steps=12,
+        pairs=2,
+        eval_max_steps=10,
+        curve_episodes=2,
+        curve_max_steps=10,
+        quad_budget=30,
+        quad_eval_episodes=2,
+        sb3_timesteps=64,
+        predict_train_steps=120,
+        predict_test_steps=60,
+        detect_steps=150,
+        seeds=1,
+    ),
+    # Sized from measurements on the 2-core dev box: the 3x200 ensemble with population 250,
+    # H 20 plans in ~50 ms; the quadrotor uses the same mlp (the paper's 1024-wide resmlp is
+    # seconds per plan step on a CPU).
+    "cpu": Preset(
+        name="cpu",
+        planner_overrides={"population": 250},
+        model={
+            "ground": {"max_epochs": 64},
+            "quadrotor": {"arch": "mlp", "hidden": 200, "lr_plateau": False, "max_epochs": 64},
+        },
+        context_model={"max_epochs": 64},
+    ),
+    # The paper: 50 pairs per world, its MPPI tables, its networks, 100k quadrotor transitions.
+    "paper": Preset(
+        name="paper",
+        planner="paper",
+        train_episodes=50,
+        train_max_steps=600,
+        pairs=50,
+        eval_max_steps=600,
+        curve_episodes=100,
+        curve_max_steps=900,
+        quad_budget=100_000,
+        sb3_timesteps=1_000_000,
+        predict_train_steps=20_000,
+        predict_test_steps=5000,
+        detect_steps=20_000,
+        seeds=5,
+    ),
+}
+
+
+def get_preset(name: str) -> Preset:
+    """The named preset; ``ValueError`` listing the known ones otherwise."""
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise ValueError(f"unknown preset {name!r}; choose from {sorted(PRESETS)}") from None

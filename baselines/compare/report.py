@@ -1,0 +1,171 @@
+"""Tables and figures from result rows (never from inside a run).
+
+- :func:`summarize`: mean, std and count over seeds per (env, method, metric); per-episode
+  rows (learning curves) are summarized separately by :func:`curve_summary`.
+- :func:`markdown_table`: one table per env, methods as rows, ``mean ± std`` cells.
+- :func:`make_figures`: grouped bar charts (one per metric) and learning curves (mean ± std
+  over seeds), written as PNG with the non-interactive Agg backend.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+LOWER_IS_BETTER = {
+    "position_jerk", "orientation_vibration", "orientation_jerk", "control_inconsistency",
+    "time_to_goal_s", "plan_ms", "nll", "mse", "median_lag", "episode_time_s",
+}  # fmt: skip
+
+
+def _finite(xs) -> list[float]:
+    return [float(x) for x in xs if x is not None and np.isfinite(x)]
+
+
+def summarize(rows: list[dict]) -> list[dict]:
+    """``{env, method, metric, mean, std, n, n_total}`` over seeds (non-episode rows)."""
+    groups: dict[tuple, list] = defaultdict(list)
+    for r in rows:
+        if "episode" in r:
+            continue
+        groups[(r["env"], r["method"], r["metric"])].append(r["value"])
+    out = []
+    for (env, method, metric), vals in groups.items():
+        v = _finite(vals)
+        out.append({
+            "env": env, "method": method, "metric": metric,
+            "mean": float(np.mean(v)) if v else float("nan"),
+            "std": float(np.std(v)) if v else float("nan"),
+            "n": len(v), "n_total": len(vals),
+        })  # fmt: skip
+    return out
+
+
+def curve_summary(rows: list[dict]) -> dict[tuple, dict[int, tuple[float, float, int]]]:
+    """``{(env, method, metric): {episode: (mean, std, n)}}`` over seeds."""
+    groups: dict[tuple, dict[int, list]] = defaultdict(lambda: defaultdict(list))
+    for r in rows:
+        if "episode" in r:
+            groups[(r["env"], r["method"], r["metric"])][int(r["episode"])].append(r["value"])
+    out: dict[tuple, dict[int, tuple[float, float, int]]] = {}
+    for k, eps in groups.items():
+        out[k] = {}
+        for e, vals in sorted(eps.items()):
+            v = _finite(vals)
+            if v:
+                out[k][e] = (float(np.mean(v)), float(np.std(v)), len(v))
+    return out
+
+
+def _fmt(mean: float, std: float, n: int) -> str:
+    if n == 0 or not np.isfinite(mean):
+        return "–"
+    m = f"{mean:.3g}" if abs(mean) < 1000 else f"{mean:.0f}"
+    return f"{m} ± {std:.2g}" if n > 1 else m
+
+
+def markdown_table(summary: list[dict], metrics: tuple[str, ...], methods: list[str]) -> str:
+    """One markdown table per env (methods in the given order); best mean in bold."""
+    by = {(s["env"], s["method"], s["metric"]): s for s in summary}
+    envs = sorted({s["env"] for s in summary})
+    present = [m for m in metrics if any(s["metric"] == m for s in summary)]
+    lines = []
+    for env in envs:
+        lines += [f"**{env}**", "", "| method | " + " | ".join(present) + " |",
+                  "|---" * (len(present) + 1) + "|"]  # fmt: skip
+        best = {}
+        for m in present:
+            vals = [(by[(env, me, m)]["mean"], me) for me in methods
+                    if (env, me, m) in by and np.isfinite(by[(env, me, m)]["mean"])]  # fmt: skip
+            distinct = len({round(v, 12) for v, _ in vals}) > 1
+            if distinct and m not in ("situations", "true_switches", "detections"):
+                best[m] = (min if m in LOWER_IS_BETTER else max)(vals)[1]
+        for me in methods:
+            cells = []
+            for m in present:
+                s = by.get((env, me, m))
+                c = _fmt(s["mean"], s["std"], s["n"]) if s else "–"
+                cells.append(f"**{c}**" if best.get(m) == me and c != "–" else c)
+            lines.append(f"| {me} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def curve_table(curves: dict, metric: str, methods: list[str], every: int = 1) -> str:
+    """Per-episode ``mean ± std`` of ``metric`` (one column per method)."""
+    keys = [k for k in curves if k[2] == metric]
+    if not keys:
+        return ""
+    envs = sorted({k[0] for k in keys})
+    lines = []
+    for env in envs:
+        ms = [m for m in methods if (env, m, metric) in curves]
+        eps = sorted({e for m in ms for e in curves[(env, m, metric)]})
+        lines += [f"**{env}: {metric} per episode**", "",
+                  "| episode | " + " | ".join(ms) + " |", "|---" * (len(ms) + 1) + "|"]
+        for e in eps[::every]:
+            cells = [_fmt(*curves[(env, m, metric)][e]) if e in curves[(env, m, metric)]
+                     else "–" for m in ms]  # fmt: skip
+            lines.append(f"| {e} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def make_figures(
+    summary: list[dict], curves: dict, metrics: tuple[str, ...], methods: list[str], out: Path
+) -> list[Path]:
+    """Bar charts (one per metric; envs grouped, one bar per method, std as error bars) and
+    learning curves; returns the written paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    by = {(s["env"], s["method"], s["metric"]): s for s in summary}
+    envs = sorted({s["env"] for s in summary})
+    written = []
+    width = 0.8 / max(len(methods), 1)
+    for metric in metrics:
+        if not any(s["metric"] == metric for s in summary):
+            continue
+        fig, ax = plt.subplots(figsize=(1.8 + 1.6 * len(envs), 3.2))
+        x = np.arange(len(envs))
+        for i, me in enumerate(methods):
+            mean = [by.get((e, me, metric), {}).get("mean", np.nan) for e in envs]
+            std = [by.get((e, me, metric), {}).get("std", np.nan) for e in envs]
+            ax.bar(x + (i - (len(methods) - 1) / 2) * width, mean, width, yerr=std,
+                   label=me, capsize=2)  # fmt: skip
+        ax.set_xticks(x, [e.replace("sa_envs/", "") for e in envs], fontsize=8)
+        ax.set_ylabel(metric)
+        ax.legend(fontsize=7)
+        ax.grid(axis="y", alpha=0.3)
+        fig.tight_layout()
+        p = out / f"{metric}.png"
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        written.append(p)
+    for metric in sorted({k[2] for k in curves}):
+        fig, ax = plt.subplots(figsize=(5, 3.2))
+        for (env, me, m), eps in sorted(curves.items()):
+            if m != metric or not eps:
+                continue
+            e = np.array(list(eps))
+            mean = np.array([eps[i][0] for i in e])
+            std = np.array([eps[i][1] for i in e])
+            label = me if len(envs) == 1 else f"{me} {env.replace('sa_envs/', '')}"
+            ax.plot(e, mean, label=label)
+            ax.fill_between(e, mean - std, mean + std, alpha=0.2)
+        ax.set_xlabel("episode")
+        ax.set_ylabel(metric)
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        p = out / f"curve_{metric}.png"
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        written.append(p)
+    return written

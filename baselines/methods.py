@@ -1,0 +1,259 @@
+"""Every method ``sa-compare`` can run, behind one controller interface.
+
+A method is built for one env and seed from a :class:`~baselines.compare.presets.Preset`
+and then driven by the harness's own episode loop (:mod:`baselines.compare.rollout`):
+
+- ``begin_episode(train) -> dict``: before ``env.reset``; a model-based method retrains its
+  model on the replay buffer here when training (the paper's Algorithm 1);
+- ``start_episode(train)``: after ``env.reset``;
+- ``act(obs, info) -> action``; ``observe(s, a, s2, info)`` after each step;
+- ``end_episode()``; ``predict_next(s, a)``: the pose the model expects from a command
+  (control inconsistency; ``None`` for model-free methods).
+
+Model-based methods (SA-PETS, PETS and its ablations, PE+LSTM, CaDM, Dubins) are
+:class:`~sa_agents.pets.SAPETSAgent` or subclasses planning through the same MPPI: only the
+model differs. SB3 methods train by timesteps in SB3's own loop (``fit_timesteps``) and are
+evaluated in the harness's loop on an env built the same way as their training env.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from baselines.compare.presets import Preset
+from sa_agents.pets.agent import AgentConfig, SAPETSAgent, platform_of
+from sa_agents.pets.model import ModelSpec
+from sa_agents.pets.mppi import preset as mppi_preset
+
+
+class PlanningMethod:
+    """An :class:`SAPETSAgent` (or subclass) as a harness method."""
+
+    trains_by = "episodes"
+
+    def __init__(self, agent: SAPETSAgent):
+        self.agent = agent
+
+    @property
+    def env(self) -> gym.Env:
+        return self.agent.env
+
+    def begin_episode(self, train: bool) -> dict:
+        if train and len(self.agent.buffer) >= 2:
+            return self.agent.train_model() or {}
+        return {}
+
+    def start_episode(self, train: bool) -> None:
+        self.agent.start_episode(train)
+
+    def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
+        return self.agent.act(np.asarray(info["state"], dtype=np.float64), info)
+
+    def observe(self, s: np.ndarray, a: np.ndarray, s2: np.ndarray, info: dict) -> None:
+        self.agent.observe(s, a, s2, info)
+
+    def end_episode(self) -> None:
+        self.agent.episode += 1
+
+    def predict_next(self, s: np.ndarray, a: np.ndarray) -> np.ndarray | None:
+        return self.agent.predict_next(s, a)
+
+    @property
+    def transitions(self) -> int:
+        return len(self.agent.buffer)
+
+    @property
+    def situations(self) -> int:
+        return len(self.agent.identifier.library)
+
+
+class SB3Method:
+    """An SB3 algorithm, with or without the situation wrapper on its observations."""
+
+    trains_by = "timesteps"
+
+    def __init__(
+        self, algo: str, situation: bool, env_id: str, seed: int, env_kwargs: dict | None = None
+    ):
+        self.algo, self.situation, self.env_id, self.seed = algo, situation, env_id, seed
+        self.env_kwargs = env_kwargs
+        self.model = None
+        self.controller = None
+        self.env: gym.Env | None = None
+
+    def fit_timesteps(self, timesteps: int, progress: bool = False) -> list[dict]:
+        """Train; returns one row per finished training episode (return, length)."""
+        from baselines.sb3 import SB3Controller, make_env_fn, train_sb3
+
+        self.model = train_sb3(
+            self.algo, self.env_id, self.situation, timesteps, seed=self.seed, progress=progress
+        )
+        self.controller = SB3Controller(self.model)
+        self.env = make_env_fn(self.env_id, self.situation, self.seed + 50_000, None,
+                               self.env_kwargs)()  # fmt: skip
+        train_env = self.model.get_env().envs[0]
+        if self.situation:  # test phase: the library learned in training, frozen
+            from sa_agents.wrappers import SituationObservationWrapper
+
+            src, dst = _find(train_env, SituationObservationWrapper), _find(
+                self.env, SituationObservationWrapper
+            )
+            dst.identifier = src.identifier
+            dst.identifier.set_training(False)
+        from stable_baselines3.common.monitor import Monitor
+
+        mon = _find(train_env, Monitor)
+        return [
+            {"return": float(r), "steps": int(n)}
+            for r, n in zip(mon.get_episode_rewards(), mon.get_episode_lengths(), strict=True)
+        ]
+
+    def begin_episode(self, train: bool) -> dict:
+        if train:
+            raise RuntimeError("SB3 methods train with fit_timesteps, not episode by episode")
+        return {}
+
+    def start_episode(self, train: bool) -> None:
+        self.controller.reset()
+
+    def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
+        return self.controller.act(obs, info)
+
+    def observe(self, s, a, s2, info) -> None:
+        self.controller.observe(s, a, s2, info)
+
+    def end_episode(self) -> None:
+        pass
+
+    def predict_next(self, s, a) -> None:
+        return None
+
+    @property
+    def transitions(self) -> int:
+        return int(self.model.num_timesteps) if self.model is not None else 0
+
+    @property
+    def situations(self) -> int:
+        from sa_agents.wrappers import SituationObservationWrapper
+
+        w = _find(self.env, SituationObservationWrapper) if self.env is not None else None
+        return len(w.identifier.library) if w is not None else 0
+
+
+def _find(env: gym.Env, cls: type) -> Any:
+    e = env
+    while True:
+        if isinstance(e, cls):
+            return e
+        if not isinstance(e, gym.Wrapper):
+            return None
+        e = e.env
+
+
+# ----------------------------------------------------------------------------- registry
+def _agent_config(env: gym.Env, spec: ModelSpec, preset: Preset, seed: int) -> AgentConfig:
+    platform = platform_of(env)
+    spec = replace(spec, **preset.model.get(platform, {}))
+    planner = mppi_preset(preset.planner, platform).with_(**preset.planner_overrides)
+    return AgentConfig(model=spec, planner=planner, seed=seed)
+
+
+def _spec_method(make_spec: Callable[[str], ModelSpec]) -> Callable[..., PlanningMethod]:
+    def build(env: gym.Env, env_id: str, seed: int, preset: Preset) -> PlanningMethod:
+        spec = make_spec(platform_of(env))
+        return PlanningMethod(SAPETSAgent(env, _agent_config(env, spec, preset, seed)))
+
+    return build
+
+
+def _ground_only(name: str, make: Callable[[], ModelSpec]) -> Callable[[str], ModelSpec]:
+    def spec(platform: str) -> ModelSpec:
+        if platform != "ground":
+            raise ValueError(f"{name} is a ground-robot ablation (heading/commands inputs)")
+        return make()
+
+    return spec
+
+
+def _dubins(env: gym.Env, env_id: str, seed: int, preset: Preset) -> PlanningMethod:
+    from baselines.dubins import DubinsAgent
+
+    cfg = _agent_config(env, ModelSpec.ground_pets(), preset, seed)
+    return PlanningMethod(DubinsAgent(env, cfg))
+
+
+def _context(kind: str) -> Callable[..., PlanningMethod]:
+    def build(env: gym.Env, env_id: str, seed: int, preset: Preset) -> PlanningMethod:
+        from baselines import context_agent
+
+        make = {"lstm": context_agent.make_pe_lstm_agent, "cadm": context_agent.make_cadm_agent}
+        planner = mppi_preset(preset.planner, platform_of(env)).with_(**preset.planner_overrides)
+        return PlanningMethod(make[kind](env, seed=seed, planner=planner, **preset.context_model))
+
+    return build
+
+
+def _sb3(algo: str, situation: bool) -> Callable[..., SB3Method]:
+    def build(env: gym.Env, env_id: str, seed: int, preset: Preset) -> SB3Method:
+        env.close()  # SB3 builds its own vectorized training env and an eval env
+        return SB3Method(algo, situation, env_id, seed)
+
+    return build
+
+
+@dataclass(frozen=True)
+class MethodInfo:
+    """A registered method: how to build it and what it is."""
+
+    name: str
+    build: Callable[[gym.Env, str, int, Preset], Any]
+    family: str  # "model-based" or "model-free"
+    description: str
+
+
+def _sa_spec(platform: str) -> ModelSpec:
+    return ModelSpec.quadx_sa() if platform == "quadrotor" else ModelSpec.ground_sa()
+
+
+def _pets_spec(platform: str) -> ModelSpec:
+    return ModelSpec.quadx_pets() if platform == "quadrotor" else ModelSpec.ground_pets()
+
+
+METHODS: dict[str, MethodInfo] = {
+    m.name: m
+    for m in (
+        MethodInfo("SA-PETS", _spec_method(_sa_spec), "model-based",
+                   "ensemble + situation symbol, MPPI (this package)"),
+        MethodInfo("PETS", _spec_method(_pets_spec), "model-based",
+                   "same ensemble without the symbol (PE-RPY inputs on the ground robot)"),
+        MethodInfo("PE-Y", _spec_method(_ground_only("PE-Y", ModelSpec.pe_y)), "model-based",
+                   "heading + commands"),
+        MethodInfo("PE-RPY-VW", _spec_method(_ground_only("PE-RPY-VW", ModelSpec.pe_rpy_vw)),
+                   "model-based", "orientation + linear velocities + commands"),
+        MethodInfo("Full", _spec_method(_ground_only("Full", ModelSpec.full)), "model-based",
+                   "position, orientation, velocities + commands"),
+        MethodInfo("PE+LSTM", _context("lstm"), "model-based",
+                   "LSTM over the last 50 transitions feeding the ensemble"),
+        MethodInfo("CaDM", _context("cadm"), "model-based",
+                   "context encoder (K=10) + forward/backward models (Lee et al. 2020)"),
+        MethodInfo("Dubins", _dubins, "model-based", "unicycle kinematics, nothing learned"),
+        *(
+            MethodInfo(f"{algo}{'+SA' if sa else ''}", _sb3(algo, sa), "model-free",
+                       f"SB3 {algo}" + (" on observations + situation symbol" if sa else ""))
+            for algo in ("PPO", "SAC", "TD3")
+            for sa in (False, True)
+        ),
+    )
+}  # fmt: skip
+
+
+def build_method(name: str, env: gym.Env, env_id: str, seed: int, preset: Preset) -> Any:
+    """Build method ``name`` for ``env``; ``ValueError`` for an unknown or unfit method."""
+    if name not in METHODS:
+        raise ValueError(f"unknown method {name!r}; choose from {', '.join(METHODS)}")
+    return METHODS[name].build(env, env_id, seed, preset)

@@ -1,0 +1,142 @@
+"""``sa-compare`` end to end at the smoke preset: every subcommand, its JSON, resume, errors."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from baselines.compare.cli import main
+from baselines.compare.experiments import EXPERIMENTS, Job
+from baselines.compare.presets import PRESETS
+from baselines.compare.runner import RESULT_FORMAT, job_path, load_job
+
+D1 = "sa_envs/UGV-Terrain-D1-v0"
+QUAD = "sa_envs/QuadX-GatesWind-E1-v0"
+
+#: Metric -> (low, high) every value must lie in (NaN allowed only where stated).
+RANGES = {
+    "success_rate": (0, 1),
+    "precision": (0, 1),
+    "recall": (0, 1),
+    "f1": (0, 1),
+    "nmi": (0, 1),
+    "test_nmi": (0, 1),
+    "position_jerk": (0, math.inf),
+    "orientation_vibration": (0, math.inf),
+    "orientation_jerk": (0, math.inf),
+    "control_inconsistency": (0, math.inf),
+    "plan_ms": (0, math.inf),
+    "mse": (0, math.inf),
+    "situations": (0, math.inf),
+    "gates_reached": (0, 5),
+    "waypoints": (0, 5),
+}
+MAY_BE_NAN = {"time_to_goal_s", "median_lag", "control_inconsistency", "nll"}  # nll: Dubins
+
+
+def _run(tmp_path, *args: str) -> dict:
+    out = tmp_path / args[0]
+    code = main([*args, "--preset", "smoke", "--out", str(out), "--no-progress"])
+    assert code == 0
+    res = json.loads((out / "results.json").read_text())
+    assert res["format"] == "sa-compare.results" and res["experiment"] == args[0]
+    assert (out / "table.md").read_text().strip()
+    assert list((out / "figures").glob("*.png"))
+    for r in res["rows"]:
+        assert {"experiment", "method", "env", "seed", "metric", "value"} <= set(r)
+        v = r["value"]
+        if math.isnan(v):
+            assert r["metric"] in MAY_BE_NAN, r
+            continue
+        lo, hi = RANGES.get(r["metric"], (-math.inf, math.inf))
+        assert lo <= v <= hi, r
+    return res
+
+
+def _metrics(res: dict, method: str) -> dict:
+    return {r["metric"]: r["value"] for r in res["rows"] if r["method"] == method
+            and "episode" not in r}  # fmt: skip
+
+
+def test_navigate_smoke_and_resume(tmp_path, capsys):
+    res = _run(tmp_path, "navigate", "--env", D1, "--methods", "SA-PETS,PETS,Dubins,PPO+SA")
+    assert set(res["methods"]) == {"SA-PETS", "PETS", "Dubins", "PPO+SA"}
+    for m in ("SA-PETS", "PETS", "Dubins"):
+        got = _metrics(res, m)
+        assert set(EXPERIMENTS["navigate"].metrics) <= set(got)
+        assert math.isfinite(got["control_inconsistency"])  # model-based: predicts poses
+    assert math.isnan(_metrics(res, "PPO+SA")["control_inconsistency"])  # model-free
+    assert "| SA-PETS |" in capsys.readouterr().out
+    # resume: the same command runs nothing again
+    out = tmp_path / "navigate"
+    before = {p.name: p.stat().st_mtime_ns for p in (out / "jobs").glob("*.json")}
+    assert len(before) == 4
+    main(["navigate", "--env", D1, "--methods", "SA-PETS,PETS,Dubins,PPO+SA", "--preset",
+          "smoke", "--out", str(out), "--no-progress"])  # fmt: skip
+    after = {p.name: p.stat().st_mtime_ns for p in (out / "jobs").glob("*.json")}
+    assert after == before
+    assert json.loads((out / "results.json").read_text())["skipped"] == 4
+
+
+def test_a_corrupt_job_file_is_rerun(tmp_path):
+    job = Job("navigate", "Dubins", D1, 0)
+    path = job_path(tmp_path / "navigate", job)
+    path.parent.mkdir(parents=True)
+    path.write_text("{not json")
+    assert load_job(path) is None
+    _run(tmp_path, "navigate", "--env", D1, "--methods", "Dubins")
+    assert load_job(path)["format"] == RESULT_FORMAT
+
+
+def test_curves_quadx_predict_detect_smoke(tmp_path):
+    res = _run(tmp_path, "curves", "--methods", "SA-PETS,Dubins")
+    eps = {r["episode"] for r in res["rows"] if r["metric"] == "waypoints"}
+    assert eps == set(range(PRESETS["smoke"].curve_episodes))
+    res = _run(tmp_path, "quadx", "--env", QUAD, "--methods", "SA-PETS,PETS")
+    assert _metrics(res, "PETS")["train_transitions"] >= PRESETS["smoke"].quad_budget
+    res = _run(tmp_path, "predict", "--env", D1, "--methods", "SA-PETS,PETS,Dubins")
+    assert math.isfinite(_metrics(res, "SA-PETS")["nll"])
+    assert math.isnan(_metrics(res, "Dubins")["nll"])  # a point model has no density
+    res = _run(tmp_path, "detect", "--env", D1)
+    assert {r["method"] for r in res["rows"]} == {"joint", "conditional"}
+
+
+def test_report_remakes_the_table(tmp_path, capsys):
+    _run(tmp_path, "detect", "--env", D1, "--methods", "joint")
+    (tmp_path / "detect" / "table.md").unlink()
+    assert main(["report", "--out", str(tmp_path / "detect")]) == 0
+    assert "| joint |" in (tmp_path / "detect" / "table.md").read_text()
+
+
+def test_workers_pool_matches_serial(tmp_path):
+    args = ["detect", "--env", D1, "--methods", "joint", "--seeds", "2", "--preset", "smoke",
+            "--no-progress"]  # fmt: skip
+    assert main([*args, "--out", str(tmp_path / "a")]) == 0
+    assert main([*args, "--out", str(tmp_path / "b"), "--workers", "2"]) == 0
+    rows = [json.loads((tmp_path / d / "results.json").read_text())["rows"] for d in "ab"]
+    key = lambda r: (r["seed"], r["metric"])  # noqa: E731
+    assert sorted(rows[0], key=key) == sorted(rows[1], key=key)  # seeded: same numbers
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["navigate", "--methods", "NoSuch"], "unknown method"),
+        (["navigate", "--env", "sa_envs/Nope-v0"], "unknown env"),
+        (["predict", "--methods", "PPO"], "no"),
+        (["detect", "--methods", "SA-PETS"], "unknown method"),
+        (["navigate", "--set", "pairs=two"], "JSON"),
+        (["navigate", "--set", "colour=1"], "--set takes"),
+        (["navigate", "--pairs", "0"], "--pairs"),
+    ],
+)
+def test_bad_input_is_a_clear_error(tmp_path, capsys, args, message):
+    assert main([*args, "--preset", "smoke", "--out", str(tmp_path), "--no-progress"]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_report_rejects_a_folder_without_results(tmp_path, capsys):
+    assert main(["report", "--out", str(tmp_path)]) == 2
+    assert "results.json" in capsys.readouterr().err
