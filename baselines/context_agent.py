@@ -224,8 +224,7 @@ class ContextModel:
         on the NLL of a random ``val_fraction`` of the rows (patience ``spec.patience``, best
         epoch kept): the protocol of :meth:`DynamicsModel.fit` in the SA-PETS agent.
         Normalizers come from the training rows. Returns ``{"train_loss", "val_loss",
-        "epochs", "best_epoch",
-        "best_val_loss"}``.
+        "epochs", "best_epoch", "best_val_loss"}``.
         """
         sp, b, c = self.spec, self.base, self.context_dim
         n = len(dataset)
@@ -441,7 +440,9 @@ class ContextAgent(SAPETSAgent):
     The agent keeps the current episode's last ``model.window`` transitions, recomputes the
     context after every step, and plans with it held constant over the horizon. Everything
     else (random first episode, retraining on the whole buffer before each training episode,
-    metrics, the situation identifier's bookkeeping) is SAPETSAgent's.
+    metrics) is SAPETSAgent's. The parent's situation identifier still runs (so the metrics'
+    ``situations`` column and the buffer's symbols exist) but the model never reads it.
+    ``save``/``load`` are not supported (save ``agent.model.state_dict()``).
     """
 
     def __init__(
@@ -454,8 +455,11 @@ class ContextAgent(SAPETSAgent):
         progress: bool = False,
     ):
         cfg = replace(config) if config is not None else AgentConfig()
-        cfg.model = model.spec
+        # the parent builds a DynamicsModel from cfg.model that is replaced right away: make
+        # it a 1-wide one (a quadrotor resmlp would allocate ~100 MB for nothing)
+        cfg.model = replace(model.spec, arch="mlp", hidden=1, members=1)
         super().__init__(env, cfg, None, device, metrics_csv, progress)
+        self.config.model = model.spec
         self.model = model  # type: ignore[assignment]
         self._recent: deque = deque(maxlen=model.window)
         self._context: np.ndarray | None = None
