@@ -121,3 +121,19 @@ def test_agent_trains_and_acts_in_the_action_space():
             agent.save("unused.npz")
     finally:
         env.close()
+
+
+def test_same_seed_same_episodes():
+    def run() -> np.ndarray:
+        env = gym.make(UGV)
+        try:
+            planner = preset("cpu", "ground").with_(population=32, horizon=4)
+            tiny = {"hidden": 16, "members": 2, "max_epochs": 2, "encoder_hidden": (16,),
+                    "backward_hidden": (16,)}  # fmt: skip
+            agent = make_cadm_agent(env, seed=3, planner=planner, **tiny)
+            agent.train(2, seed=0, max_steps=12)
+            return agent.buffer.actions.copy()
+        finally:
+            env.close()
+
+    np.testing.assert_array_equal(run(), run())
