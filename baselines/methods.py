@@ -100,8 +100,9 @@ class SB3Method:
         if self.situation:  # test phase: the library learned in training, frozen
             from sa_agents.wrappers import SituationObservationWrapper
 
-            src, dst = _find(train_env, SituationObservationWrapper), _find(
-                self.env, SituationObservationWrapper
+            src, dst = (
+                _find(train_env, SituationObservationWrapper),
+                _find(self.env, SituationObservationWrapper),
             )
             dst.identifier = src.identifier
             dst.identifier.set_training(False)
@@ -192,8 +193,10 @@ def _context(kind: str) -> Callable[..., PlanningMethod]:
         from baselines import context_agent
 
         make = {"lstm": context_agent.make_pe_lstm_agent, "cadm": context_agent.make_cadm_agent}
-        planner = mppi_preset(preset.planner, platform_of(env)).with_(**preset.planner_overrides)
-        return PlanningMethod(make[kind](env, seed=seed, planner=planner, **preset.context_model))
+        platform = platform_of(env)
+        planner = mppi_preset(preset.planner, platform).with_(**preset.planner_overrides)
+        kw = {**preset.model.get(platform, {}), **preset.context_model}  # same network sizes
+        return PlanningMethod(make[kind](env, seed=seed, planner=planner, **kw))
 
     return build
 

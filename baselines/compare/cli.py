@@ -129,8 +129,11 @@ def _report(args: argparse.Namespace) -> int:
         raise ValueError(f"{out}/results.json is missing or not JSON: {e}") from e
     if res.get("format") != RESULTS_FORMAT:
         raise ValueError(f"{out}/results.json is not an sa-compare results file")
-    meta = {k: v for k, v in res.items()
-            if k not in ("format", "version", "experiment", "methods", "summary", "rows")}
+    meta = {
+        k: v
+        for k, v in res.items()
+        if k not in ("format", "version", "experiment", "methods", "summary", "rows")
+    }
     rows = collect_rows(out) or res["rows"]
     print(_write_outputs(out, res["experiment"], res["methods"], rows, meta))
     return 0
@@ -165,8 +168,12 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--workers", type=int, default=1, help="processes (default 1)")
         p.add_argument("--backend", default="process", choices=["process", "ray"])
         p.add_argument("--pairs", type=int, help="start/goal pairs per world (navigate)")
-        p.add_argument("--set", action="append", metavar="KEY=VALUE",
-                       help="override a preset field, e.g. --set train_episodes=8")
+        p.add_argument(
+            "--set",
+            action="append",
+            metavar="KEY=VALUE",
+            help="override a preset field, e.g. --set train_episodes=8",
+        )
         p.add_argument("--no-progress", action="store_true")
     p = sub.add_parser("report", help="re-make table and figures from an --out folder")
     p.add_argument("--out", required=True)

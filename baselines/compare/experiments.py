@@ -12,6 +12,7 @@ pairs use ``PAIR_SEED + i`` for every method and seed, so all methods face the s
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
@@ -49,6 +50,20 @@ class Job:
         return asdict(self)
 
 
+def _log(job: Job, msg: str) -> None:
+    """One progress line per episode on stderr (workers share the terminal)."""
+    if _VERBOSE[0]:
+        print(f"[{job.key}] {msg}", file=sys.stderr, flush=True)
+
+
+_VERBOSE = [True]
+
+
+def set_verbose(on: bool) -> None:
+    """Per-episode progress lines on (default) or off (``--no-progress``)."""
+    _VERBOSE[0] = bool(on)
+
+
 def _row(job: Job, metric: str, value: float, **extra) -> dict:
     v = float(value) if value is not None else float("nan")
     return {**job.to_dict(), "metric": metric, "value": v, **extra}
@@ -69,6 +84,9 @@ def _train_planning(
     while (budget is None and i < episodes) or (budget is not None and method.transitions < budget):
         cap = max_steps if budget is None else min(max_steps, budget - method.transitions)
         eps.append(run_episode(env, method, True, 1000 * job.seed + i, cap, dt))
+        e = eps[-1]
+        _log(job, f"train episode {i}: return {e.ret:.2f}, {e.steps} steps, "
+                  f"{method.transitions} transitions, {e.wall_s:.0f} s")  # fmt: skip
         i += 1
     return eps
 
@@ -103,6 +121,8 @@ def navigate(job: Job, preset: Preset) -> list[dict]:
     successes, per_pair, ci, goal_t, plan = [], [], [], [], []
     for p in range(preset.pairs):
         ep = run_episode(env, method, False, PAIR_SEED + p, preset.eval_max_steps, dt)
+        _log(job, f"pair {p + 1}/{preset.pairs}: {'reached' if ep.success else 'failed'} "
+                  f"in {ep.steps} steps, {ep.wall_s:.0f} s")  # fmt: skip
         successes.append(ep.success)
         per_pair.append(trajectory_metrics(ep.states, dt, ep.success))
         if ep.predicted is not None and np.isfinite(ep.predicted).all():
@@ -135,6 +155,8 @@ def curves(job: Job, preset: Preset) -> list[dict]:
         return rows
     for i in range(preset.curve_episodes):
         ep = run_episode(env, method, True, 1000 * job.seed + i, preset.curve_max_steps, dt)
+        _log(job, f"episode {i + 1}/{preset.curve_episodes}: {ep.ret:.0f} waypoints, "
+                  f"{ep.steps} steps")  # fmt: skip
         rows.append(_row(job, "waypoints", ep.final_info.get("waypoints_reached", ep.ret),
                          episode=i))  # fmt: skip
         rows.append(_row(job, "return", ep.ret, episode=i))
@@ -160,6 +182,7 @@ def quadx(job: Job, preset: Preset) -> list[dict]:
     rewards, gates, done, steps = [], [], [], []
     for i in range(preset.quad_eval_episodes):
         ep = run_episode(env, method, False, QUAD_EVAL_SEED + i, cap, dt)
+        _log(job, f"test episode {i + 1}/{preset.quad_eval_episodes}: reward {ep.ret:.1f}")
         rewards.append(ep.ret)
         gates.append(ep.final_info.get("num_targets_reached", 0))
         done.append(ep.success)

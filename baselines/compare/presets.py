@@ -1,5 +1,6 @@
-"""Experiment sizes: ``smoke`` (about a minute, the tests), ``cpu`` (this 2-core machine,
-hours at most) and ``paper`` (the paper's scale; a GPU is recommended).
+"""Experiment sizes: ``smoke`` (seconds per job: the tests; the numbers mean nothing),
+``quick`` (a first real look in minutes: one seed, few pairs), ``cpu`` (this 2-core
+machine, hours at most) and ``paper`` (the paper's scale; a GPU is recommended).
 
 A preset is plain data; every experiment reads only the fields it needs, so adding an
 experiment adds fields here rather than new knobs on the command line.
@@ -51,6 +52,13 @@ class Preset:
 
 _SMOKE_MODEL = {"members": 2, "hidden": 16, "max_epochs": 3, "patience": 2}
 
+# The paper's networks, except the quadrotor's 1024-wide resmlp (seconds per plan step on a
+# CPU): the 3x200 mlp instead. Fits stop at 64 epochs (early stopping usually ends sooner).
+_CPU_MODEL = {
+    "ground": {"max_epochs": 64},
+    "quadrotor": {"arch": "mlp", "hidden": 200, "lr_plateau": False, "max_epochs": 64},
+}
+
 PRESETS: dict[str, Preset] = {
     "smoke": Preset(
         name="smoke",
@@ -71,16 +79,31 @@ PRESETS: dict[str, Preset] = {
         detect_steps=150,
         seeds=1,
     ),
+    "quick": Preset(
+        name="quick",
+        planner_overrides={"population": 250},
+        model=_CPU_MODEL,
+        context_model={"max_epochs": 64},
+        train_episodes=3,
+        train_max_steps=200,
+        pairs=5,
+        eval_max_steps=300,
+        curve_episodes=4,
+        quad_budget=600,
+        quad_eval_episodes=3,
+        sb3_timesteps=5000,
+        predict_train_steps=1500,
+        predict_test_steps=500,
+        detect_steps=1500,
+        seeds=1,
+    ),
     # Sized from measurements on the 2-core dev box: the 3x200 ensemble with population 250,
     # H 20 plans in ~50 ms; the quadrotor uses the same mlp (the paper's 1024-wide resmlp is
     # seconds per plan step on a CPU).
     "cpu": Preset(
         name="cpu",
         planner_overrides={"population": 250},
-        model={
-            "ground": {"max_epochs": 64},
-            "quadrotor": {"arch": "mlp", "hidden": 200, "lr_plateau": False, "max_epochs": 64},
-        },
+        model=_CPU_MODEL,
         context_model={"max_epochs": 64},
     ),
     # The paper: 50 pairs per world, its MPPI tables, its networks, 100k quadrotor transitions.

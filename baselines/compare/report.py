@@ -103,8 +103,12 @@ def curve_table(curves: dict, metric: str, methods: list[str], every: int = 1) -
     for env in envs:
         ms = [m for m in methods if (env, m, metric) in curves]
         eps = sorted({e for m in ms for e in curves[(env, m, metric)]})
-        lines += [f"**{env}: {metric} per episode**", "",
-                  "| episode | " + " | ".join(ms) + " |", "|---" * (len(ms) + 1) + "|"]
+        lines += [
+            f"**{env}: {metric} per episode**",
+            "",
+            "| episode | " + " | ".join(ms) + " |",
+            "|---" * (len(ms) + 1) + "|",
+        ]
         for e in eps[::every]:
             cells = [_fmt(*curves[(env, m, metric)][e]) if e in curves[(env, m, metric)]
                      else "–" for m in ms]  # fmt: skip

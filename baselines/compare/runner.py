@@ -58,11 +58,14 @@ def load_job(path: Path) -> dict | None:
     return payload if ok else None
 
 
-def _execute(job: Job, preset: Preset, out: str) -> tuple[str, float]:
+def _execute(job: Job, preset: Preset, out: str, verbose: bool = True) -> tuple[str, float]:
     """Run one job in a worker and write its file; returns (key, seconds)."""
     import torch
 
+    from baselines.compare.experiments import set_verbose
+
     torch.set_num_threads(1)
+    set_verbose(verbose)
     t0 = time.perf_counter()
     rows = EXPERIMENTS[job.experiment].run(job, preset)
     wall = time.perf_counter() - t0
@@ -104,18 +107,18 @@ def run_jobs(
         bar.update(1)
 
     if backend == "ray":
-        _run_ray(todo, preset, out, finished)
+        _run_ray(todo, preset, out, finished, progress)
     elif backend == "process":
         if workers <= 1:
             for job in todo:
                 try:
-                    finished(job, _execute(job, preset, str(out)))
+                    finished(job, _execute(job, preset, str(out), progress))
                 except Exception as e:  # noqa: BLE001  (recorded, the rest go on)
                     finished(job, error=e)
         else:
             ctx = get_context("spawn")  # torch + pybullet are not fork-safe
             with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-                futures = {pool.submit(_execute, j, preset, str(out)): j for j in todo}
+                futures = {pool.submit(_execute, j, preset, str(out), progress): j for j in todo}
                 for fut in as_completed(futures):
                     job = futures[fut]
                     try:
@@ -132,7 +135,7 @@ def run_jobs(
     return {"done": done, "skipped": skipped, "failed": failed}
 
 
-def _run_ray(todo: list[Job], preset: Preset, out: Path, finished) -> None:
+def _run_ray(todo: list[Job], preset: Preset, out: Path, finished, verbose: bool) -> None:
     """The same jobs as Ray tasks (``pip install situational-awareness[ray]``; a running
     cluster is used if ``RAY_ADDRESS`` is set, else a local one is started)."""
     try:
@@ -144,7 +147,7 @@ def _run_ray(todo: list[Job], preset: Preset, out: Path, finished) -> None:
     if not ray.is_initialized():
         ray.init(address=os.environ.get("RAY_ADDRESS"))
     remote = ray.remote(num_cpus=1)(_execute)
-    refs = {remote.remote(j, preset, str(out)): j for j in todo}
+    refs = {remote.remote(j, preset, str(out), verbose): j for j in todo}
     pending = list(refs)
     while pending:
         ready, pending = ray.wait(pending, num_returns=1)

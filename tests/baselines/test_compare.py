@@ -140,3 +140,12 @@ def test_bad_input_is_a_clear_error(tmp_path, capsys, args, message):
 def test_report_rejects_a_folder_without_results(tmp_path, capsys):
     assert main(["report", "--out", str(tmp_path)]) == 2
     assert "results.json" in capsys.readouterr().err
+
+
+def test_every_other_method_runs_navigate_and_predict(tmp_path):
+    others = "PE-Y,PE-RPY-VW,Full,PE+LSTM,CaDM,PPO,SAC,TD3,SAC+SA"
+    res = _run(tmp_path, "navigate", "--env", D1, "--methods", others)
+    assert {r["method"] for r in res["rows"]} == set(others.split(","))
+    res = _run(tmp_path, "predict", "--env", D1, "--methods", "PE-Y,PE+LSTM,CaDM")
+    for m in ("PE-Y", "PE+LSTM", "CaDM"):
+        assert math.isfinite(_metrics(res, m)["nll"]) and _metrics(res, m)["mse"] > 0
