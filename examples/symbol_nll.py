@@ -54,6 +54,7 @@ METHODS = (
     "no symbol",
     "SA symbol",
     "SA symbol, unweighted",
+    "SA symbol, relabelled",
     "oracle (true latent)",
     "oracle, unweighted",
 )
@@ -125,9 +126,13 @@ def run_env_seed(env_id: str, seed: int, args: argparse.Namespace) -> tuple[list
     t_collect = time.time() - t0
     feat = TransitionFeaturizer(layout, train.action_dim)
     ident = SituationIdentifier(feat.dim, **{**paper_defaults(env_id), **args.identifier})
+    raw_train = train
     train, ident = annotate_situations(train, layout, ident)
     ident.set_training(False)
     test, _ = annotate_situations(test, layout, ident)
+    # the same training rows labelled again by the final, frozen library: the labels the
+    # model is trained on then mean what they will mean at test time
+    relab, _ = annotate_situations(raw_train, layout, ident)
     k_lat = int(max(train.latents.max(), test.latents.max())) + 1
     info = {
         "env": env_id,
@@ -138,22 +143,30 @@ def run_env_seed(env_id: str, seed: int, args: argparse.Namespace) -> tuple[list
         "situations": len(ident.library),
         "nmi_train": normalized_mutual_information(train.situation_ids, train.latents),
         "nmi_test": normalized_mutual_information(test.situation_ids, test.latents),
+        "nmi_train_relabelled": normalized_mutual_information(relab.situation_ids, train.latents),
         "no_situation_fraction_test": float(np.mean(test.situation_ids < 0)),
         "latent_counts_train": np.bincount(train.latents, minlength=k_lat).tolist(),
         "collect_s": round(t_collect, 1),
     }
     print(
         f"  {env_id} seed {seed}: {len(train)}+{len(test)} rows in {t_collect:.0f}s, "
-        f"{info['situations']} situations, NMI(ids, latent) train {info['nmi_train']:.2f} / "
-        f"test {info['nmi_test']:.2f}, latent counts {info['latent_counts_train']}",
+        f"{info['situations']} situations, NMI(ids, latent) train {info['nmi_train']:.2f} "
+        f"(relabelled {info['nmi_train_relabelled']:.2f}) / test {info['nmi_test']:.2f}, "
+        f"latent counts {info['latent_counts_train']}",
         flush=True,
     )
     common = {"max_epochs": args.max_epochs, "patience": args.patience}
     oh_tr, oh_te = one_hot(train.latents, k_lat), one_hot(test.latents, k_lat)
+    k_sym = ident.symbol_dim
     variants = {
         "no symbol": (base.without_symbol(), None, None, None, None, False),
-        "SA symbol": (base, train.symbols, train.situation_ids, test.symbols, 1, True),
-        "SA symbol, unweighted": (base, train.symbols, train.situation_ids, test.symbols, 1, False),
+        "SA symbol": (base, train.symbols, train.situation_ids, test.symbols, k_sym, True),
+        "SA symbol, unweighted": (
+            base, train.symbols, train.situation_ids, test.symbols, k_sym, False
+        ),
+        "SA symbol, relabelled": (
+            base, relab.symbols, relab.situation_ids, test.symbols, k_sym, True
+        ),
         "oracle (true latent)": (base, oh_tr, train.latents, oh_te, k_lat, True),
         "oracle, unweighted": (base, oh_tr, train.latents, oh_te, k_lat, False),
     }
@@ -259,6 +272,12 @@ def main() -> None:
         help="early-stop on held-out whole training episodes instead of random rows",
     )
     p.add_argument("--tau", type=float, help="override the paper's tau for both platforms")
+    p.add_argument(
+        "--identifier",
+        type=json.loads,
+        default={},
+        help='JSON of SituationIdentifier settings over the defaults, e.g. \'{"tau": 10}\'',
+    )
     p.add_argument("--device", default="cpu")
     p.add_argument("--out", default="results/symbol_nll.json")
     p.add_argument("--from-json", help="only re-print the table of a saved run")
@@ -268,7 +287,8 @@ def main() -> None:
         a = saved["args"]
         print(table(saved["rows"], a["envs"], a["methods"]))
         return
-    args.identifier = {} if args.tau is None else {"tau": args.tau}
+    if args.tau is not None:
+        args.identifier = {**args.identifier, "tau": args.tau}
     t0 = time.time()
     rows, infos = [], []
     for env_id in args.envs:

@@ -16,10 +16,22 @@ the new run. An episode end (:meth:`SituationIdentifier.end_run`) also closes th
 ``detector="conditional"`` on the dynamics alone
 (:class:`~sa_agents.situation.bocd.RegressionBOCD`), which ignores changes of the policy.
 The library and the symbol are the same for both.
+
+Beyond the paper (all off by default): ``select`` keeps only some entries of each vector (the
+few that the hidden condition acts on: a wind is a force, so the quadrotor's velocities),
+``library="conditional"`` makes library entries regressions of the dynamics and matches
+windows by their residuals (needs ``detector="conditional"``, whose prior shrinks each run's
+regression), and ``match="likelihood"`` picks the entry of highest average log density
+instead of smallest average Mahalanobis distance, ``match_window=w`` matches on the run's
+last ``w`` vectors only (a short window answers within a few steps of a switch, where the
+whole run still holds the old segment's vectors until the change is confirmed), and
+``refine=True`` pools every closed run that is not novel into its closest entry, so entries
+built from one short run converge to the situation's statistics.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -41,6 +53,11 @@ VERSION = 1
 
 #: The run models a detector can use: the paper's joint model of the situation vectors, or
 #: the conditional (dynamics-only) regression model, which needs ``n_inputs``.
+#: What library entries model: the joint Gaussian of the (selected) vectors (the paper's),
+#: the dynamics regression of each run, or the Gaussian of the residuals of the prior's
+#: pooled dynamics (both need the conditional detector).
+LIBRARIES = ("joint", "conditional", "residual")
+
 DETECTORS = {
     "joint": (MultivariateBOCD, NormalWishart),
     "conditional": (RegressionBOCD, MatrixNormalInverseWishart),
@@ -72,35 +89,53 @@ class SituationStep:
 
 
 class _Window:
-    """Growable buffer of the current run's vectors with running distance sums per situation."""
+    """Growable buffer of the current run's vectors with running sums, per situation, of the
+    Mahalanobis distance and of the library's matching score."""
 
     def __init__(self, dim: int):
         self._x = np.zeros((64, dim))
         self.n = 0
         self.dist_sum = np.zeros(0)
+        self.score_sum = np.zeros(0)
 
     @property
     def data(self) -> np.ndarray:
         return self._x[: self.n]
 
-    def append(self, x: np.ndarray, dists: np.ndarray) -> None:
+    def append(self, x: np.ndarray, library: SituationLibrary) -> None:
+        if self.dist_sum.size != len(library):  # entries added from outside: re-sum
+            self.replace(self.data.copy(), library)
         if self.n == self._x.shape[0]:
             self._x = np.concatenate([self._x, np.zeros_like(self._x)])
         self._x[self.n] = x
         self.n += 1
-        self.dist_sum = self.dist_sum + dists
+        d = library.distances(x)
+        self.dist_sum = self.dist_sum + d[0]
+        self.score_sum = self.score_sum + (d[0] if library.match == "mahalanobis"
+                                           else library.scores(x)[0])
 
     def replace(self, X: np.ndarray, library: SituationLibrary) -> None:
+        if len(X) > self._x.shape[0]:
+            self._x = np.zeros((2 * len(X), self._x.shape[1]))
         self._x[: len(X)] = X
         self.n = len(X)
-        self.dist_sum = library.distances(X).sum(axis=0) if self.n else np.zeros(len(library))
+        if self.n:
+            self.dist_sum = library.distances(X).sum(axis=0)
+            self.score_sum = library.scores(X).sum(axis=0)
+        else:
+            self.dist_sum = self.score_sum = np.zeros(len(library))
 
-    def closest(self) -> tuple[int, float]:
-        if self.n == 0 or self.dist_sum.size == 0:
+    def closest(self, library: SituationLibrary, last: int | None = None) -> tuple[int, float]:
+        """(best id, its average Mahalanobis distance), over the whole run or its ``last``
+        vectors."""
+        if self.n == 0 or self.score_sum.size == 0:
             return -1, float("inf")
-        avg = self.dist_sum / self.n
-        k = int(np.argmin(avg))
-        return k, float(avg[k])
+        if last is not None and self.n > last:
+            tail = self.data[-last:]
+            k = int(np.argmin(library.scores(tail).sum(axis=0)))
+            return k, float(library.distances(tail)[:, k].mean())
+        k = int(np.argmin(self.score_sum))
+        return k, float(self.dist_sum[k] / self.n)
 
 
 class SituationIdentifier:
@@ -128,20 +163,51 @@ class SituationIdentifier:
         confirm: int = 5,
         detector: str = "joint",
         n_inputs: int | None = None,
+        select: Sequence[int] | None = None,
+        library: str = "joint",
+        match: str = "mahalanobis",
+        match_window: int | None = None,
+        refine: bool = False,
+        library_floor: float = 0.0,
     ):
         self.dim = int(dim)
-        if detector not in DETECTORS:
-            raise ValueError(f"unknown detector {detector!r}; choose from {sorted(DETECTORS)}")
-        if detector == "conditional" and (n_inputs is None or not 0 < n_inputs < self.dim):
+        sel = None if select is None else [int(i) for i in select]
+        if sel is not None and (not sel or min(sel) < 0 or max(sel) >= self.dim):
+            raise ValueError(f"select must be indices into the {self.dim} vector entries")
+        self._select = None if sel is None else np.array(sel, dtype=np.int64)
+        selected = self.dim if sel is None else len(sel)
+        if detector == "conditional" and (n_inputs is None or not 0 < n_inputs < selected):
             raise ValueError(
                 "the conditional detector needs n_inputs: how many leading entries of the "
                 "situation vector are regressors (f(s_prev) and a)"
             )
+        self._model_inputs = 0 if n_inputs is None else int(n_inputs)
+        #: length of the vectors the detector and library see (after ``select``)
+        self.model_dim = selected
+        if library not in LIBRARIES:
+            raise ValueError(f"library must be one of {LIBRARIES}, got {library!r}")
+        if library != "joint" and detector != "conditional":
+            raise ValueError(f"library={library!r} needs detector='conditional' (its prior)")
+        if library_floor < 0:
+            raise ValueError(f"library_floor must be >= 0, got {library_floor}")
+        if library_floor > 0 and (library == "conditional" or detector != "conditional") and (
+            library != "joint" or detector != "joint"
+        ):
+            raise ValueError(
+                "library_floor scales the prior's noise covariance: it needs the joint library "
+                "with the joint detector, or the residual library"
+            )
+        if detector not in DETECTORS:
+            raise ValueError(f"unknown detector {detector!r}; choose from {sorted(DETECTORS)}")
         prior_type = DETECTORS[detector][1]
         if prior is not None and not isinstance(prior, prior_type):
             raise TypeError(f"the {detector} detector needs a {prior_type.__name__} prior")
-        if prior is not None and prior.dim != self.dim:
-            raise ValueError(f"prior has dimension {prior.dim}, identifier expects {self.dim}")
+        if prior is not None and prior.dim != self.model_dim:
+            raise ValueError(
+                f"prior has dimension {prior.dim}, identifier expects {self.model_dim}"
+            )
+        if match_window is not None and int(match_window) < 1:
+            raise ValueError(f"match_window must be >= 1 or None, got {match_window}")
         if tau <= 0 or int(min_support) < 2:
             raise ValueError("tau must be positive and min_support >= 2")
         self.config = {
@@ -149,20 +215,30 @@ class SituationIdentifier:
             "tau": float(tau),
             "min_support": int(min_support),
             "max_run_length": max_run_length,
-            "warmup": int(warmup) if warmup is not None else max(2 * self.dim, 50),
+            "warmup": int(warmup) if warmup is not None else max(2 * self.model_dim, 50),
             "shrinkage": float(shrinkage),
             "min_variance": float(min_variance),
             "confirm": int(confirm),
             "detector": detector,
             "n_inputs": None if n_inputs is None else int(n_inputs),
+            "select": sel,
+            "library": library,
+            "match": match,
+            "match_window": None if match_window is None else int(match_window),
+            "refine": bool(refine),
+            "library_floor": float(library_floor),
         }
-        self.encoder = SymbolEncoder(self.dim, symbol, **(symbol_kwargs or {}))
-        self.library = SituationLibrary(self.dim, shrinkage, min_variance)
+        #: length of the vectors the library holds: the residuals for ``library="residual"``
+        self.library_dim = (
+            self.model_dim - self._model_inputs if library == "residual" else self.model_dim
+        )
+        self.encoder = SymbolEncoder(self.library_dim, symbol, **(symbol_kwargs or {}))
         self.prior = prior
-        self.detector: MultivariateBOCD | None = None
+        self.library = self._new_library()
+        self.detector: MultivariateBOCD | RegressionBOCD | None = None
         self._warm: list[np.ndarray] = []
         self._warm_run_start = 0
-        self._window = _Window(self.dim)
+        self._window = _Window(self.library_dim)
         self.training = True
         self.set_training(training)
         if prior is not None:
@@ -179,6 +255,37 @@ class SituationIdentifier:
     @property
     def symbol_dim(self) -> int:
         return self.encoder.dim
+
+    def _new_library(self) -> SituationLibrary:
+        """An empty library of the configured kind (conditional and residual ones need the
+        prior: its regression, and its expected noise covariance for the floor)."""
+        c = self.config
+        floor = None
+        if self.prior is not None and c["library_floor"] > 0:
+            if isinstance(self.prior, MatrixNormalInverseWishart):
+                q = self.prior.n_outputs
+                noise = self.prior.Psi / (self.prior.nu - q - 1.0)
+            else:
+                noise = self.prior.scale / (self.prior.nu - self.model_dim - 1.0)
+            floor = c["library_floor"] * noise
+        conditional = c["library"] == "conditional" and self.prior is not None
+        return SituationLibrary(
+            self.library_dim,
+            c["shrinkage"],
+            c["min_variance"],
+            regression_prior=self.prior if conditional else None,
+            match=c["match"],
+            floor=floor,
+        )
+
+    def _to_library(self, x: np.ndarray) -> np.ndarray:
+        """The library's view of a (selected) vector: itself, or its residual under the
+        prior's pooled dynamics ``y - M^T [z; 1]`` for ``library="residual"``."""
+        if self.config["library"] != "residual":
+            return x
+        assert isinstance(self.prior, MatrixNormalInverseWishart)
+        ni = self.prior.n_inputs
+        return x[ni:] - self.prior.M[:-1].T @ x[:ni] - self.prior.M[-1]
 
     def set_training(self, training: bool) -> None:
         """Training grows the library; test phase (False) freezes it."""
@@ -201,7 +308,7 @@ class SituationIdentifier:
         return self.encoder(self.library[situation_id] if situation_id >= 0 else None)
 
     def _result(self, changepoint=False, changepoint_at=None, created=None) -> SituationStep:
-        sid, dist = self._window.closest()
+        sid, dist = self._window.closest(self.library, self.config["match_window"])
         return SituationStep(
             id=sid,
             symbol=self.symbol_of(sid),
@@ -213,22 +320,28 @@ class SituationIdentifier:
         )
 
     def step(self, x: np.ndarray) -> SituationStep:
-        """Feed one situation vector (length ``dim``, finite)."""
+        """Feed one situation vector (length ``dim``, finite; ``select`` is applied here)."""
         x = as_vector(x, "situation vector", self.dim)
+        if self._select is not None:
+            x = x[self._select]
         if self.detector is None:
             self._warm.append(x)
             if len(self._warm) < self.config["warmup"]:
-                self._window.append(x, self.library.distances(x)[0])
+                # placeholder: the library is empty until the prior exists
+                self._window.append(np.zeros(self.library_dim), self.library)
                 return self._result()
             warm = np.array(self._warm)
             if self.config["detector"] == "conditional":
-                self.prior = MatrixNormalInverseWishart.from_data(warm, self.config["n_inputs"])
+                self.prior = MatrixNormalInverseWishart.from_data(warm, self._model_inputs)
             else:
                 self.prior = NormalWishart.from_data(warm, min_variance=self.config["min_variance"])
             self._make_detector()
+            if self.config["library"] != "joint" or self.config["library_floor"] > 0:
+                self.library = self._new_library()  # empty: nothing is added before the prior
+                self.set_training(self.training)
             current_run = self._warm[self._warm_run_start :]
             self._warm, self._warm_run_start = [], 0
-            self._window.replace(np.zeros((0, self.dim)), self.library)
+            self._window.replace(np.zeros((0, self.library_dim)), self.library)
             for w in current_run[:-1]:
                 self._step(w)
             return self._step(current_run[-1])
@@ -237,7 +350,7 @@ class SituationIdentifier:
     def _step(self, x: np.ndarray) -> SituationStep:
         assert self.detector is not None
         det = self.detector.update(x)
-        self._window.append(x, self.library.distances(x)[0])
+        self._window.append(self._to_library(x), self.library)
         if not det.changepoint:
             return self._result()
         # split the window where the new segment began
@@ -249,11 +362,14 @@ class SituationIdentifier:
         return self._result(True, det.changepoint_at, created)
 
     def _close(self, run: np.ndarray) -> int | None:
-        """Add ``run`` as a new situation when training, long enough and novel."""
+        """Add ``run`` as a new situation when training, long enough and novel; with
+        ``refine``, pool a long enough run that is not novel into its closest situation."""
         if not self.training or len(run) < self.min_support:
             return None
-        _, dist = self.library.closest(run)
+        k, dist = self.library.closest(run)
         if dist < self.tau:
+            if self.config["refine"]:
+                self.library.merge_run(k, run)
             return None
         return self.library.add_run(run).id
 
@@ -265,7 +381,7 @@ class SituationIdentifier:
         created = self._close(self._window.data.copy()) if self.detector is not None else None
         if self.detector is not None:
             self.detector.reset()
-        self._window.replace(np.zeros((0, self.dim)), self.library)
+        self._window.replace(np.zeros((0, self.library_dim)), self.library)
         self._warm_run_start = len(self._warm)  # warm-up data pool across runs
         return created
 
@@ -300,12 +416,18 @@ class SituationIdentifier:
             prior = prior_type.from_state(header["prior"], prior_arrays)
             encoding = sym.pop("encoding")
             ident = cls(dim, prior=prior, training=True, symbol=encoding, symbol_kwargs=sym, **cfg)
+            empty = ident._new_library()
             lib = SituationLibrary.from_arrays(
-                arrays, dim, shrinkage=cfg["shrinkage"], min_variance=cfg["min_variance"]
+                arrays,
+                ident.library_dim,
+                shrinkage=cfg["shrinkage"],
+                min_variance=cfg["min_variance"],
+                regression_prior=empty.regression_prior,
+                match=empty.match,
             )
         except (KeyError, TypeError, ValueError) as e:
             raise ValueError(f"{path} is not a valid situation identifier file: {e}") from e
         ident.library = lib
-        ident._window.replace(np.zeros((0, dim)), lib)
+        ident._window.replace(np.zeros((0, ident.library_dim)), lib)
         ident.set_training(training)
         return ident
