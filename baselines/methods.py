@@ -161,7 +161,8 @@ def _agent_config(env: gym.Env, spec: ModelSpec, preset: Preset, seed: int) -> A
     platform = platform_of(env)
     spec = replace(spec, **preset.model.get(platform, {}))
     planner = mppi_preset(preset.planner, platform).with_(**preset.planner_overrides)
-    return AgentConfig(model=spec, planner=planner, seed=seed)
+    cost = dict(preset.quad_cost) if platform == "quadrotor" else {}
+    return AgentConfig(model=spec, planner=planner, cost=cost, seed=seed)
 
 
 def _spec_method(make_spec: Callable[[str], ModelSpec]) -> Callable[..., PlanningMethod]:
@@ -196,7 +197,10 @@ def _context(kind: str) -> Callable[..., PlanningMethod]:
         platform = platform_of(env)
         planner = mppi_preset(preset.planner, platform).with_(**preset.planner_overrides)
         kw = {**preset.model.get(platform, {}), **preset.context_model}  # same network sizes
-        return PlanningMethod(make[kind](env, seed=seed, planner=planner, **kw))
+        method = PlanningMethod(make[kind](env, seed=seed, planner=planner, **kw))
+        if platform == "quadrotor":
+            method.agent.config.cost = dict(preset.quad_cost)
+        return method
 
     return build
 

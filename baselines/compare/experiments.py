@@ -169,16 +169,24 @@ def curves(job: Job, preset: Preset) -> list[dict]:
 
 # ------------------------------------------------------------------------- quadrotor
 def quadx(job: Job, preset: Preset) -> list[dict]:
-    """Train on ``preset.quad_budget`` transitions, then the task reward over test episodes."""
+    """Train on ``preset.quad_budget`` transitions, then the task reward over test episodes.
+
+    Model-based methods learn passively, as in the paper: one exploratory dataset (the same
+    for every method of a seed, :class:`~sa_agents.pets.exploration.QuadExplorer`) is fed in
+    order through the identifier, then the model is trained. SB3 methods get the same number
+    of environment steps in their own loop.
+    """
     env = gym.make(job.env)
     dt = control_dt(env)
     method = build_method(job.method, env, job.env, job.seed, preset)
     cap = min(int(env.unwrapped.max_steps), preset.eval_max_steps)
     if method.trains_by == "timesteps":
         env, rows = _train(job, preset, env, method, dt, budget=preset.quad_budget)
-    else:
-        eps = _train_planning(env, method, job, 0, cap, dt, budget=preset.quad_budget)
-        rows = [_row(job, "train_return", e.ret, episode=i) for i, e in enumerate(eps)]
+    else:  # the paper's quadrotor protocol: passive, from a dataset of transitions
+        data = _stream(job.env, preset.quad_budget, 1000 * job.seed + 1, preset)
+        method.agent.train_passive(data)
+        _log(job, f"trained passively on {len(data)} transitions")
+        rows = []
     rewards, gates, done, steps = [], [], [], []
     for i in range(preset.quad_eval_episodes):
         ep = run_episode(env, method, False, QUAD_EVAL_SEED + i, cap, dt)
@@ -201,12 +209,16 @@ def quadx(job: Job, preset: Preset) -> list[dict]:
 
 
 # ------------------------------------------------------------------------ prediction
-def _stream(env_id: str, steps: int, seed: int):
+def _stream(env_id: str, steps: int, seed: int, preset: Preset):
+    """Exploratory transitions (episodes of at most 400 / 200 steps)."""
     from sa_agents.pets.buffer import collect
-    from sa_agents.pets.exploration import explorer_for
+    from sa_agents.pets.exploration import GroundExplorer, QuadExplorer
 
-    cap = 400 if "QuadX" in env_id else 200
-    return collect(env_id, steps, explorer_for(env_id), seed=seed, max_episode_steps=cap)
+    if "QuadX" in env_id:
+        policy, cap = QuadExplorer(max_tilt=preset.quad_explore_tilt), 400
+    else:
+        policy, cap = GroundExplorer(), 200
+    return collect(env_id, steps, policy, seed=seed, max_episode_steps=cap)
 
 
 def predict(job: Job, preset: Preset) -> list[dict]:
@@ -225,8 +237,8 @@ def predict(job: Job, preset: Preset) -> list[dict]:
     if not isinstance(method, PlanningMethod):
         raise ValueError(f"{job.method} has no dynamics model to score")
     agent = method.agent
-    train = _stream(job.env, preset.predict_train_steps, 1000 * job.seed + 1)
-    test = _stream(job.env, preset.predict_test_steps, 1000 * job.seed + 500)
+    train = _stream(job.env, preset.predict_train_steps, 1000 * job.seed + 1, preset)
+    test = _stream(job.env, preset.predict_test_steps, 1000 * job.seed + 500, preset)
     agent.train_passive(train)
     agent.identifier.set_training(False)
     test_a, _ = annotate_situations(test, agent.layout, identifier=agent.identifier)

@@ -25,6 +25,11 @@ class Preset:
     ``quad_eval_episodes`` test episodes. SB3 methods get ``sb3_timesteps`` (navigation,
     curves) or ``quad_budget`` transitions. Prediction: ``predict_train_steps`` /
     ``predict_test_steps`` transitions of exploratory driving. Detection: ``detect_steps``.
+    Quadrotor data: attitude set-points up to ``quad_explore_tilt`` rad; ``quad_cost``:
+    :class:`~sa_agents.pets.costs.GatesCost` arguments. A tilt limit at the data's tilt
+    keeps MPPI inside the region the model was trained on (with PyFlyt's 1.2 rad the
+    planner tilts past what it has seen, the model's error grows tenfold and it crashes
+    within ~50 steps; measured on E3 with 2,000-5,000 transitions).
     """
 
     name: str
@@ -45,6 +50,8 @@ class Preset:
     predict_test_steps: int = 1000
     detect_steps: int = 3000
     seeds: int = 3
+    quad_explore_tilt: float = 0.6
+    quad_cost: dict = field(default_factory=lambda: {"tilt_limit": 0.6})
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -105,6 +112,7 @@ PRESETS: dict[str, Preset] = {
         planner_overrides={"population": 250},
         model=_CPU_MODEL,
         context_model={"max_epochs": 64},
+        quad_budget=5000,
     ),
     # The paper: 50 pairs per world, its MPPI tables, its networks, 100k quadrotor transitions.
     "paper": Preset(

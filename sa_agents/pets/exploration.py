@@ -15,9 +15,15 @@ HOVER_THRUST = 0.31
 
 
 class QuadExplorer:
-    """Attitude + altitude hold around hover with random, piecewise-constant set-points."""
+    """Attitude + altitude hold around hover with random, piecewise-constant set-points.
 
-    def __init__(self) -> None:
+    ``max_tilt`` (rad) bounds the roll / pitch set-points: 0.15 stays near hover; a planner
+    flying to gates tilts further, and a model trained only near hover is then used outside
+    its data.
+    """
+
+    def __init__(self, max_tilt: float = 0.15) -> None:
+        self.max_tilt = float(max_tilt)
         self.left, self.target = 0, np.zeros(3)
 
     def reset(self) -> None:
@@ -26,7 +32,7 @@ class QuadExplorer:
     def __call__(self, obs: np.ndarray, info: dict, rng: np.random.Generator) -> np.ndarray:
         wx, wy, wz, roll, pitch, _yaw, _vx, _vy, vz, _x, _y, z = info["state"]
         if self.left <= 0:  # new (roll, pitch, altitude) set-point
-            self.target = np.array([*rng.uniform(-0.15, 0.15, 2), rng.uniform(0.7, 2.0)])
+            self.target = np.array([*rng.uniform(-1, 1, 2) * self.max_tilt, rng.uniform(0.7, 2.0)])
             self.left = int(rng.integers(10, 40))
         self.left -= 1
         r_t, p_t, z_t = self.target
