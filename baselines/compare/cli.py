@@ -186,7 +186,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except ValueError as e:
+    except (ValueError, RuntimeError) as e:
         print(f"sa-compare: error: {e}", file=sys.stderr)
         return 2
 

@@ -149,3 +149,65 @@ def test_every_other_method_runs_navigate_and_predict(tmp_path):
     res = _run(tmp_path, "predict", "--env", D1, "--methods", "PE-Y,PE+LSTM,CaDM")
     for m in ("PE-Y", "PE+LSTM", "CaDM"):
         assert math.isfinite(_metrics(res, m)["nll"]) and _metrics(res, m)["mse"] > 0
+
+
+class _FakeRay:
+    """Just enough of Ray's task API to run the backend in-process."""
+
+    def __init__(self):
+        self.submitted = 0
+
+    def is_initialized(self):
+        return False
+
+    def init(self, address=None):
+        self.address = address
+
+    def remote(self, num_cpus=1):
+        fake = self
+
+        def wrap(fn):
+            class Remote:
+                @staticmethod
+                def remote(*args):
+                    fake.submitted += 1
+                    try:
+                        return ("ok", fn(*args))
+                    except Exception as e:  # noqa: BLE001
+                        return ("err", e)
+
+            return Remote
+
+        return wrap
+
+    def wait(self, pending, num_returns=1):
+        return pending[:num_returns], pending[num_returns:]
+
+    def get(self, ref):
+        kind, value = ref
+        if kind == "err":
+            raise value
+        return value
+
+
+def test_ray_backend_runs_the_same_jobs(tmp_path, monkeypatch):
+    import sys
+
+    fake = _FakeRay()
+    monkeypatch.setitem(sys.modules, "ray", fake)
+    args = ["detect", "--env", D1, "--methods", "joint", "--preset", "smoke", "--no-progress"]
+    assert main([*args, "--out", str(tmp_path / "ray"), "--backend", "ray"]) == 0
+    assert fake.submitted == 1
+    assert main([*args, "--out", str(tmp_path / "local")]) == 0
+    rows = [json.loads((tmp_path / d / "results.json").read_text())["rows"]
+            for d in ("ray", "local")]  # fmt: skip
+    assert rows[0] == rows[1]
+
+
+def test_ray_backend_without_ray_is_a_clear_error(tmp_path, monkeypatch, capsys):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
+    args = ["detect", "--env", D1, "--methods", "joint", "--preset", "smoke", "--no-progress"]
+    assert main([*args, "--out", str(tmp_path), "--backend", "ray"]) == 2
+    assert "pip install" in capsys.readouterr().err
