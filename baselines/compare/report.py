@@ -145,6 +145,7 @@ def make_figures(
                    label=me, capsize=2)  # fmt: skip
         ax.set_xticks(x, [e.replace("sa_envs/", "") for e in envs], fontsize=8)
         ax.set_ylabel(metric)
+        ax.set_title(f"{metric} (mean ± std over seeds)", fontsize=9)
         ax.legend(fontsize=7)
         ax.grid(axis="y", alpha=0.3)
         fig.tight_layout()
@@ -164,7 +165,9 @@ def make_figures(
             ax.plot(e, mean, label=label)
             ax.fill_between(e, mean - std, mean + std, alpha=0.2)
         ax.set_xlabel("episode")
+        ax.xaxis.get_major_locator().set_params(integer=True)
         ax.set_ylabel(metric)
+        ax.set_title(f"{metric} per episode (mean ± std over seeds)", fontsize=9)
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
         fig.tight_layout()
