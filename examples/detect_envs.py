@@ -7,6 +7,11 @@ changepoint F1 within +-10 steps of the true switches, median detection lag, and
 normalized mutual information between situation ids and the true condition.
 
     python examples/detect_envs.py [--steps 3000] [--ids sa_envs/QuadX-GatesWind-E3-v0,...]
+        [--detectors joint,conditional,dynamics]
+
+``joint`` and ``conditional`` are the two detectors with the paper's settings; ``dynamics`` is
+the preset of :func:`sa_agents.wrappers.dynamics_defaults` (conditional detector on the state
+entries the hidden condition acts on, residual library).
 """
 
 from __future__ import annotations
@@ -25,7 +30,7 @@ from sa_agents.situation.metrics import (
     detection_lags,
     normalized_mutual_information,
 )
-from sa_agents.wrappers import paper_defaults
+from sa_agents.wrappers import identifier_defaults, paper_defaults
 
 
 def exploratory_policy(env: gym.Env, rng: np.random.Generator, hold: int = 10):
@@ -50,9 +55,11 @@ def exploratory_policy(env: gym.Env, rng: np.random.Generator, hold: int = 10):
 
 
 def measure(env_id: str, steps: int, seed: int, detector: str = "joint") -> dict:
-    env = SituationObservationWrapper(
-        gym.make(env_id), detector=detector, **paper_defaults(env_id)
-    )
+    if detector == "dynamics":
+        cfg = identifier_defaults(env_id, "dynamics")
+    else:
+        cfg = {**paper_defaults(env_id), "detector": detector}
+    env = SituationObservationWrapper(gym.make(env_id), **cfg)
     rng = np.random.default_rng(seed)
     act = exploratory_policy(env, rng)
     env.reset(seed=seed)
@@ -101,7 +108,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=3000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--ids", default=",".join(sa_envs.ENV_IDS))
-    ap.add_argument("--detectors", default="joint,conditional")
+    ap.add_argument("--detectors", default="joint,conditional,dynamics")
     ap.add_argument("--json", default=None, help="also write the rows to this JSON file")
     args = ap.parse_args()
     rows = [

@@ -8,13 +8,20 @@ For each env whose hidden condition switches (default: ``sa_envs/QuadX-GatesWind
    exploratory policy: for the quadrotor an attitude/altitude hold around hover thrust with
    piecewise-constant random attitude set-points and noise (uniform random rates crash the
    drone within ~60 steps); for the ground robot piecewise-constant random (v, omega);
-2. annotate both streams in order with the situation identifier (paper defaults for the
-   platform): training mode on the training stream, then frozen (test phase) on the test
-   stream; row t gets the symbol the identifier had before transition t (causal);
-3. train the same ensemble on the same training rows with four input sets:
+2. annotate both streams in order with the situation identifier (``--preset paper``: the
+   paper's settings for the platform; ``--preset dynamics``: segmentation and library on the
+   dynamics, :func:`sa_agents.wrappers.dynamics_defaults`; ``--identifier`` JSON on top):
+   training mode on the training stream, then frozen (test phase) on the test stream; row t
+   gets the symbol the identifier had before transition t (causal). The training rows are
+   also labelled a second time by the final, frozen library ("relabelled"): during training
+   Algorithm 2 labels a situation's first visits with the closest *older* entry, so those
+   labels mean something else than the same symbol at test time;
+3. train the same ensemble on the same training rows with these input sets:
    - ``no symbol`` (PETS; PE-RPY for the ground robot), unweighted;
-   - ``SA symbol`` (the identifier's 1-D log-MGF symbol, situation-weighted loss: SA-PETS);
+   - ``SA symbol`` (the identifier's symbol, paper: 1-D log-MGF; situation-weighted loss:
+     SA-PETS);
    - ``SA symbol, unweighted`` (isolates the symbol from the weighting);
+   - ``SA symbol, relabelled`` (weighted, training rows labelled by the frozen library);
    - ``oracle`` (one-hot of the true ``info["latent"]``), weighted by it and unweighted:
      an upper bound showing how much the identifier leaves on the table;
 4. score on the test stream: Gaussian NLL of the ensemble mixture per target dim (physical
@@ -45,7 +52,7 @@ from sa_agents.pets.buffer import TransitionDataset, annotate_situations, collec
 from sa_agents.pets.model import PRESETS, DynamicsModel, ModelSpec
 from sa_agents.situation import SituationIdentifier, TransitionFeaturizer
 from sa_agents.situation.metrics import normalized_mutual_information
-from sa_agents.wrappers import paper_defaults
+from sa_agents.wrappers import identifier_defaults
 from sa_envs.core.state import GROUND_STATE_LAYOUT, QUADX_STATE_LAYOUT
 
 ENVS = ("sa_envs/QuadX-GatesWind-E3-v0", "sa_envs/UGV-Terrain-D4-v0")
@@ -125,7 +132,9 @@ def run_env_seed(env_id: str, seed: int, args: argparse.Namespace) -> tuple[list
     test = gather(env_id, args.test_steps, 1000 * seed + 500, explorer, max_steps)
     t_collect = time.time() - t0
     feat = TransitionFeaturizer(layout, train.action_dim)
-    ident = SituationIdentifier(feat.dim, **{**paper_defaults(env_id), **args.identifier})
+    ident = SituationIdentifier(
+        feat.dim, **{**identifier_defaults(env_id, args.preset), **args.identifier}
+    )
     raw_train = train
     train, ident = annotate_situations(train, layout, ident)
     ident.set_training(False)
@@ -270,6 +279,12 @@ def main() -> None:
         "--val-by-episode",
         action="store_true",
         help="early-stop on held-out whole training episodes instead of random rows",
+    )
+    p.add_argument(
+        "--preset",
+        default="paper",
+        choices=["paper", "dynamics"],
+        help="identifier settings (sa_agents.wrappers.identifier_defaults)",
     )
     p.add_argument("--tau", type=float, help="override the paper's tau for both platforms")
     p.add_argument(

@@ -26,7 +26,7 @@ StateFn = Callable[[Any, dict], np.ndarray]
 Featurizer = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
 #: The paper's identification settings per platform (Tables of hyperparameters).
-PAPER_DEFAULTS: dict[str, dict[str, float]] = {
+PAPER_DEFAULTS: dict[str, dict[str, Any]] = {
     "sa_envs/UGV": {"hazard_lambda": 60.0, "tau": 80.0, "min_support": 60},
     "sa_envs/QuadX": {"hazard_lambda": 60.0, "tau": 200.0, "min_support": 40},
 }
@@ -137,12 +137,70 @@ class SituationObservationWrapper(gym.Wrapper):
         return self._augment(obs, result.symbol), reward, terminated, truncated, info
 
 
-def paper_defaults(env_id: str) -> dict[str, float]:
+def paper_defaults(env_id: str) -> dict[str, Any]:
     """The paper's (hazard, tau, support) for an ``sa_envs`` ID; {} for other envs."""
     for prefix, cfg in PAPER_DEFAULTS.items():
         if env_id.startswith(prefix):
             return dict(cfg)
     return {}
+
+
+#: Beyond the paper, per platform: segment and identify on the dynamics of the state entries
+#: the hidden condition acts on (``DYNAMICS_TARGETS``), regressed on all of ``f(s_prev)`` and
+#: ``a``; the library holds Gaussians of the residuals of the pooled dynamics. Chosen on
+#: streams of env seeds 9000-9500 (``examples/identify_envs.py``), never on the evaluation
+#: seeds. A wind is a force, so the quadrotor's velocities; the ground robot's surface acts
+#: through slip, so its forward speed and yaw rate.
+DYNAMICS_TARGETS: dict[str, tuple[str, ...]] = {
+    "sa_envs/UGV": ("vx", "wz"),
+    "sa_envs/QuadX": ("vx", "vy", "vz"),
+}
+DYNAMICS_SETTINGS: dict[str, dict[str, Any]] = {
+    "sa_envs/UGV": {"hazard_lambda": 60.0, "tau": 2.0, "min_support": 30},
+    "sa_envs/QuadX": {"hazard_lambda": 30.0, "tau": 2.0, "min_support": 15},
+}
+_DYNAMICS_COMMON: dict[str, Any] = {
+    "detector": "conditional",
+    "library": "residual",
+    "refine": True,
+    "library_floor": 1.0,
+    "warmup": 300,
+    "symbol": "mean",
+}
+
+
+def dynamics_defaults(env_id: str, featurizer: TransitionFeaturizer | None = None) -> dict:
+    """Identifier settings that segment on the dynamics (see ``DYNAMICS_TARGETS``) for an
+    ``sa_envs`` ID; the paper's settings for other envs. ``featurizer``: the env's (default:
+    the platform's state layout with its action size)."""
+    for prefix, targets in DYNAMICS_TARGETS.items():
+        if not env_id.startswith(prefix):
+            continue
+        if featurizer is None:
+            from sa_envs.core.state import GROUND_STATE_LAYOUT, QUADX_STATE_LAYOUT
+
+            quad = prefix.endswith("QuadX")
+            layout = QUADX_STATE_LAYOUT if quad else GROUND_STATE_LAYOUT
+            featurizer = TransitionFeaturizer(layout, 4 if quad else 2)
+        ni = featurizer.input_dim
+        outputs = [ni + featurizer.state_feature_names.index(n) for n in targets]
+        return {
+            **_DYNAMICS_COMMON,
+            **DYNAMICS_SETTINGS[prefix],
+            "select": list(range(ni)) + outputs,
+            "n_inputs": ni,
+        }
+    return paper_defaults(env_id)
+
+
+def identifier_defaults(env_id: str, preset: str = "paper") -> dict:
+    """``SituationIdentifier`` settings for an env: ``preset="paper"`` (the paper's) or
+    ``"dynamics"`` (:func:`dynamics_defaults`)."""
+    if preset == "paper":
+        return paper_defaults(env_id)
+    if preset == "dynamics":
+        return dynamics_defaults(env_id)
+    raise ValueError(f"unknown preset {preset!r}; choose 'paper' or 'dynamics'")
 
 
 def make_situation_env(

@@ -26,7 +26,9 @@ instead of smallest average Mahalanobis distance, ``match_window=w`` matches on 
 last ``w`` vectors only (a short window answers within a few steps of a switch, where the
 whole run still holds the old segment's vectors until the change is confirmed), and
 ``refine=True`` pools every closed run that is not novel into its closest entry, so entries
-built from one short run converge to the situation's statistics.
+built from one short run converge to the situation's statistics. ``symbol_source="run"``
+encodes the current run's own Gaussian instead of the matched library entry (a continuous
+estimate of the current situation; the id is still the library's).
 """
 
 from __future__ import annotations
@@ -39,9 +41,11 @@ import numpy as np
 
 from sa_agents.situation.bocd import MultivariateBOCD, RegressionBOCD
 from sa_agents.situation.library import (
+    Situation,
     SituationLibrary,
     load_npz_checked,
     save_npz_atomic,
+    shrunk_covariance,
 )
 from sa_agents.situation.normal_wishart import NormalWishart
 from sa_agents.situation.regression import MatrixNormalInverseWishart
@@ -169,6 +173,8 @@ class SituationIdentifier:
         match_window: int | None = None,
         refine: bool = False,
         library_floor: float = 0.0,
+        symbol_source: str = "library",
+        prior_kwargs: dict | None = None,
     ):
         self.dim = int(dim)
         sel = None if select is None else [int(i) for i in select]
@@ -188,6 +194,10 @@ class SituationIdentifier:
             raise ValueError(f"library must be one of {LIBRARIES}, got {library!r}")
         if library != "joint" and detector != "conditional":
             raise ValueError(f"library={library!r} needs detector='conditional' (its prior)")
+        if symbol_source not in ("library", "run"):
+            raise ValueError(f"symbol_source must be 'library' or 'run', got {symbol_source!r}")
+        if symbol_source == "run" and symbol == "onehot":
+            raise ValueError("a one-hot symbol needs library ids: use symbol_source='library'")
         if library_floor < 0:
             raise ValueError(f"library_floor must be >= 0, got {library_floor}")
         if library_floor > 0 and (library == "conditional" or detector != "conditional") and (
@@ -227,6 +237,8 @@ class SituationIdentifier:
             "match_window": None if match_window is None else int(match_window),
             "refine": bool(refine),
             "library_floor": float(library_floor),
+            "symbol_source": symbol_source,
+            "prior_kwargs": dict(prior_kwargs or {}),
         }
         #: length of the vectors the library holds: the residuals for ``library="residual"``
         self.library_dim = (
@@ -311,13 +323,26 @@ class SituationIdentifier:
         sid, dist = self._window.closest(self.library, self.config["match_window"])
         return SituationStep(
             id=sid,
-            symbol=self.symbol_of(sid),
+            symbol=self.symbol_of(sid) if self.config["symbol_source"] == "library"
+            else self._run_symbol(),
             distance=dist,
             changepoint=changepoint,
             changepoint_at=changepoint_at,
             run_length=self._window.n,
             created=created,
         )
+
+    def _run_symbol(self) -> np.ndarray:
+        """The symbol of the current run's own Gaussian (its last ``match_window`` vectors),
+        before and regardless of any library entry: zeros until the prior exists."""
+        if self.detector is None or self._window.n == 0:
+            return self.encoder(None)
+        tail = self._window.data
+        w = self.config["match_window"]
+        if w is not None:
+            tail = tail[-w:]
+        cov = shrunk_covariance(tail, self.config["shrinkage"], self.config["min_variance"])
+        return self.encoder(Situation(-1, tail.mean(axis=0), cov, len(tail)))
 
     def step(self, x: np.ndarray) -> SituationStep:
         """Feed one situation vector (length ``dim``, finite; ``select`` is applied here)."""
@@ -332,9 +357,13 @@ class SituationIdentifier:
                 return self._result()
             warm = np.array(self._warm)
             if self.config["detector"] == "conditional":
-                self.prior = MatrixNormalInverseWishart.from_data(warm, self._model_inputs)
+                self.prior = MatrixNormalInverseWishart.from_data(
+                    warm, self._model_inputs, **self.config["prior_kwargs"]
+                )
             else:
-                self.prior = NormalWishart.from_data(warm, min_variance=self.config["min_variance"])
+                self.prior = NormalWishart.from_data(
+                    warm, min_variance=self.config["min_variance"], **self.config["prior_kwargs"]
+                )
             self._make_detector()
             if self.config["library"] != "joint" or self.config["library_floor"] > 0:
                 self.library = self._new_library()  # empty: nothing is added before the prior

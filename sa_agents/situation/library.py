@@ -166,7 +166,9 @@ class SituationLibrary:
         return self.add(X.mean(axis=0), cov, X.shape[0], reg)
 
     def merge_run(self, k: int, X: np.ndarray) -> Situation:
-        """Pool run ``X`` into situation ``k`` (same id; its statistics now cover both)."""
+        """Pool run ``X`` into situation ``k`` (same id): the mean of all its vectors, the
+        pooled *within-run* covariance (plus the floor), and for a conditional library the
+        regression posterior of all its runs."""
         if self.frozen:
             raise RuntimeError("the situation library is frozen (test phase); unfreeze() first")
         X = as_matrix(X, self.dim, "run")
@@ -177,8 +179,9 @@ class SituationLibrary:
         own = old.covariance if self.floor is None else old.covariance - self.floor
         scatter = _unshrink(own, n0, self.shrinkage, self.min_variance)
         C = X - X.mean(axis=0)
-        delta = X.mean(axis=0) - old.mean
-        scatter = scatter + C.T @ C + (n0 * n1 / n) * np.outer(delta, delta)
+        # within-run scatter only: the spread between runs is the floor's to represent; pooling
+        # it too lets one wrong merge widen an entry until it swallows its neighbours
+        scatter = scatter + C.T @ C
         S = scatter / n
         cov = (
             (1.0 - self.shrinkage) * S

@@ -77,6 +77,7 @@ class MatrixNormalInverseWishart:
         strength: float = 20.0,
         nu: float | None = None,
         min_variance: float = 1e-6,
+        differences: bool = False,
     ) -> MatrixNormalInverseWishart:
         """A prior from warm-up vectors: the pooled least-squares dynamics as the mean,
         ``strength`` pseudo-observations' worth of confidence in them (a g-prior), and the
@@ -92,6 +93,15 @@ class MatrixNormalInverseWishart:
         evidence; on an exactly linear, low-noise synthetic stream strength 20 fires 3-4
         spurious changes in 450 stationary steps where strength 1 fires none
         (``tests/situation/test_regression.py``).
+
+        ``differences=True`` estimates the slopes from successive differences (``y_t -
+        y_{t-1}`` on ``z_t - z_{t-1}``), the intercept from the mean remaining residual and
+        the noise variance from half the mean squared successive difference of the residuals,
+        as ``NormalWishart.from_data`` does for its variance: a situation that shifts the
+        dynamics by a constant cancels in every difference but the few at its switches,
+        while pooled least squares on warm-up data that holds several situations, each under
+        a few different commands, absorbs their offsets into the slopes (the residuals of the
+        very runs the warm-up saw then look nominal).
         """
         X = as_matrix(X, None, "X")
         n_inputs = int(n_inputs)
@@ -105,9 +115,19 @@ class MatrixNormalInverseWishart:
         q = Y.shape[1]
         G = Z.T @ Z / n
         ridge = 1e-3 * max(float(np.mean(np.diag(G))), 1e-12) * np.eye(p)
-        M = np.linalg.solve(G + ridge, Z.T @ Y / n)
-        resid = Y - Z @ M
-        var = np.mean(resid**2, axis=0) + min_variance
+        if differences and n >= 3:
+            dZ, dY = np.diff(Z[:, :-1], axis=0), np.diff(Y, axis=0)
+            Gd = dZ.T @ dZ / len(dZ)
+            rd = 1e-3 * max(float(np.mean(np.diag(Gd))), 1e-12) * np.eye(p - 1)
+            slopes = np.linalg.solve(Gd + rd, dZ.T @ dY / len(dZ))
+            intercept = np.mean(Y - Z[:, :-1] @ slopes, axis=0)
+            M = np.vstack([slopes, intercept])
+            resid = Y - Z @ M
+            var = 0.5 * np.mean(np.diff(resid, axis=0) ** 2, axis=0) + min_variance
+        else:
+            M = np.linalg.solve(G + ridge, Z.T @ Y / n)
+            resid = Y - Z @ M
+            var = np.mean(resid**2, axis=0) + min_variance
         nu = float(3 * q + 1) if nu is None else float(nu)
         if nu <= q + 1:
             raise ValueError(f"nu must exceed q + 1 = {q + 1} so E[Sigma] exists, got {nu}")

@@ -2,8 +2,10 @@
 
 The paper's symbol is the log moment generating function of the situation's Gaussian at a
 fixed direction ``t``: ``theta = t^T mu + 0.5 t^T Sigma t`` with ``t = 0.1 * ones`` (a scalar).
-Two richer encodings are offered beside it: the log-MGF at several fixed directions (which
-separates situations that collide on one direction), and a one-hot of the situation id.
+Three richer encodings are offered beside it: the log-MGF at several fixed directions (which
+separates situations that collide on one direction), a one-hot of the situation id, and the
+situation's mean itself (``"mean"``: for low-dimensional residual libraries, where the mean
+*is* the situation's effect on the dynamics and a scalar would fold its directions together).
 Before any situation exists the symbol is all zeros (and the id is -1).
 """
 
@@ -13,7 +15,7 @@ import numpy as np
 
 from sa_agents.situation.library import Situation
 
-ENCODINGS = ("logmgf", "logmgf_multi", "onehot")
+ENCODINGS = ("logmgf", "logmgf_multi", "onehot", "mean")
 
 
 class SymbolEncoder:
@@ -51,6 +53,8 @@ class SymbolEncoder:
 
     @property
     def dim(self) -> int:
+        if self.encoding == "mean":
+            return self.situation_dim
         return self.max_situations if self.encoding == "onehot" else self.directions.shape[0]
 
     def config(self) -> dict:
@@ -66,6 +70,8 @@ class SymbolEncoder:
         out = np.zeros(self.dim)
         if situation is None:
             return out
+        if self.encoding == "mean":
+            return np.array(situation.mean, dtype=np.float64)
         if self.encoding == "onehot":
             if situation.id >= self.max_situations:
                 raise ValueError(
