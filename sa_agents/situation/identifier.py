@@ -200,9 +200,8 @@ class SituationIdentifier:
             raise ValueError("a one-hot symbol needs library ids: use symbol_source='library'")
         if library_floor < 0:
             raise ValueError(f"library_floor must be >= 0, got {library_floor}")
-        if library_floor > 0 and (library == "conditional" or detector != "conditional") and (
-            library != "joint" or detector != "joint"
-        ):
+        floor_ok = library == "residual" or (library == "joint" and detector == "joint")
+        if library_floor > 0 and not floor_ok:
             raise ValueError(
                 "library_floor scales the prior's noise covariance: it needs the joint library "
                 "with the joint detector, or the residual library"

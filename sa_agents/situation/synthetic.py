@@ -67,3 +67,50 @@ def switching_stream(
         means=means,
         covariances=covs,
     )
+
+
+@dataclass(frozen=True)
+class DynamicsStream:
+    X: np.ndarray  # (n, n_inputs + 3): [z; y; an unaffected noise entry]
+    labels: np.ndarray  # (n,) true situation of each vector
+    coef: np.ndarray  # (n_inputs, 2) the shared dynamics
+    offsets: np.ndarray  # (K, 2) what each situation adds to y
+
+
+def dynamics_stream(
+    n: int = 1500,
+    n_inputs: int = 4,
+    seed: int = 0,
+    segment_length: tuple[int, int] = (80, 130),
+    command_hold: tuple[int, int] = (15, 40),
+    noise: float = 0.3,
+) -> DynamicsStream:
+    """Transitions whose *dynamics* switch while the *policy* switches more often.
+
+    ``y = B^T z + c_k + noise`` with inputs ``z`` (a piecewise-constant command held 15-40
+    steps, plus jitter) and three situations that add an offset ``c_k`` to ``y`` for 80-130
+    steps; ``B`` is the same for every ``seed`` (a new seed is new data from the same
+    robot). The joint model of ``[z; y]`` changes at every new command; only the conditional
+    one changes only with the situation. A last entry of pure noise is not affected by
+    anything (what a feature selection should leave out).
+    """
+    rng = np.random.default_rng(seed)
+    B = np.random.default_rng(123).normal(size=(n_inputs, 2)) * 0.5
+    offsets = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, -1.0]])
+    Z = np.zeros((n, n_inputs))
+    labels = np.zeros(n, dtype=np.int64)
+    t, k, left = 0, 0, 0
+    cmd = np.zeros(n_inputs)
+    while t < n:
+        end = min(n, t + int(rng.integers(*segment_length)))
+        for i in range(t, end):
+            if left <= 0:
+                cmd = rng.normal(scale=2.0, size=n_inputs)
+                left = int(rng.integers(*command_hold))
+            left -= 1
+            Z[i] = cmd + 0.3 * rng.normal(size=n_inputs)
+            labels[i] = k
+        t, k = end, (k + int(rng.integers(1, 3))) % 3
+    Y = Z @ B + offsets[labels] + noise * rng.normal(size=(n, 2))
+    X = np.hstack([Z, Y, rng.normal(size=(n, 1))])
+    return DynamicsStream(X, labels, B, offsets)
