@@ -161,7 +161,7 @@ DYNAMICS_SETTINGS: dict[str, dict[str, Any]] = {
 }
 _DYNAMICS_COMMON: dict[str, Any] = {
     "detector": "conditional",
-    "library": "residual",
+    "library_model": "residual",
     "refine": True,
     "library_floor": 1.0,
     "warmup": 300,

@@ -17,18 +17,27 @@ the new run. An episode end (:meth:`SituationIdentifier.end_run`) also closes th
 (:class:`~sa_agents.situation.bocd.RegressionBOCD`), which ignores changes of the policy.
 The library and the symbol are the same for both.
 
-Beyond the paper (all off by default): ``select`` keeps only some entries of each vector (the
-few that the hidden condition acts on: a wind is a force, so the quadrotor's velocities),
-``library="conditional"`` makes library entries regressions of the dynamics and matches
-windows by their residuals (needs ``detector="conditional"``, whose prior shrinks each run's
-regression), and ``match="likelihood"`` picks the entry of highest average log density
-instead of smallest average Mahalanobis distance, ``match_window=w`` matches on the run's
-last ``w`` vectors only (a short window answers within a few steps of a switch, where the
-whole run still holds the old segment's vectors until the change is confirmed), and
-``refine=True`` pools every closed run that is not novel into its closest entry, so entries
-built from one short run converge to the situation's statistics. ``symbol_source="run"``
-encodes the current run's own Gaussian instead of the matched library entry (a continuous
-estimate of the current situation; the id is still the library's).
+Beyond the paper (all off by default; ``sa_agents.wrappers.dynamics_defaults`` combines them
+per platform):
+
+- ``select`` keeps only some entries of each vector: the regressors and the few state
+  entries the hidden condition acts on (a wind is a force: the quadrotor's velocities).
+  Every extra target costs a new run an Occam penalty and brings its own non-stationarity.
+- ``library_model``: ``"joint"`` (the paper's Gaussian of the vectors), ``"conditional"``
+  (each entry is its runs' dynamics regression; windows are matched by their residuals) or
+  ``"residual"`` (each entry is a Gaussian of the residuals of the prior's pooled dynamics:
+  two moments per target instead of a regression, which one short run estimates poorly).
+  Both need ``detector="conditional"``, whose prior provides the regression.
+- ``library_floor`` adds that multiple of the prior's noise covariance to every entry: one
+  run's covariance misses the spread of a situation *between* its runs, and without it every
+  new run of a known situation looks novel.
+- ``refine=True`` pools every closed run that is not novel into its closest entry (exactly),
+  so entries built from one short run converge to the situation's statistics.
+- ``match="likelihood"`` picks the entry of highest average log density instead of smallest
+  average Mahalanobis distance; ``match_window=w`` matches on the run's last ``w`` vectors.
+- ``symbol_source="run"`` encodes the current run's own Gaussian (last ``match_window``
+  vectors) instead of the matched entry; the id is still the library's.
+- ``prior_kwargs`` go to the prior's ``from_data`` (e.g. ``{"differences": True}``).
 """
 
 from __future__ import annotations
@@ -60,7 +69,7 @@ VERSION = 1
 #: What library entries model: the joint Gaussian of the (selected) vectors (the paper's),
 #: the dynamics regression of each run, or the Gaussian of the residuals of the prior's
 #: pooled dynamics (both need the conditional detector).
-LIBRARIES = ("joint", "conditional", "residual")
+LIBRARY_MODELS = ("joint", "conditional", "residual")
 
 DETECTORS = {
     "joint": (MultivariateBOCD, NormalWishart),
@@ -168,7 +177,7 @@ class SituationIdentifier:
         detector: str = "joint",
         n_inputs: int | None = None,
         select: Sequence[int] | None = None,
-        library: str = "joint",
+        library_model: str = "joint",
         match: str = "mahalanobis",
         match_window: int | None = None,
         refine: bool = False,
@@ -190,17 +199,23 @@ class SituationIdentifier:
         self._model_inputs = 0 if n_inputs is None else int(n_inputs)
         #: length of the vectors the detector and library see (after ``select``)
         self.model_dim = selected
-        if library not in LIBRARIES:
-            raise ValueError(f"library must be one of {LIBRARIES}, got {library!r}")
-        if library != "joint" and detector != "conditional":
-            raise ValueError(f"library={library!r} needs detector='conditional' (its prior)")
+        if library_model not in LIBRARY_MODELS:
+            raise ValueError(
+                f"library_model must be one of {LIBRARY_MODELS}, got {library_model!r}"
+            )
+        if library_model != "joint" and detector != "conditional":
+            raise ValueError(
+                f"library_model={library_model!r} needs detector='conditional' (its prior)"
+            )
         if symbol_source not in ("library", "run"):
             raise ValueError(f"symbol_source must be 'library' or 'run', got {symbol_source!r}")
         if symbol_source == "run" and symbol == "onehot":
             raise ValueError("a one-hot symbol needs library ids: use symbol_source='library'")
         if library_floor < 0:
             raise ValueError(f"library_floor must be >= 0, got {library_floor}")
-        floor_ok = library == "residual" or (library == "joint" and detector == "joint")
+        floor_ok = library_model == "residual" or (
+            library_model == "joint" and detector == "joint"
+        )
         if library_floor > 0 and not floor_ok:
             raise ValueError(
                 "library_floor scales the prior's noise covariance: it needs the joint library "
@@ -231,7 +246,7 @@ class SituationIdentifier:
             "detector": detector,
             "n_inputs": None if n_inputs is None else int(n_inputs),
             "select": sel,
-            "library": library,
+            "library_model": library_model,
             "match": match,
             "match_window": None if match_window is None else int(match_window),
             "refine": bool(refine),
@@ -239,9 +254,9 @@ class SituationIdentifier:
             "symbol_source": symbol_source,
             "prior_kwargs": dict(prior_kwargs or {}),
         }
-        #: length of the vectors the library holds: the residuals for ``library="residual"``
+        #: length of the vectors the library holds: the residuals for ``library_model="residual"``
         self.library_dim = (
-            self.model_dim - self._model_inputs if library == "residual" else self.model_dim
+            self.model_dim - self._model_inputs if library_model == "residual" else self.model_dim
         )
         self.encoder = SymbolEncoder(self.library_dim, symbol, **(symbol_kwargs or {}))
         self.prior = prior
@@ -279,7 +294,7 @@ class SituationIdentifier:
             else:
                 noise = self.prior.scale / (self.prior.nu - self.model_dim - 1.0)
             floor = c["library_floor"] * noise
-        conditional = c["library"] == "conditional" and self.prior is not None
+        conditional = c["library_model"] == "conditional" and self.prior is not None
         return SituationLibrary(
             self.library_dim,
             c["shrinkage"],
@@ -291,8 +306,8 @@ class SituationIdentifier:
 
     def _to_library(self, x: np.ndarray) -> np.ndarray:
         """The library's view of a (selected) vector: itself, or its residual under the
-        prior's pooled dynamics ``y - M^T [z; 1]`` for ``library="residual"``."""
-        if self.config["library"] != "residual":
+        prior's pooled dynamics ``y - M^T [z; 1]`` for ``library_model="residual"``."""
+        if self.config["library_model"] != "residual":
             return x
         assert isinstance(self.prior, MatrixNormalInverseWishart)
         ni = self.prior.n_inputs
@@ -364,7 +379,7 @@ class SituationIdentifier:
                     warm, min_variance=self.config["min_variance"], **self.config["prior_kwargs"]
                 )
             self._make_detector()
-            if self.config["library"] != "joint" or self.config["library_floor"] > 0:
+            if self.config["library_model"] != "joint" or self.config["library_floor"] > 0:
                 self.library = self._new_library()  # empty: nothing is added before the prior
                 self.set_training(self.training)
             current_run = self._warm[self._warm_run_start :]

@@ -22,8 +22,8 @@ DYN = {
     "warmup": 200,
     "prior_kwargs": {"differences": True},
 }
-RESIDUAL = {**DYN, "library": "residual", "library_floor": 1.0, "symbol": "mean"}
-CONDITIONAL = {**DYN, "library": "conditional", "match": "likelihood"}
+RESIDUAL = {**DYN, "library_model": "residual", "library_floor": 1.0, "symbol": "mean"}
+CONDITIONAL = {**DYN, "library_model": "conditional", "match": "likelihood"}
 
 
 def _run(ident: SituationIdentifier, X: np.ndarray) -> np.ndarray:
@@ -141,7 +141,7 @@ def test_run_symbol_is_the_mean_of_the_recent_residuals(streams):
 
 def test_bad_option_combinations_are_refused():
     with pytest.raises(ValueError, match="needs detector='conditional'"):
-        SituationIdentifier(7, library="residual")
+        SituationIdentifier(7, library_model="residual")
     with pytest.raises(ValueError, match="library_floor"):
         SituationIdentifier(7, detector="conditional", n_inputs=4, library_floor=1.0)
     with pytest.raises(ValueError, match="one-hot"):
@@ -166,3 +166,19 @@ def test_dynamics_preset_selects_the_velocities_of_the_quadrotor():
     assert dynamics_defaults("my/Other-v0") == {}
     with pytest.raises(ValueError, match="preset"):
         identifier_defaults("sa_envs/UGV-Terrain-D4-v0", "best")
+
+
+def test_dynamics_preset_runs_in_the_wrapper():
+    from sa_agents import make_situation_env
+
+    env_id = "sa_envs/UGV-Terrain-D1-v0"
+    env = make_situation_env(env_id, **identifier_defaults(env_id, "dynamics"))
+    try:
+        obs, _ = env.reset(seed=0)
+        assert env.identifier.symbol_dim == 2  # residuals of vx and wz
+        assert obs.shape == (env.env.observation_space.shape[0] + 2,)
+        for _ in range(20):
+            obs, *_, info = env.step(env.action_space.sample())
+        assert info["situation"]["run_length"] == 20
+    finally:
+        env.close()
