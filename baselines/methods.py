@@ -157,18 +157,25 @@ def _find(env: gym.Env, cls: type) -> Any:
 
 
 # ----------------------------------------------------------------------------- registry
-def _agent_config(env: gym.Env, spec: ModelSpec, preset: Preset, seed: int) -> AgentConfig:
+def _agent_config(
+    env: gym.Env, spec: ModelSpec, preset: Preset, seed: int, identifier: dict | None = None
+) -> AgentConfig:
     platform = platform_of(env)
     spec = replace(spec, **preset.model.get(platform, {}))
     planner = mppi_preset(preset.planner, platform).with_(**preset.planner_overrides)
     cost = dict(preset.quad_cost) if platform == "quadrotor" else {}
-    return AgentConfig(model=spec, planner=planner, cost=cost, seed=seed)
+    return AgentConfig(model=spec, planner=planner, identifier=identifier, cost=cost, seed=seed)
 
 
-def _spec_method(make_spec: Callable[[str], ModelSpec]) -> Callable[..., PlanningMethod]:
+def _spec_method(
+    make_spec: Callable[[str], ModelSpec], identifier: str = "paper"
+) -> Callable[..., PlanningMethod]:
     def build(env: gym.Env, env_id: str, seed: int, preset: Preset) -> PlanningMethod:
+        from sa_agents.wrappers import identifier_defaults
+
         spec = make_spec(platform_of(env))
-        return PlanningMethod(SAPETSAgent(env, _agent_config(env, spec, preset, seed)))
+        ident = identifier_defaults(env_id, identifier)
+        return PlanningMethod(SAPETSAgent(env, _agent_config(env, spec, preset, seed, ident)))
 
     return build
 
@@ -236,6 +243,9 @@ METHODS: dict[str, MethodInfo] = {
     for m in (
         MethodInfo("SA-PETS", _spec_method(_sa_spec), "model-based",
                    "ensemble + situation symbol, MPPI (this package)"),
+        MethodInfo("SA-PETS-dyn", _spec_method(_sa_spec, "dynamics"), "model-based",
+                   "SA-PETS with the identifier segmenting on the dynamics "
+                   "(identifier_defaults(env, 'dynamics'))"),
         MethodInfo("PETS", _spec_method(_pets_spec), "model-based",
                    "same ensemble without the symbol (PE-RPY inputs on the ground robot)"),
         MethodInfo("PE-Y", _spec_method(_ground_only("PE-Y", ModelSpec.pe_y)), "model-based",

@@ -28,7 +28,9 @@ from baselines.methods import METHODS, PlanningMethod, build_method
 PAIR_SEED = 100_000
 QUAD_EVAL_SEED = 200_000
 POSE = slice(0, 6)  # x, y, z, roll, pitch, yaw in the ground layout
-DETECTORS = ("joint", "conditional")
+#: detect's "methods": the paper's joint detector, the conditional (dynamics-only) one, and
+#: the "dynamics" identifier preset (conditional on the entries a condition acts on).
+DETECTORS = ("joint", "conditional", "dynamics")
 
 
 @dataclass(frozen=True)
@@ -282,10 +284,10 @@ def _point_mse(agent, ds, targets: tuple[str, ...]) -> float:
 def detect(job: Job, preset: Preset) -> list[dict]:
     """Changepoint F1 (+-10 steps), median lag and NMI of situation ids vs the true latent.
 
-    ``job.method`` is the detector ("joint" or "conditional"); identifier settings are the
-    paper's for the platform; the stream is exploratory driving/flying
-    (:mod:`sa_agents.pets.exploration`), episodes reset on termination (a reset is not a
-    hidden switch).
+    ``job.method``: "joint" or "conditional" (the paper's identifier settings with that
+    detector) or "dynamics" (``identifier_defaults(env, "dynamics")``); the stream is
+    exploratory driving / flying (:mod:`sa_agents.pets.exploration`), episodes reset on
+    termination (a reset is not a hidden switch).
     """
     from sa_agents.pets.exploration import explorer_for
     from sa_agents.situation.metrics import (
@@ -293,13 +295,15 @@ def detect(job: Job, preset: Preset) -> list[dict]:
         detection_lags,
         normalized_mutual_information,
     )
-    from sa_agents.wrappers import SituationObservationWrapper, paper_defaults
+    from sa_agents.wrappers import SituationObservationWrapper, identifier_defaults
 
     if job.method not in DETECTORS:
         raise ValueError(f"detect runs the detectors {DETECTORS}, not {job.method!r}")
-    env = SituationObservationWrapper(
-        gym.make(job.env), detector=job.method, **paper_defaults(job.env)
-    )
+    if job.method == "dynamics":
+        kwargs = identifier_defaults(job.env, "dynamics")
+    else:
+        kwargs = {**identifier_defaults(job.env, "paper"), "detector": job.method}
+    env = SituationObservationWrapper(gym.make(job.env), **kwargs)
     policy = explorer_for(job.env)
     rng = np.random.default_rng(job.seed)
     ep_seed = 1000 * job.seed

@@ -100,7 +100,7 @@ def test_curves_quadx_predict_detect_smoke(tmp_path):
     assert math.isfinite(_metrics(res, "SA-PETS")["nll"])
     assert math.isnan(_metrics(res, "Dubins")["nll"])  # a point model has no density
     res = _run(tmp_path, "detect", "--env", D1)
-    assert {r["method"] for r in res["rows"]} == {"joint", "conditional"}
+    assert {r["method"] for r in res["rows"]} == {"joint", "conditional", "dynamics"}
 
 
 def test_report_remakes_the_table(tmp_path, capsys):
@@ -143,7 +143,7 @@ def test_report_rejects_a_folder_without_results(tmp_path, capsys):
 
 
 def test_every_other_method_runs_navigate_and_predict(tmp_path):
-    others = "PE-Y,PE-RPY-VW,Full,PE+LSTM,CaDM,PPO,SAC,TD3,SAC+SA"
+    others = "SA-PETS-dyn,PE-Y,PE-RPY-VW,Full,PE+LSTM,CaDM,PPO,SAC,TD3,SAC+SA"
     res = _run(tmp_path, "navigate", "--env", D1, "--methods", others)
     assert {r["method"] for r in res["rows"]} == set(others.split(","))
     res = _run(tmp_path, "predict", "--env", D1, "--methods", "PE-Y,PE+LSTM,CaDM")
