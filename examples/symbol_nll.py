@@ -50,6 +50,7 @@ from pathlib import Path
 import numpy as np
 
 from sa_agents.pets.buffer import TransitionDataset, annotate_situations, collect
+from sa_agents.pets.exploration import GroundExplorer, QuadExplorer
 from sa_agents.pets.model import PRESETS, DynamicsModel, ModelSpec
 from sa_agents.situation import SituationIdentifier, TransitionFeaturizer
 from sa_agents.situation.metrics import normalized_mutual_information
@@ -57,7 +58,6 @@ from sa_agents.wrappers import identifier_defaults
 from sa_envs.core.state import GROUND_STATE_LAYOUT, QUADX_STATE_LAYOUT
 
 ENVS = ("sa_envs/QuadX-GatesWind-E3-v0", "sa_envs/UGV-Terrain-D4-v0")
-HOVER_THRUST = 0.31
 METHODS = (
     "no symbol",
     "SA symbol",
@@ -66,45 +66,6 @@ METHODS = (
     "oracle (true latent)",
     "oracle, unweighted",
 )
-
-
-class QuadExplorer:
-    """Attitude + altitude hold around hover with random, piecewise-constant set-points."""
-
-    def __init__(self) -> None:
-        self.left, self.target = 0, np.zeros(3)
-
-    def reset(self) -> None:
-        self.left = 0
-
-    def __call__(self, obs: np.ndarray, info: dict, rng: np.random.Generator) -> np.ndarray:
-        wx, wy, wz, roll, pitch, _yaw, _vx, _vy, vz, _x, _y, z = info["state"]
-        if self.left <= 0:  # new (roll, pitch, altitude) set-point
-            self.target = np.array([*rng.uniform(-0.15, 0.15, 2), rng.uniform(0.7, 2.0)])
-            self.left = int(rng.integers(10, 40))
-        self.left -= 1
-        r_t, p_t, z_t = self.target
-        rates = np.array([2.0 * (r_t - roll) - 0.3 * wx, 2.0 * (p_t - pitch) - 0.3 * wy, -0.5 * wz])
-        thrust = HOVER_THRUST + 0.1 * (z_t - z) - 0.1 * vz
-        return np.r_[rates + rng.normal(0, 0.5, 3), thrust + rng.normal(0, 0.03)]
-
-
-class GroundExplorer:
-    """Piecewise-constant random (v, omega), mostly forward, held 5-30 steps."""
-
-    def __init__(self) -> None:
-        self.left, self.cmd = 0, np.zeros(2)
-
-    def reset(self) -> None:
-        self.left = 0
-
-    def __call__(self, obs: np.ndarray, info: dict, rng: np.random.Generator) -> np.ndarray:
-        if self.left <= 0:
-            v = rng.uniform(0.2, 1.0) if rng.random() < 0.85 else rng.uniform(-1.0, 0.0)
-            self.cmd = np.array([v, rng.uniform(-np.pi / 2, np.pi / 2)])
-            self.left = int(rng.integers(5, 30))
-        self.left -= 1
-        return self.cmd.copy()
 
 
 def platform(env_id: str, args: argparse.Namespace):
@@ -172,10 +133,20 @@ def run_env_seed(env_id: str, seed: int, args: argparse.Namespace) -> tuple[list
         "no symbol": (base.without_symbol(), None, None, None, None, False),
         "SA symbol": (base, train.symbols, train.situation_ids, test.symbols, k_sym, True),
         "SA symbol, unweighted": (
-            base, train.symbols, train.situation_ids, test.symbols, k_sym, False
+            base,
+            train.symbols,
+            train.situation_ids,
+            test.symbols,
+            k_sym,
+            False,
         ),
         "SA symbol, relabelled": (
-            base, relab.symbols, relab.situation_ids, test.symbols, k_sym, True
+            base,
+            relab.symbols,
+            relab.situation_ids,
+            test.symbols,
+            k_sym,
+            True,
         ),
         "oracle (true latent)": (base, oh_tr, train.latents, oh_te, k_lat, True),
         "oracle, unweighted": (base, oh_tr, train.latents, oh_te, k_lat, False),
@@ -292,7 +263,7 @@ def main() -> None:
         "--identifier",
         type=json.loads,
         default={},
-        help='JSON of SituationIdentifier settings over the defaults, e.g. \'{"tau": 10}\'',
+        help="JSON of SituationIdentifier settings over the defaults, e.g. '{\"tau\": 10}'",
     )
     p.add_argument("--device", default="cpu")
     p.add_argument("--out", default="results/symbol_nll.json")

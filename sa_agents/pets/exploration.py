@@ -10,8 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-#: PyFlyt QuadX collective thrust that roughly holds altitude (normalized units).
-HOVER_THRUST = 0.31
+from sa_envs.quadx.measure import HOVER_THRUST
 
 
 class QuadExplorer:
