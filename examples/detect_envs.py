@@ -25,11 +25,7 @@ from tqdm import tqdm
 
 import sa_envs
 from sa_agents import SituationObservationWrapper
-from sa_agents.situation.metrics import (
-    changepoint_f1,
-    detection_lags,
-    normalized_mutual_information,
-)
+from sa_agents.situation.evaluation import DetectionLog
 from sa_agents.wrappers import identifier_defaults, paper_defaults
 
 
@@ -63,43 +59,22 @@ def measure(env_id: str, steps: int, seed: int, detector: str = "joint") -> dict
     rng = np.random.default_rng(seed)
     act = exploratory_policy(env, rng)
     env.reset(seed=seed)
-    t, latents, ids, true_cps, located, declared, prev = 0, [], [], [], [], [], None
+    log = DetectionLog()
     for _ in tqdm(range(steps), desc=env_id, leave=False):
         _, _, term, trunc, info = env.step(act())
-        lat, sit = info["latent"], info["situation"]
-        if prev is not None and lat != prev:
-            true_cps.append(t)
-        if sit["changepoint"]:
-            # changepoint_at counts vectors since the episode began; convert to stream index
-            located.append(t - (sit["run_length"] - 1))
-            declared.append(t)
-        latents.append(lat)
-        ids.append(sit["id"])
-        prev, t = lat, t + 1
+        log.step(info["latent"], info["situation"])
         if term or trunc:
             env.reset()
-            prev = None  # a reset is not a hidden switch
+            log.reset()  # a reset is not a hidden switch
     env.close()
-    f1 = changepoint_f1(np.array(true_cps), np.array(located), margin=10)
-    lags = detection_lags(np.array(true_cps), np.array(declared), np.array(located), margin=10)
-    known = np.array(ids) >= 0
-    nmi = (
-        normalized_mutual_information(np.array(latents)[known], np.array(ids)[known])
-        if known.any()
-        else 0.0
-    )
+    sc = log.scores(margin=10)
     return {
         "env": env_id,
         "detector": detector,
         "steps": steps,
-        "true_switches": len(true_cps),
-        "detected": len(located),
-        "precision": f1["precision"],
-        "recall": f1["recall"],
-        "f1": f1["f1"],
-        "median_lag": float(np.nanmedian(lags)) if np.isfinite(lags).any() else None,
+        **{k: v for k, v in sc.items() if k != "detections"},
+        "detected": sc["detections"],
         "situations": len(env.identifier.library),
-        "nmi": nmi,
     }
 
 
@@ -116,14 +91,18 @@ def main() -> None:
         for env_id in args.ids.split(",")
         for det in args.detectors.split(",")
     ]
-    print("| env | detector | true switches | detected | precision | recall | F1 (+-10) | "
-          "median lag | situations | NMI |")
+    print(
+        "| env | detector | true switches | detected | precision | recall | F1 (+-10) | "
+        "median lag | situations | NMI |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         lag = "-" if r["median_lag"] is None else f"{r['median_lag']:.0f}"
-        print(f"| `{r['env']}` | {r['detector']} | {r['true_switches']} | {r['detected']} | "
-              f"{r['precision']:.2f} | {r['recall']:.2f} | {r['f1']:.2f} | {lag} | "
-              f"{r['situations']} | {r['nmi']:.2f} |")
+        print(
+            f"| `{r['env']}` | {r['detector']} | {r['true_switches']} | {r['detected']} | "
+            f"{r['precision']:.2f} | {r['recall']:.2f} | {r['f1']:.2f} | {lag} | "
+            f"{r['situations']} | {r['nmi']:.2f} |"
+        )
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rows, f, indent=2)

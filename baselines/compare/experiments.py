@@ -290,11 +290,7 @@ def detect(job: Job, preset: Preset) -> list[dict]:
     termination (a reset is not a hidden switch).
     """
     from sa_agents.pets.exploration import explorer_for
-    from sa_agents.situation.metrics import (
-        changepoint_f1,
-        detection_lags,
-        normalized_mutual_information,
-    )
+    from sa_agents.situation.evaluation import DetectionLog
     from sa_agents.wrappers import SituationObservationWrapper, identifier_defaults
 
     if job.method not in DETECTORS:
@@ -309,38 +305,22 @@ def detect(job: Job, preset: Preset) -> list[dict]:
     ep_seed = 1000 * job.seed
     obs, info = env.reset(seed=ep_seed)
     policy.reset()
-    latents, ids, true_cps, located, declared, prev = [], [], [], [], [], None
-    for t in range(preset.detect_steps):
+    log = DetectionLog()
+    for _ in range(preset.detect_steps):
         obs, _, term, trunc, info = env.step(np.asarray(policy(obs, info, rng), np.float32))
-        lat, sit = int(info["latent"]), info["situation"]
-        if prev is not None and lat != prev:
-            true_cps.append(t)
-        if sit["changepoint"]:
-            located.append(t - (sit["run_length"] - 1))
-            declared.append(t)
-        latents.append(lat)
-        ids.append(sit["id"])
-        prev = lat
+        log.step(info["latent"], info["situation"])
         if term or trunc:
             ep_seed += 1
             obs, info = env.reset(seed=ep_seed)
             policy.reset()
-            prev = None
+            log.reset()
     env.close()
-    f1 = changepoint_f1(np.array(true_cps), np.array(located), margin=10)
-    lags = detection_lags(np.array(true_cps), np.array(declared), np.array(located), margin=10)
-    ids_a, lat_a = np.array(ids), np.array(latents)
-    known = ids_a >= 0
-    nmi = normalized_mutual_information(lat_a[known], ids_a[known]) if known.any() else 0.0
+    sc = log.scores(margin=10)
+    metrics = ("true_switches", "detections", "precision", "recall", "f1", "median_lag")
     return [
-        _row(job, "true_switches", len(true_cps)),
-        _row(job, "detections", len(located)),
-        _row(job, "precision", f1["precision"]),
-        _row(job, "recall", f1["recall"]),
-        _row(job, "f1", f1["f1"]),
-        _row(job, "median_lag", float(np.nanmedian(lags)) if np.isfinite(lags).any() else None),
+        *(_row(job, k, sc[k]) for k in metrics),
         _row(job, "situations", len(env.identifier.library)),
-        _row(job, "nmi", nmi),
+        _row(job, "nmi", sc["nmi"]),
     ]
 
 
