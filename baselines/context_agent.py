@@ -541,21 +541,3 @@ def make_context_agent(
                       device=device, **own_kw)  # fmt: skip
     config = AgentConfig(planner=planner, seed=seed)
     return ContextAgent(env, model, config, device, metrics_csv, progress)
-
-
-def make_pe_lstm_agent(
-    env: gym.Env, seed: int = 0, planner: MPPIConfig | str = "cpu", **kw
-) -> ContextAgent:
-    """:func:`baselines.pe_lstm.make_pe_lstm_agent`, here too so callers need one module."""
-    from baselines.pe_lstm import make_pe_lstm_agent as make
-
-    return make(env, seed, planner, **kw)
-
-
-def make_cadm_agent(
-    env: gym.Env, seed: int = 0, planner: MPPIConfig | str = "cpu", **kw
-) -> ContextAgent:
-    """:func:`baselines.cadm.make_cadm_agent`, here too so callers need one module."""
-    from baselines.cadm import make_cadm_agent as make
-
-    return make(env, seed, planner, **kw)

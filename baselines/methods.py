@@ -198,9 +198,10 @@ def _dubins(env: gym.Env, env_id: str, seed: int, preset: Preset) -> PlanningMet
 
 def _context(kind: str) -> Callable[..., PlanningMethod]:
     def build(env: gym.Env, env_id: str, seed: int, preset: Preset) -> PlanningMethod:
-        from baselines import context_agent
+        from baselines.cadm import make_cadm_agent
+        from baselines.pe_lstm import make_pe_lstm_agent
 
-        make = {"lstm": context_agent.make_pe_lstm_agent, "cadm": context_agent.make_cadm_agent}
+        make = {"lstm": make_pe_lstm_agent, "cadm": make_cadm_agent}
         platform = platform_of(env)
         planner = mppi_preset(preset.planner, platform).with_(**preset.planner_overrides)
         kw = {**preset.model.get(platform, {}), **preset.context_model}  # same network sizes

@@ -155,14 +155,13 @@ def test_agent_trains_and_acts_in_the_action_space():
         env.close()
 
 
-def test_factories_are_also_in_context_agent():
-    from baselines import context_agent
-    from baselines.cadm import CaDMModel
+def test_factories_split_spec_and_model_arguments():
+    from baselines.cadm import CaDMModel, make_cadm_agent
 
     env = gym.make(UGV)
     try:
-        a = context_agent.make_pe_lstm_agent(env, seed=1, hidden=8, members=1, window=5)
-        b = context_agent.make_cadm_agent(env, seed=1, hidden=8, members=1)
+        a = make_pe_lstm_agent(env, seed=1, hidden=8, members=1, window=5)
+        b = make_cadm_agent(env, seed=1, hidden=8, members=1)
         assert isinstance(a.model, PELSTMModel) and a.model.window == 5
         assert isinstance(b.model, CaDMModel) and b.model.spec.hidden == 8
         assert a.config.model.inputs == ("roll", "pitch", "yaw", "action")
