@@ -62,6 +62,7 @@ def curve_summary(rows: list[dict]) -> dict[tuple, dict[int, tuple[float, float,
 def _fmt(mean: float, std: float, n: int) -> str:
     if n == 0 or not np.isfinite(mean):
         return "–"
+    mean, std = (0.0 if abs(x) < 1e-12 else x for x in (mean, std))  # float noise, not data
     m = f"{mean:.3g}" if abs(mean) < 1000 else f"{mean:.0f}"
     return f"{m} ± {std:.2g}" if n > 1 else m
 
