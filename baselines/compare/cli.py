@@ -73,7 +73,9 @@ def _write_outputs(out: Path, experiment: str, methods: list[str], rows: list[di
     curves = curve_summary(rows)
     table = markdown_table(summary, exp.metrics, methods)
     if experiment == "curves":
-        table += "\n" + curve_table(curves, "waypoints", methods)
+        waypoint_times = sorted({k[2] for k in curves if k[2].startswith("time_to_waypoint")})
+        for metric in ("waypoints", *waypoint_times):
+            table += "\n" + curve_table(curves, metric, methods)
     write_json_atomic(out / "results.json", {
         "format": RESULTS_FORMAT, "version": 1, "experiment": experiment, "methods": methods,
         **meta, "summary": summary, "rows": rows,

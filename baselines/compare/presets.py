@@ -113,6 +113,7 @@ PRESETS: dict[str, Preset] = {
         model=_CPU_MODEL,
         context_model={"max_epochs": 64},
         quad_budget=5000,
+        curve_max_steps=1800,  # 180 s: the mission takes ~150 s along the track
     ),
     # The paper: 50 pairs per world, its MPPI tables, its networks, 100k quadrotor transitions.
     "paper": Preset(
