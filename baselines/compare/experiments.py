@@ -166,6 +166,7 @@ def curves(job: Job, preset: Preset) -> list[dict]:
         for k, t in enumerate(ep.waypoint_times):
             rows.append(_row(job, f"time_to_waypoint_{k + 1}_s", t, episode=i))
     env.close()
+    rows.append(_row(job, "situations", method.situations))
     return rows
 
 
@@ -349,7 +350,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         ),
         Experiment(
             "curves", curves, ("sa_envs/UGV-InspectionWorld-v0",), ("SA-PETS", "PETS"),
-            ("waypoints", "episode_time_s"),
+            ("waypoints", "episode_time_s", "situations"),
             "learning curves in the Inspection World (waypoints, time to each)",
         ),
         Experiment(
