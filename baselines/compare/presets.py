@@ -27,9 +27,9 @@ class Preset:
     ``predict_test_steps`` transitions of exploratory driving. Detection: ``detect_steps``.
     Quadrotor data: attitude set-points up to ``quad_explore_tilt`` rad; ``quad_cost``:
     :class:`~sa_agents.pets.costs.GatesCost` arguments. A tilt limit at the data's tilt
-    keeps MPPI inside the region the model was trained on (with PyFlyt's 1.2 rad the
-    planner tilts past what it has seen, the model's error grows tenfold and it crashes
-    within ~50 steps; measured on E3 with 2,000-5,000 transitions).
+    keeps MPPI inside the region the model was trained on (with PyFlyt's 1.2 rad and
+    near-hover data the planner tilted past what the model had seen, its one-step error
+    grew tenfold and more, and the inspected E3 episodes crashed after 40-60 steps).
     """
 
     name: str
