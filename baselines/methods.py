@@ -109,10 +109,12 @@ class SB3Method:
         from stable_baselines3.common.monitor import Monitor
 
         mon = _find(train_env, Monitor)
-        return [
+        curve = [
             {"return": float(r), "steps": int(n)}
             for r, n in zip(mon.get_episode_rewards(), mon.get_episode_lengths(), strict=True)
         ]
+        self.model.get_env().close()  # its physics clients; the identifier lives on above
+        return curve
 
     def begin_episode(self, train: bool) -> dict:
         if train:
