@@ -1,8 +1,9 @@
 """Run jobs in a local process pool (default) or on Ray, one result file per job.
 
 Each finished job is written atomically to ``<out>/jobs/<key>.json``; a rerun with the same
-``--out`` skips every job whose file exists and is valid, so an interrupted comparison
-resumes without redoing finished work. A failed job is recorded in ``<out>/failed.json``
+``--out`` skips every job whose file exists, is valid and was run with the same preset
+settings (a changed preset or ``--set`` reruns it), so an interrupted comparison resumes
+without redoing finished work. A failed job is recorded in ``<out>/failed.json``
 (with its traceback) and the others go on.
 """
 
@@ -72,7 +73,8 @@ def _execute(job: Job, preset: Preset, out: str, verbose: bool = True) -> tuple[
     write_json_atomic(
         job_path(Path(out), job),
         {"format": RESULT_FORMAT, "version": RESULT_VERSION, "job": job.to_dict(),
-         "preset": preset.name, "wall_s": wall, "rows": rows},
+         "preset": preset.name, "preset_config": preset.to_dict(), "wall_s": wall,
+         "rows": rows},
     )  # fmt: skip
     return job.key, wall
 
@@ -87,7 +89,13 @@ def run_jobs(
 ) -> dict[str, list]:
     """Run the unfinished ``jobs``; returns ``{"done", "skipped", "failed"}`` lists."""
     out = Path(out)
-    todo = [j for j in jobs if load_job(job_path(out, j)) is None]
+    config = json.loads(json.dumps(preset.to_dict()))  # as it reads back from a file
+
+    def finished_before(job: Job) -> bool:
+        payload = load_job(job_path(out, job))
+        return payload is not None and payload.get("preset_config") == config
+
+    todo = [j for j in jobs if not finished_before(j)]
     skipped = [j.key for j in jobs if j not in todo]
     done, failed = [], []
     from tqdm.auto import tqdm

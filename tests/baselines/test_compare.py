@@ -211,3 +211,14 @@ def test_ray_backend_without_ray_is_a_clear_error(tmp_path, monkeypatch, capsys)
     args = ["detect", "--env", D1, "--methods", "joint", "--preset", "smoke", "--no-progress"]
     assert main([*args, "--out", str(tmp_path), "--backend", "ray"]) == 2
     assert "pip install" in capsys.readouterr().err
+
+
+def test_resume_reruns_jobs_of_other_preset_settings(tmp_path):
+    args = ["detect", "--env", D1, "--methods", "joint", "--preset", "smoke", "--no-progress",
+            "--out", str(tmp_path)]  # fmt: skip
+    assert main(args) == 0
+    assert main(args) == 0
+    assert json.loads((tmp_path / "results.json").read_text())["skipped"] == 1
+    assert main([*args, "--set", "detect_steps=120"]) == 0
+    res = json.loads((tmp_path / "results.json").read_text())
+    assert res["skipped"] == 0 and res["preset_config"]["detect_steps"] == 120
