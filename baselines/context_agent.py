@@ -15,8 +15,6 @@ and in the agent, and is held constant over the MPPI horizon.
 
 from __future__ import annotations
 
-import copy
-import math
 from collections import deque
 from dataclasses import fields, replace
 from pathlib import Path
@@ -32,6 +30,7 @@ from sa_agents.pets.dynamics import EnsembleDynamics
 from sa_agents.pets.ensemble import gaussian_nll
 from sa_agents.pets.model import (
     DynamicsModel,
+    EarlyStopping,
     ModelSpec,
     _Features,
     _safe_std,
@@ -265,7 +264,7 @@ class ContextModel:
         params = list(b.net.parameters()) + list(self.nets.parameters())
         opt = torch.optim.Adam(params, lr=sp.lr, weight_decay=sp.weight_decay)
         hist: dict = {"train_loss": [], "val_loss": []}
-        best, best_epoch, best_state, bad = math.inf, -1, None, 0
+        stopper = EarlyStopping([b.net, self.nets], sp.patience, sp.min_epochs)
         bar = None
         if progress:
             from tqdm.auto import tqdm
@@ -299,25 +298,20 @@ class ContextModel:
                     else hist["train_loss"][-1]
                 )
                 hist["val_loss"].append(v)
-                if not math.isfinite(best) or v < best - 1e-4 * abs(best):
-                    best, best_epoch, bad = v, epoch, 0
-                    best_state = copy.deepcopy((b.net.state_dict(), self.nets.state_dict()))
-                else:
-                    bad += 1
+                stop = stopper.update(epoch, v)
                 if bar is not None:
                     bar.update(1)
                     bar.set_postfix(train=f"{hist['train_loss'][-1]:.3f}", val=f"{v:.3f}")
-                if bad >= sp.patience and epoch + 1 >= sp.min_epochs:
+                if stop:
                     break
         if bar is not None:
             bar.close()
-        if best_state is not None:
-            b.net.load_state_dict(best_state[0])
-            self.nets.load_state_dict(best_state[1])
+        stopper.restore()
         b.net.eval()
         self.nets.eval()
         self.fitted = b.fitted = True
-        hist.update(epochs=len(hist["val_loss"]), best_epoch=best_epoch, best_val_loss=best)
+        hist.update(epochs=len(hist["val_loss"]), best_epoch=stopper.best_epoch,
+                    best_val_loss=stopper.best)  # fmt: skip
         return hist
 
     @torch.no_grad()

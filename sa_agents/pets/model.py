@@ -229,6 +229,34 @@ class _Features:
         return torch.cat(cols, dim=1)
 
 
+class EarlyStopping:
+    """Early stopping on a validation loss: keeps the best epoch's weights of ``modules``.
+
+    An epoch improves when its loss is below the best by more than ``1e-4 |best|``;
+    :meth:`update` says to stop after ``patience`` epochs without improvement (never before
+    ``min_epochs``), :meth:`restore` loads the best weights back.
+    """
+
+    def __init__(self, modules: list[torch.nn.Module], patience: int, min_epochs: int = 1):
+        self.modules, self.patience, self.min_epochs = modules, patience, min_epochs
+        self.best, self.best_epoch, self.bad = math.inf, -1, 0
+        self.state: list[dict] | None = None
+
+    def update(self, epoch: int, loss: float) -> bool:
+        """Record epoch ``epoch``'s validation loss; ``True`` when training should stop."""
+        if not math.isfinite(self.best) or loss < self.best - 1e-4 * abs(self.best):
+            self.best, self.best_epoch, self.bad = loss, epoch, 0
+            self.state = [copy.deepcopy(m.state_dict()) for m in self.modules]
+        else:
+            self.bad += 1
+        return self.bad >= self.patience and epoch + 1 >= self.min_epochs
+
+    def restore(self) -> None:
+        if self.state is not None:
+            for m, st in zip(self.modules, self.state, strict=True):
+                m.load_state_dict(st)
+
+
 class DynamicsModel:
     """Ensemble dynamics model ``(s, a, theta) -> s' - s`` on the entries ``spec.targets``.
 
@@ -396,7 +424,7 @@ class DynamicsModel:
             else None
         )
         hist: dict = {"train_loss": [], "val_loss": [], "lr": []}
-        best, best_epoch, best_state, bad = math.inf, -1, None, 0
+        stopper = EarlyStopping([self.net], sp.patience, sp.min_epochs)
         bar = None
         if progress:
             from tqdm.auto import tqdm
@@ -424,23 +452,19 @@ class DynamicsModel:
                 hist["lr"].append(opt.param_groups[0]["lr"])
                 if sched is not None:
                     sched.step(v)
-                if not math.isfinite(best) or v < best - 1e-4 * abs(best):
-                    best, best_epoch, bad = v, epoch, 0
-                    best_state = copy.deepcopy(self.net.state_dict())
-                else:
-                    bad += 1
+                stop = stopper.update(epoch, v)
                 if bar is not None:
                     bar.update(1)
                     bar.set_postfix(train=f"{hist['train_loss'][-1]:.3f}", val=f"{v:.3f}")
-                if bad >= sp.patience and epoch + 1 >= sp.min_epochs:
+                if stop:
                     break
         if bar is not None:
             bar.close()
-        if best_state is not None:
-            self.net.load_state_dict(best_state)
+        stopper.restore()
         self.net.eval()
         self.fitted = True
-        hist.update(epochs=len(hist["val_loss"]), best_epoch=best_epoch, best_val_loss=best)
+        hist.update(epochs=len(hist["val_loss"]), best_epoch=stopper.best_epoch,
+                    best_val_loss=stopper.best)  # fmt: skip
         return hist
 
     @torch.no_grad()
