@@ -19,7 +19,7 @@ class Episode:
 
     states: np.ndarray
     actions: np.ndarray
-    predicted: np.ndarray | None  # [T, S] model's mean next state per executed command
+    predicted: np.ndarray | None  # [T, S] model's mean next state per command (test only)
     latents: np.ndarray
     ret: float
     success: bool
@@ -56,7 +56,7 @@ def run_episode(
         tp = time.perf_counter()
         a = np.clip(np.asarray(method.act(obs, info), dtype=np.float64), low, high)
         plan_s += time.perf_counter() - tp
-        pred = method.predict_next(s, a)
+        pred = None if train else method.predict_next(s, a)  # scored on test episodes only
         obs, r, terminated, truncated, info = env.step(a.astype(env.action_space.dtype))
         s2 = np.asarray(info["state"], dtype=np.float64)
         method.observe(s, a, s2, info)
