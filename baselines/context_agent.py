@@ -38,7 +38,7 @@ from sa_agents.pets.model import (
     wrap_angle,
 )
 from sa_agents.pets.mppi import MPPIConfig
-from sa_agents.situation.validation import single_thread
+from sa_agents.util import single_thread
 from sa_envs.core.state import StateLayout
 
 FORMAT = "baselines.context_model"

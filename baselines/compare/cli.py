@@ -26,7 +26,8 @@ from baselines.compare.experiments import EXPERIMENTS, Job, check_methods
 from baselines.compare.presets import PRESETS, Preset, get_preset
 from baselines.compare.report import curve_summary, curve_table, make_figures, markdown_table
 from baselines.compare.report import summarize as summarize_rows
-from baselines.compare.runner import collect_rows, run_jobs, write_json_atomic
+from baselines.compare.runner import collect_rows, run_jobs
+from sa_agents.util import write_json_atomic
 
 RESULTS_FORMAT = "sa-compare.results"
 

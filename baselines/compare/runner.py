@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import time
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -20,24 +19,10 @@ from pathlib import Path
 
 from baselines.compare.experiments import EXPERIMENTS, Job
 from baselines.compare.presets import Preset
+from sa_agents.util import write_json_atomic
 
 RESULT_FORMAT = "sa-compare.job"
 RESULT_VERSION = 1
-
-
-def write_json_atomic(path: Path, payload: dict | list) -> Path:
-    """Write JSON via a temp file + rename, so a crash never leaves half a file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(payload, f, indent=1, allow_nan=True)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
 
 
 def job_path(out: Path, job: Job) -> Path:

@@ -39,7 +39,7 @@ from sa_agents.pets.dynamics import EnsembleDynamics
 from sa_agents.pets.model import DynamicsModel, ModelSpec
 from sa_agents.pets.mppi import MPPI, MPPIConfig, preset
 from sa_agents.situation import SituationIdentifier, TransitionFeaturizer
-from sa_agents.situation.library import load_npz_checked, save_npz_atomic
+from sa_agents.util import load_npz_checked, save_npz_atomic
 from sa_agents.wrappers import SituationObservationWrapper, paper_defaults
 from sa_envs.core.state import QUADX_STATE_LAYOUT
 

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from sa_agents.situation import SituationIdentifier, TransitionFeaturizer
-from sa_agents.situation.library import load_npz_checked, save_npz_atomic
+from sa_agents.util import load_npz_checked, save_npz_atomic
 
 FORMAT = "sa_agents.transition_dataset"
 VERSION = 1

@@ -21,7 +21,7 @@ import torch
 from torch import Tensor
 
 from sa_agents.pets.ensemble import ProbabilisticEnsemble, gaussian_nll
-from sa_agents.situation.validation import single_thread
+from sa_agents.util import single_thread
 from sa_envs.core.state import StateLayout
 
 FORMAT = "sa_agents.dynamics_model"

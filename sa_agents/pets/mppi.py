@@ -34,7 +34,7 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 import torch
 
-from sa_agents.situation.validation import single_thread
+from sa_agents.util import single_thread
 
 DynamicsFn = Callable[[torch.Tensor, torch.Tensor, int], torch.Tensor]
 CostFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]

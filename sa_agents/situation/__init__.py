@@ -3,9 +3,10 @@
 from sa_agents.situation.bocd import BOCDStep, MultivariateBOCD, RegressionBOCD
 from sa_agents.situation.features import TransitionFeaturizer
 from sa_agents.situation.identifier import SituationIdentifier, SituationStep
-from sa_agents.situation.library import Situation, SituationLibrary, shrunk_covariance
+from sa_agents.situation.library import Situation, SituationLibrary
 from sa_agents.situation.normal_wishart import NormalWishart
 from sa_agents.situation.regression import MatrixNormalInverseWishart
+from sa_agents.situation.stats import shrunk_covariance
 from sa_agents.situation.symbol import SymbolEncoder
 
 __all__ = [

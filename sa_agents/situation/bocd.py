@@ -32,9 +32,11 @@ import numpy as np
 import torch
 from scipy.special import gammaln
 
-from sa_agents.situation.normal_wishart import LOG_PI, NormalWishart
+from sa_agents.situation.normal_wishart import NormalWishart
 from sa_agents.situation.regression import MatrixNormalInverseWishart
-from sa_agents.situation.validation import as_vector, single_thread
+from sa_agents.situation.stats import LOG_PI
+from sa_agents.situation.validation import as_vector
+from sa_agents.util import single_thread
 
 
 @dataclass(frozen=True)

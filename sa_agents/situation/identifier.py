@@ -49,17 +49,13 @@ from pathlib import Path
 import numpy as np
 
 from sa_agents.situation.bocd import MultivariateBOCD, RegressionBOCD
-from sa_agents.situation.library import (
-    Situation,
-    SituationLibrary,
-    load_npz_checked,
-    save_npz_atomic,
-    shrunk_covariance,
-)
+from sa_agents.situation.library import Situation, SituationLibrary
 from sa_agents.situation.normal_wishart import NormalWishart
 from sa_agents.situation.regression import MatrixNormalInverseWishart
+from sa_agents.situation.stats import shrunk_covariance
 from sa_agents.situation.symbol import SymbolEncoder
 from sa_agents.situation.validation import as_vector
+from sa_agents.util import load_npz_checked, save_npz_atomic
 
 FORMAT = "sa_agents.situation_identifier"
 VERSION = 1

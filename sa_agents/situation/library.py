@@ -16,44 +16,16 @@ joint (mean, covariance).
 
 from __future__ import annotations
 
-import io
-import json
-import os
-import tempfile
-import zipfile
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from sa_agents.situation.regression import MatrixNormalInverseWishart
+from sa_agents.situation.stats import shrunk_covariance
 from sa_agents.situation.validation import as_matrix
 
 FORMAT = "sa_agents.situation_library"
 VERSION = 1
-
-
-def shrunk_covariance(
-    X: np.ndarray, shrinkage: float = 0.1, min_variance: float = 1e-6
-) -> np.ndarray:
-    """MLE covariance of ``X`` (n, d) shrunk toward its own diagonal, plus a variance floor.
-
-    ``(1 - a) S + a diag(S) + min_variance I`` with ``a = shrinkage``: the variances are kept
-    (features have very different scales: rates vs. sines) while the correlations, which a
-    run of tens of vectors in 26-D estimates poorly, are damped; positive definite for any
-    ``n >= 1`` and ``a > 0`` as long as ``min_variance > 0``.
-    """
-    X = as_matrix(X, None, "X")
-    if X.shape[0] < 1:
-        raise ValueError("need at least one sample")
-    if not 0.0 <= shrinkage <= 1.0:
-        raise ValueError(f"shrinkage must be in [0, 1], got {shrinkage}")
-    if min_variance <= 0.0:
-        raise ValueError(f"min_variance must be positive, got {min_variance}")
-    C = X - X.mean(axis=0)
-    S = C.T @ C / X.shape[0]
-    d = S.shape[0]
-    return (1.0 - shrinkage) * S + shrinkage * np.diag(np.diag(S)) + min_variance * np.eye(d)
 
 
 @dataclass(frozen=True)
@@ -321,45 +293,3 @@ class SituationLibrary:
         for m, c, n, r in zip(means, covs, sup, regs, strict=True):
             lib.add(m, c, int(n), r)
         return lib
-
-
-def save_npz_atomic(path: str | os.PathLike, header: dict, arrays: dict[str, np.ndarray]) -> Path:
-    """Write ``header`` (JSON) and ``arrays`` to ``path`` via a temp file and ``os.replace``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    payload = dict(arrays)
-    payload["__header__"] = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, **payload)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
-
-
-def load_npz_checked(
-    path: str | os.PathLike, fmt: str, max_version: int
-) -> tuple[dict, dict[str, np.ndarray]]:
-    """Read a file written by :func:`save_npz_atomic`, checking its format name and version."""
-    path = Path(path)
-    try:
-        raw = path.read_bytes()
-        with np.load(io.BytesIO(raw), allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
-        header = json.loads(arrays.pop("__header__").tobytes().decode())
-    except FileNotFoundError:
-        raise
-    except (zipfile.BadZipFile, KeyError, ValueError, OSError, EOFError) as e:
-        raise ValueError(f"{path} is not a readable {fmt} file (corrupt or wrong type): {e}") from e
-    if header.get("format") != fmt:
-        raise ValueError(f"{path} holds {header.get('format')!r}, expected {fmt!r}")
-    version = header.get("version")
-    if not isinstance(version, int) or version > max_version:
-        raise ValueError(f"{path} has {fmt} version {version}; this code reads <= {max_version}")
-    return header, arrays

@@ -18,29 +18,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.special import gammaln, multigammaln
+from scipy.special import multigammaln
 
+from sa_agents.situation.stats import LOG_PI, shrunk_covariance, student_t_logpdf
 from sa_agents.situation.validation import as_matrix, as_vector
-
-LOG_PI = math.log(math.pi)
-
-
-def student_t_logpdf(
-    x: np.ndarray, df: float, loc: np.ndarray, shape_chol: np.ndarray
-) -> np.ndarray:
-    """Log density of a multivariate Student-t, ``x`` of shape (..., d), Cholesky of the shape."""
-    d = loc.shape[0]
-    z = np.linalg.solve(shape_chol, (np.atleast_2d(x) - loc).T)  # (d, n)
-    maha = np.sum(z * z, axis=0)
-    logdet = 2.0 * np.sum(np.log(np.diag(shape_chol)))
-    out = (
-        gammaln((df + d) / 2.0)
-        - gammaln(df / 2.0)
-        - 0.5 * d * (math.log(df) + LOG_PI)
-        - 0.5 * logdet
-        - 0.5 * (df + d) * np.log1p(maha / df)
-    )
-    return out if np.ndim(x) > 1 else out[0]
 
 
 class NormalWishart:
@@ -101,7 +82,6 @@ class NormalWishart:
         Measured on six seeded d = 26 switching streams (examples/tune_prior.py): mean
         changepoint F1 0.98, no false alarm on 1,800 iid vectors; ``nu = d + 2`` gave 0.7.
         """
-        from sa_agents.situation.library import shrunk_covariance
 
         if scale_from not in ("differences", "sample"):
             raise ValueError(f"scale_from must be 'differences' or 'sample', got {scale_from!r}")

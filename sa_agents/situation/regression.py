@@ -25,7 +25,7 @@ import math
 import numpy as np
 from scipy.special import multigammaln
 
-from sa_agents.situation.normal_wishart import LOG_PI, student_t_logpdf
+from sa_agents.situation.stats import LOG_PI, student_t_logpdf
 from sa_agents.situation.validation import as_matrix, as_vector
 
 

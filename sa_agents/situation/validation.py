@@ -1,27 +1,8 @@
-"""Input checks and small runtime helpers shared by the situation core."""
+"""Input checks shared by the situation core."""
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from contextlib import contextmanager
-
 import numpy as np
-import torch
-
-
-@contextmanager
-def single_thread() -> Iterator[None]:
-    """Run torch on one thread inside the block: on small batched linear algebra two threads
-    were measured 10-30x slower than one on a 2-core machine. Restores the caller's setting."""
-    n = torch.get_num_threads()
-    if n == 1:
-        yield
-        return
-    torch.set_num_threads(1)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(n)
 
 
 def as_vector(x: object, name: str, dim: int | None = None) -> np.ndarray:

@@ -11,7 +11,7 @@ from sa_agents.pets.buffer import (
     write_dataset,
 )
 from sa_agents.situation import SituationIdentifier, TransitionFeaturizer
-from sa_agents.situation.library import save_npz_atomic
+from sa_agents.util import save_npz_atomic
 from sa_envs.core.state import GROUND_STATE_LAYOUT
 
 

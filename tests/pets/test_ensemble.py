@@ -7,7 +7,7 @@ import torch
 from torch import nn
 
 from sa_agents.pets.ensemble import BatchedLinear, ProbabilisticEnsemble, gaussian_nll
-from sa_agents.situation.validation import single_thread
+from sa_agents.util import single_thread
 
 
 @pytest.mark.parametrize("arch", ["mlp", "resmlp"])

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from sa_agents.pets.model import DynamicsModel, ModelSpec, situation_weights, wrap_angle
-from sa_agents.situation.validation import single_thread
+from sa_agents.util import single_thread
 from sa_envs.core.state import GROUND_STATE_LAYOUT, QUADX_STATE_LAYOUT
 
 SMALL = {"members": 3, "hidden": 32, "batch_size": 32}

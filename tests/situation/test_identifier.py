@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from sa_agents.situation import NormalWishart, SituationIdentifier
-from sa_agents.situation.library import save_npz_atomic
 from sa_agents.situation.metrics import normalized_mutual_information
 from sa_agents.situation.synthetic import switching_stream
+from sa_agents.util import save_npz_atomic
 
 D = 26
 

@@ -1,0 +1,100 @@
+"""Small runtime helpers every part of ``sa_agents`` (and ``baselines``) shares.
+
+- Atomic files: every saved artefact (library, agent, dataset, sa-compare job) is written to
+  a temporary file in the same folder and moved into place with ``os.replace``, so a crash
+  never leaves half a file; it gets the usual ``0644`` permissions (``mkstemp`` alone would
+  leave ``0600``).
+- :func:`single_thread`: torch on one thread for small batched linear algebra.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import tempfile
+import zipfile
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import IO
+
+import numpy as np
+import torch
+
+
+@contextmanager
+def single_thread() -> Iterator[None]:
+    """Run torch on one thread inside the block: on small batched linear algebra two threads
+    were measured 10-30x slower than one on a 2-core machine. Restores the caller's setting."""
+    n = torch.get_num_threads()
+    if n == 1:
+        yield
+        return
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(n)
+
+
+def _file_mode() -> int:
+    """``0666`` less the process umask (what ``open()`` would have given the file)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+def write_atomic(path: str | os.PathLike, write: Callable[[IO], None], binary: bool) -> Path:
+    """Call ``write(f)`` on a temp file beside ``path``, fsync it, then move it into place."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb" if binary else "w") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.chmod(tmp, _file_mode())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def write_json_atomic(path: str | os.PathLike, payload: dict | list) -> Path:
+    """Write JSON atomically (see the module docstring)."""
+    return write_atomic(path, lambda f: json.dump(payload, f, indent=1, allow_nan=True), False)
+
+
+def save_npz_atomic(path: str | os.PathLike, header: dict, arrays: dict[str, np.ndarray]) -> Path:
+    """Write ``header`` (JSON, stored as ``__header__``) and ``arrays`` to ``path``
+    atomically; read it back with :func:`load_npz_checked`."""
+    payload = dict(arrays)
+    payload["__header__"] = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)
+    return write_atomic(path, lambda f: np.savez(f, **payload), True)
+
+
+def load_npz_checked(
+    path: str | os.PathLike, fmt: str, max_version: int
+) -> tuple[dict, dict[str, np.ndarray]]:
+    """Read a file written by :func:`save_npz_atomic`, checking its format name and version;
+    ``ValueError`` naming what the file is not when it is corrupt or of another kind."""
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+        with np.load(io.BytesIO(raw), allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+        header = json.loads(arrays.pop("__header__").tobytes().decode())
+    except FileNotFoundError:
+        raise
+    except (zipfile.BadZipFile, KeyError, ValueError, OSError, EOFError) as e:
+        raise ValueError(f"{path} is not a readable {fmt} file (corrupt or wrong type): {e}") from e
+    if not isinstance(header, dict) or header.get("format") != fmt:
+        got = header.get("format") if isinstance(header, dict) else None
+        raise ValueError(f"{path} holds {got!r}, expected {fmt!r}")
+    version = header.get("version")
+    if not isinstance(version, int) or version > max_version:
+        raise ValueError(f"{path} has {fmt} version {version}; this code reads <= {max_version}")
+    return header, arrays
