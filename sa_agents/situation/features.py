@@ -54,6 +54,26 @@ class TransitionFeaturizer:
         act = tuple(f"a{i}" for i in range(self.action_dim))
         return prev + act + self.state_feature_names
 
+    def dynamics_selection(self, targets: tuple[str, ...] | list[str] | None = None) -> list[int]:
+        """Column indices of ``x`` that keep every regressor and only the named targets of
+        ``f(s)`` (names from :attr:`state_feature_names`; None: all of them)."""
+        names = self.state_feature_names if targets is None else tuple(targets)
+        ni = self.input_dim
+        try:
+            outputs = [ni + self.state_feature_names.index(n) for n in names]
+        except ValueError:
+            raise KeyError(
+                f"targets {list(names)} not all in the state features {self.state_feature_names}"
+            ) from None
+        return list(range(ni)) + outputs
+
+    def previous_columns(self, targets: tuple[str, ...] | list[str] | None = None) -> list[int]:
+        """For each named target of ``f(s)``, the column of ``x`` holding its previous value
+        (in ``f(s_prev)``): ``x[:, dynamics_selection(t)][:, n_inputs:] - x[:, previous]`` is the
+        state change."""
+        names = self.state_feature_names if targets is None else tuple(targets)
+        return [self.state_feature_names.index(n) for n in names]
+
     def state_features(self, s: np.ndarray) -> np.ndarray:
         """``f(s)``: positions dropped, angles as (sin, cos)."""
         s = self.layout.check(s)

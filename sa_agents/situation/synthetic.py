@@ -114,3 +114,55 @@ def dynamics_stream(
     Y = Z @ B + offsets[labels] + noise * rng.normal(size=(n, 2))
     X = np.hstack([Z, Y, rng.normal(size=(n, 1))])
     return DynamicsStream(X, labels, B, offsets)
+
+
+@dataclass(frozen=True)
+class SwitchingLinearSystem:
+    X: np.ndarray  # (n, n_inputs + q): [z; y]
+    labels: np.ndarray  # (n,) the regime of each row
+    episodes: np.ndarray  # (n,) episode index of each row
+    n_inputs: int
+
+
+def switching_linear_system(
+    n: int = 3000,
+    n_inputs: int = 4,
+    q: int = 2,
+    n_regimes: int = 3,
+    segment_length: tuple[int, int] = (30, 90),
+    episode_length: int = 400,
+    noise: float = 0.2,
+    offset: float = 1.0,
+    seed: int = 0,
+    system_seed: int = 7,
+) -> SwitchingLinearSystem:
+    """Rows of a switching linear regression ``y = (B + D_k)^T z + c_k + e_k``.
+
+    The regimes share most of their dynamics ``B`` and differ by an offset ``c_k`` (norm
+    about ``offset``), a small slope change ``D_k`` and their own noise scale: the
+    structure of a wind acting on a drone. The regime switches after 30-90 rows, never to
+    itself, and an episode restarts every ``episode_length`` rows with a random regime.
+    ``system_seed`` fixes the regimes (the robot), ``seed`` the data.
+    """
+    srng = np.random.default_rng(system_seed)
+    B = srng.normal(size=(n_inputs, q)) * 0.5
+    D = srng.normal(size=(n_regimes, n_inputs, q)) * 0.1
+    c = srng.normal(size=(n_regimes, q))
+    c *= offset / np.linalg.norm(c, axis=1, keepdims=True)
+    scales = noise * srng.uniform(0.7, 1.4, size=n_regimes)
+    rng = np.random.default_rng(seed)
+    labels = np.zeros(n, dtype=np.int64)
+    episodes = np.arange(n) // int(episode_length)
+    k, left = 0, 0
+    for t in range(n):
+        if t % episode_length == 0:
+            k, left = int(rng.integers(n_regimes)), int(rng.integers(*segment_length))
+        elif left <= 0:
+            k = (k + int(rng.integers(1, n_regimes))) % n_regimes
+            left = int(rng.integers(*segment_length))
+        left -= 1
+        labels[t] = k
+    Z = rng.normal(size=(n, n_inputs))
+    Y = np.einsum("ni,niq->nq", Z, B[None] + D[labels]) + c[labels]
+    Y += scales[labels][:, None] * rng.normal(size=(n, q))
+    return SwitchingLinearSystem(np.hstack([Z, Y]), labels, episodes, int(n_inputs))
