@@ -4,6 +4,16 @@ Each scenario is a :class:`~sa_envs.core.latent.ConditionSet` (index = ``info["l
 plus the switching interval in agent steps. Condition parameters are the keyword arguments
 of :func:`sa_envs.quadx.wind.make_field`; directions are compass bearings the wind blows
 FROM (see :mod:`sa_envs.quadx.wind`).
+
+Departure from the paper: E1's thermal has strength 3.0 (the paper's 1.0 is kept by name in
+:data:`PAPER_E1_THERMAL_STRENGTH`). At 1.0 the updraft (0.85 m/s at the exploratory policy's
+mean height of 1.35 m) pushes the drone with 4 % of its weight, which its altitude hold
+absorbs: under exploratory flight the segment-level permutation test gave p = 0.33-0.86
+(``examples/validity_report.py``); at 2.0 and 2.5 p = 0.03-0.15; at 3.0 p = 0.002 on each of
+three seeds. 3.0 is the smallest strength tried that makes the condition detectable; it is
+E3's thermal (2.6 m/s at 1.35 m), a moderate convective updraft (thermals of 1-5 m/s:
+M. J. Allen, "Updraft model for development of autonomous soaring uninhabited air
+vehicles", AIAA 2006-1510).
 """
 
 from __future__ import annotations
@@ -23,11 +33,21 @@ class WindScenario:
 
 
 _NOMINAL = Condition("nominal", {"kind": "calm"})
+PAPER_E1_THERMAL_STRENGTH = 1.0
+E1_THERMAL_STRENGTH = 3.0
 
 SCENARIOS: dict[str, WindScenario] = {
     "E1": WindScenario(
         "E1",
-        ConditionSet([_NOMINAL, Condition("thermal_1.0", {"kind": "thermal", "strength": 1.0})]),
+        ConditionSet(
+            [
+                _NOMINAL,
+                Condition(
+                    f"thermal_{E1_THERMAL_STRENGTH}",
+                    {"kind": "thermal", "strength": E1_THERMAL_STRENGTH},
+                ),
+            ]
+        ),
         (15, 45),
     ),
     "E2": WindScenario(

@@ -146,7 +146,7 @@ def test_each_condition_changes_dynamics_measurably():
             assert row.delta_norm > 3 * row_raw.delta_norm  # the drag scale amplifies it
         by_name = {r.condition: r.mean_acc - rows[0].mean_acc for r in rows}
         if scenario == "E1":
-            assert by_name["thermal_1.0"][2] > 0.15
+            assert by_name["thermal_3.0"][2] > 0.5
         if scenario == "E2":
             assert by_name["gradient_2.0@10m_from180"][1] > 0.1  # blows north (+y)
             d = by_name["gradient_5.0@5m_from45"]
