@@ -24,7 +24,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-from sa_agents.pets.agent import AgentConfig, SAPETSAgent, mean_next_state, platform_of
+from sa_agents.pets.agent import AgentConfig, SAPETSAgent, mean_next_state
 from sa_agents.pets.buffer import TransitionDataset
 from sa_agents.pets.dynamics import EnsembleDynamics
 from sa_agents.pets.ensemble import gaussian_nll
@@ -39,6 +39,7 @@ from sa_agents.pets.model import (
 )
 from sa_agents.pets.mppi import MPPIConfig
 from sa_agents.util import single_thread
+from sa_envs.core.platform import platform_of
 from sa_envs.core.state import StateLayout
 
 FORMAT = "baselines.context_model"
@@ -85,9 +86,7 @@ def split_spec_kwargs(kw: dict) -> tuple[dict, dict]:
 
 def spec_for_env(env: gym.Env, **spec_kw) -> ModelSpec:
     """The PETS input set of the env's platform (the context is added by the model)."""
-    if platform_of(env) == "quadrotor":
-        return ModelSpec.quadx_pets(**spec_kw)
-    return ModelSpec.ground_pets(**spec_kw)
+    return ModelSpec.preset(platform_of(env).model("pets"), **spec_kw)
 
 
 class ContextModel:

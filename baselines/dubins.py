@@ -14,19 +14,12 @@ import torch
 from sa_agents.pets.agent import SAPETSAgent
 from sa_agents.pets.costs import task_cost
 from sa_agents.pets.dynamics import DubinsDynamics
+from sa_envs.core.platform import platform_of
 
 
 def control_dt(env) -> float:
-    """Seconds per env step of an ``sa_envs`` env (UGV sim, boat, PyFlyt quadrotor)."""
-    u = env.unwrapped
-    sim = getattr(u, "sim", None)
-    if sim is not None and hasattr(sim, "dt"):
-        return float(sim.dt)
-    if hasattr(u, "control_dt"):
-        return float(u.control_dt)
-    if hasattr(u, "env_step_ratio"):  # PyFlyt: physics at 240 Hz, env_step_ratio per step
-        return float(u.env_step_ratio) / 240.0
-    raise ValueError(f"cannot tell the control period of {type(u).__name__}")
+    """Seconds per env step (the env's platform descriptor)."""
+    return platform_of(env).control_dt
 
 
 class DubinsAgent(SAPETSAgent):
@@ -38,8 +31,11 @@ class DubinsAgent(SAPETSAgent):
 
     def __init__(self, env, config=None, **kw):
         super().__init__(env, config, **kw)
-        if self.action_dim != 2 or self.platform != "ground":
-            raise ValueError("the Dubins baseline needs a [v, omega] ground/boat env")
+        if self.platform.action_names not in (("v", "omega"), ("thrust", "yaw")):
+            raise ValueError(
+                f"the Dubins baseline needs a [v, omega]-commanded env, not "
+                f"{self.platform.name} {self.platform.action_names}"
+            )
         self.kinematics = DubinsDynamics(control_dt(env), self.layout)
 
     def train_model(self) -> dict:

@@ -26,9 +26,10 @@ import gymnasium as gym
 import numpy as np
 
 from baselines.compare.presets import Preset
-from sa_agents.pets.agent import AgentConfig, SAPETSAgent, platform_of
+from sa_agents.pets.agent import AgentConfig, SAPETSAgent
 from sa_agents.pets.model import ModelSpec
 from sa_agents.pets.mppi import preset as mppi_preset
+from sa_envs.core.platform import platform_of
 
 
 class PlanningMethod:
@@ -163,32 +164,23 @@ def _agent_config(
     env: gym.Env, spec: ModelSpec, preset: Preset, seed: int, identifier: dict | None = None
 ) -> AgentConfig:
     platform = platform_of(env)
-    spec = replace(spec, **preset.model.get(platform, {}))
+    spec = replace(spec, **preset.model_for(platform.name))
     planner = mppi_preset(preset.planner, platform).with_(**preset.planner_overrides)
-    cost = dict(preset.quad_cost) if platform == "quadrotor" else {}
+    cost = preset.cost_for(platform.name)
     return AgentConfig(model=spec, planner=planner, identifier=identifier, cost=cost, seed=seed)
 
 
-def _spec_method(
-    make_spec: Callable[[str], ModelSpec], identifier: str = "paper"
-) -> Callable[..., PlanningMethod]:
+def _spec_method(role: str, identifier: str = "paper") -> Callable[..., PlanningMethod]:
+    """A method planning with the platform's ``role`` model (``platform.models``)."""
+
     def build(env: gym.Env, env_id: str, seed: int, preset: Preset) -> PlanningMethod:
         from sa_agents.wrappers import identifier_defaults
 
-        spec = make_spec(platform_of(env))
-        ident = identifier_defaults(env_id, identifier)
+        spec = ModelSpec.preset(platform_of(env).model(role))
+        ident = identifier_defaults(env, identifier)
         return PlanningMethod(SAPETSAgent(env, _agent_config(env, spec, preset, seed, ident)))
 
     return build
-
-
-def _ground_only(name: str, make: Callable[[], ModelSpec]) -> Callable[[str], ModelSpec]:
-    def spec(platform: str) -> ModelSpec:
-        if platform != "ground":
-            raise ValueError(f"{name} is a ground-robot ablation (heading/commands inputs)")
-        return make()
-
-    return spec
 
 
 def _dubins(env: gym.Env, env_id: str, seed: int, preset: Preset) -> PlanningMethod:
@@ -206,10 +198,9 @@ def _context(kind: str) -> Callable[..., PlanningMethod]:
         make = {"lstm": make_pe_lstm_agent, "cadm": make_cadm_agent}
         platform = platform_of(env)
         planner = mppi_preset(preset.planner, platform).with_(**preset.planner_overrides)
-        kw = {**preset.model.get(platform, {}), **preset.context_model}  # same network sizes
+        kw = {**preset.model_for(platform.name), **preset.context_model}  # same network sizes
         method = PlanningMethod(make[kind](env, seed=seed, planner=planner, **kw))
-        if platform == "quadrotor":
-            method.agent.config.cost = dict(preset.quad_cost)
+        method.agent.config.cost = preset.cost_for(platform.name)
         return method
 
     return build
@@ -233,29 +224,21 @@ class MethodInfo:
     description: str
 
 
-def _sa_spec(platform: str) -> ModelSpec:
-    return ModelSpec.quadx_sa() if platform == "quadrotor" else ModelSpec.ground_sa()
-
-
-def _pets_spec(platform: str) -> ModelSpec:
-    return ModelSpec.quadx_pets() if platform == "quadrotor" else ModelSpec.ground_pets()
-
-
 METHODS: dict[str, MethodInfo] = {
     m.name: m
     for m in (
-        MethodInfo("SA-PETS", _spec_method(_sa_spec), "model-based",
+        MethodInfo("SA-PETS", _spec_method("sa"), "model-based",
                    "ensemble + situation symbol, MPPI (this package)"),
-        MethodInfo("SA-PETS-dyn", _spec_method(_sa_spec, "dynamics"), "model-based",
+        MethodInfo("SA-PETS-dyn", _spec_method("sa", "dynamics"), "model-based",
                    "SA-PETS with the identifier segmenting on the dynamics "
                    "(identifier_defaults(env, 'dynamics'))"),
-        MethodInfo("PETS", _spec_method(_pets_spec), "model-based",
+        MethodInfo("PETS", _spec_method("pets"), "model-based",
                    "same ensemble without the symbol (PE-RPY inputs on the ground robot)"),
-        MethodInfo("PE-Y", _spec_method(_ground_only("PE-Y", ModelSpec.pe_y)), "model-based",
+        MethodInfo("PE-Y", _spec_method("pe_y"), "model-based",
                    "heading + commands"),
-        MethodInfo("PE-RPY-VW", _spec_method(_ground_only("PE-RPY-VW", ModelSpec.pe_rpy_vw)),
+        MethodInfo("PE-RPY-VW", _spec_method("pe_rpy_vw"),
                    "model-based", "orientation + linear velocities + commands"),
-        MethodInfo("Full", _spec_method(_ground_only("Full", ModelSpec.full)), "model-based",
+        MethodInfo("Full", _spec_method("full"), "model-based",
                    "position, orientation, velocities + commands"),
         MethodInfo("PE+LSTM", _context("lstm"), "model-based",
                    "LSTM over the last 50 transitions feeding the ensemble"),

@@ -26,16 +26,18 @@ from sa_agents.pets.dynamics import EnsembleDynamics
 from sa_agents.pets.model import DynamicsModel, ModelSpec
 from sa_agents.pets.mppi import MPPI, preset
 from sa_envs.core.state import GROUND_STATE_LAYOUT, QUADX_STATE_LAYOUT
+from sa_envs.quadx.platform import QUADX
+from sa_envs.ugv.platform import UGV
 
 ARCHS = {
     # arch: (spec, layout, action low, action high, platform)
-    "mlp": (ModelSpec.ground_sa, GROUND_STATE_LAYOUT, [-1, -np.pi / 2], [1, np.pi / 2], "ground"),
+    "mlp": (ModelSpec.ground_sa, GROUND_STATE_LAYOUT, [-1, -np.pi / 2], [1, np.pi / 2], UGV),
     "resmlp": (
         ModelSpec.quadx_sa,
         QUADX_STATE_LAYOUT,
         [-np.pi, -np.pi, -np.pi, 0.0],
         [np.pi, np.pi, np.pi, 0.8],
-        "quadrotor",
+        QUADX,
     ),
     # the CPU route for the quadrotor: the ground robot's 3 x 200 MLP on the full state
     "mlp-quadx": (
@@ -43,7 +45,7 @@ ARCHS = {
         QUADX_STATE_LAYOUT,
         [-np.pi, -np.pi, -np.pi, 0.0],
         [np.pi, np.pi, np.pi, 0.8],
-        "quadrotor",
+        QUADX,
     ),
 }
 
@@ -55,7 +57,7 @@ def bench(arch: str, preset_name: str, repeats: int, device: str) -> list[float]
     model = DynamicsModel(spec, layout, len(low), symbol_dim=1, seed=0, device=device)
     cfg = preset(preset_name, platform)
     planner = MPPI(np.array(low), np.array(high), cfg, seed=0, device=device)
-    if platform == "ground":  # start, goal, one obstacle in between
+    if platform is UGV:  # start, goal, one obstacle in between
         state = np.zeros(12)
         cost = GoalCost([5.0, 3.0], obstacles=np.array([[2.0, 1.0, 0.5]]))
     else:

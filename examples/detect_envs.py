@@ -10,7 +10,7 @@ normalized mutual information between situation ids and the true condition.
         [--detectors joint,conditional,dynamics]
 
 ``joint`` and ``conditional`` are the two detectors with the paper's settings; ``dynamics`` is
-the preset of :func:`sa_agents.wrappers.dynamics_defaults` (conditional detector on the state
+the preset of ``identifier_defaults(env_id, "dynamics")`` (conditional detector on the state
 entries the hidden condition acts on, residual library).
 """
 
@@ -26,7 +26,7 @@ from tqdm import tqdm
 import sa_envs
 from sa_agents import SituationObservationWrapper
 from sa_agents.situation.evaluation import DetectionLog
-from sa_agents.wrappers import identifier_defaults, paper_defaults
+from sa_agents.wrappers import identifier_defaults
 
 
 def exploratory_policy(env: gym.Env, rng: np.random.Generator, hold: int = 10):
@@ -54,7 +54,7 @@ def measure(env_id: str, steps: int, seed: int, detector: str = "joint") -> dict
     if detector == "dynamics":
         cfg = identifier_defaults(env_id, "dynamics")
     else:
-        cfg = {**paper_defaults(env_id), "detector": detector}
+        cfg = {**identifier_defaults(env_id), "detector": detector}
     env = SituationObservationWrapper(gym.make(env_id), **cfg)
     rng = np.random.default_rng(seed)
     act = exploratory_policy(env, rng)

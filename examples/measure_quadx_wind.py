@@ -19,7 +19,8 @@ import numpy as np
 from PyFlyt.gym_envs.quadx_envs.quadx_gates_env import QuadXGatesEnv
 
 from sa_envs.quadx.env import DEFAULT_DRAG_SCALE, GATE_URDF, QuadXGatesWindEnv
-from sa_envs.quadx.measure import HOVER_THRUST, measure_scenario
+from sa_envs.quadx.explorer import HOVER_THRUST
+from sa_envs.quadx.measure import measure_scenario
 
 
 def effects_table(seeds: int, steps: int) -> None:

@@ -19,16 +19,18 @@ import gymnasium as gym
 import numpy as np
 
 import sa_envs  # noqa: F401  (registers the IDs)
-from sa_agents.pets.agent import AgentConfig, SAPETSAgent, platform_of
+from sa_agents.pets.agent import AgentConfig, SAPETSAgent
 from sa_agents.pets.costs import task_cost
 from sa_agents.pets.dynamics import DubinsDynamics
 from sa_agents.pets.mppi import MPPI, preset
+from sa_envs.core.platform import platform_of
 
 
 def dubins_reference(env: gym.Env, planner: str, seed: int, max_steps: int) -> dict:
     """The same planner on the analytic unicycle: what a perfect-ish kinematic model gets."""
-    p = MPPI(env.action_space.low, env.action_space.high, preset(planner, "ground"), seed=seed)
-    dyn = DubinsDynamics(dt=0.1)
+    low, high = env.action_space.low, env.action_space.high
+    p = MPPI(low, high, preset(planner, platform_of(env)), seed=seed)
+    dyn = DubinsDynamics(dt=platform_of(env).control_dt)
     _, info = env.reset(seed=seed)
     ret, steps, t0 = 0.0, 0, time.perf_counter()
     while steps < max_steps:
@@ -55,7 +57,7 @@ def main() -> None:
     fmt = "{:>8} {:>6} {:>8} {:>4} {:>6} {:>5} {:>9} {:>8} {:>7}"
     print(fmt.format("episode", "phase", "return", "ok", "steps", "sit", "val_loss", "plan_ms",
                      "wall_s"))  # fmt: skip
-    if platform_of(env) == "ground":
+    if platform_of(env).action_names == ("v", "omega"):
         ref = dubins_reference(env, args.planner, args.seed, args.max_steps)
         print(fmt.format("dubins", "ref", f"{ref['return']:.2f}", ref["success"], ref["steps"],
                          "-", "-", "-", f"{ref['wall_s']:.1f}"))  # fmt: skip

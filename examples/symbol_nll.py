@@ -10,7 +10,7 @@ For each env whose hidden condition switches (default: ``sa_envs/QuadX-GatesWind
    drone within ~60 steps); for the ground robot piecewise-constant random (v, omega);
 2. annotate both streams in order with the situation identifier (``--preset paper``: the
    paper's settings for the platform; ``--preset dynamics``: segmentation and library on the
-   dynamics, :func:`sa_agents.wrappers.dynamics_defaults`; ``--identifier`` JSON on top):
+   dynamics, ``identifier_defaults(env_id, "dynamics")``; ``--identifier`` JSON on top):
    training mode on the training stream, then frozen (test phase) on the test stream; row t
    gets the symbol the identifier had before transition t (causal). The training rows are
    also labelled a second time by the final, frozen library ("relabelled"): during training
@@ -49,13 +49,12 @@ from pathlib import Path
 
 import numpy as np
 
+import sa_envs
 from sa_agents.pets.buffer import TransitionDataset, annotate_situations, collect
-from sa_agents.pets.exploration import GroundExplorer, QuadExplorer
 from sa_agents.pets.model import PRESETS, DynamicsModel, ModelSpec
 from sa_agents.situation import SituationIdentifier, TransitionFeaturizer
 from sa_agents.situation.metrics import normalized_mutual_information
 from sa_agents.wrappers import identifier_defaults
-from sa_envs.core.state import GROUND_STATE_LAYOUT, QUADX_STATE_LAYOUT
 
 ENVS = ("sa_envs/QuadX-GatesWind-E3-v0", "sa_envs/UGV-Terrain-D4-v0")
 METHODS = (
@@ -70,10 +69,12 @@ METHODS = (
 
 def platform(env_id: str, args: argparse.Namespace):
     """(layout, explorer, base spec, max episode steps) for an env id."""
-    if "QuadX" in env_id:
+    p = sa_envs.platform_for(env_id)
+    if p.name == "quadx":  # this study's own model choices for the quadrotor
         spec = ModelSpec.quadx_sa(arch=args.quad_arch, hidden=args.quad_hidden)
-        return QUADX_STATE_LAYOUT, QuadExplorer, spec, 400
-    return GROUND_STATE_LAYOUT, GroundExplorer, PRESETS[args.ground_spec]().with_symbol(), 200
+    else:
+        spec = PRESETS[args.ground_spec]().with_symbol()
+    return p.state_layout, p.explorer, spec, p.episode_cap
 
 
 def gather(env_id: str, steps: int, seed: int, explorer, max_steps: int) -> TransitionDataset:

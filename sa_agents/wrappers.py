@@ -21,16 +21,10 @@ import numpy as np
 
 from sa_agents.situation import SituationIdentifier, TransitionFeaturizer
 from sa_envs.core.control import checked_action
+from sa_envs.core.platform import Platform, platform_of
 
 StateFn = Callable[[Any, dict], np.ndarray]
 Featurizer = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
-
-#: The paper's identification settings per platform (Tables of hyperparameters).
-PAPER_DEFAULTS: dict[str, dict[str, Any]] = {
-    "sa_envs/UGV": {"hazard_lambda": 60.0, "tau": 80.0, "min_support": 60},
-    "sa_envs/QuadX": {"hazard_lambda": 60.0, "tau": 200.0, "min_support": 40},
-}
-
 
 def _state_from_info(obs: Any, info: dict) -> np.ndarray:
     if "state" not in info:
@@ -51,6 +45,8 @@ class SituationObservationWrapper(gym.Wrapper):
         featurizer: ``(s_prev, a, s) -> x``; default: :class:`TransitionFeaturizer` on
             ``env.unwrapped.state_layout``.
         state_fn: ``(obs, info) -> state``; default: ``info["state"]``.
+        preset: the platform's identifier preset (``env.unwrapped.platform``) a new
+            identifier starts from; ``identifier_kwargs`` override single settings.
     """
 
     def __init__(
@@ -59,6 +55,7 @@ class SituationObservationWrapper(gym.Wrapper):
         identifier: SituationIdentifier | None = None,
         featurizer: Featurizer | None = None,
         state_fn: StateFn | None = None,
+        preset: str = "paper",
         **identifier_kwargs: Any,
     ):
         super().__init__(env)
@@ -82,6 +79,8 @@ class SituationObservationWrapper(gym.Wrapper):
         self.featurizer = featurizer
         self.state_fn = state_fn or _state_from_info
         if identifier is None:
+            if getattr(env.unwrapped, "platform", None) is not None:
+                identifier_kwargs = {**identifier_defaults(env, preset), **identifier_kwargs}
             dim = getattr(featurizer, "dim", None)
             if dim is None:
                 raise ValueError("pass an identifier, or a featurizer with a .dim attribute")
@@ -137,70 +136,30 @@ class SituationObservationWrapper(gym.Wrapper):
         return self._augment(obs, result.symbol), reward, terminated, truncated, info
 
 
-def paper_defaults(env_id: str) -> dict[str, Any]:
-    """The paper's (hazard, tau, support) for an ``sa_envs`` ID; {} for other envs."""
-    for prefix, cfg in PAPER_DEFAULTS.items():
-        if env_id.startswith(prefix):
-            return dict(cfg)
-    return {}
+def identifier_defaults(env: gym.Env | str, preset: str = "paper") -> dict[str, Any]:
+    """``SituationIdentifier`` settings for an env (or registered env ID) from its platform
+    descriptor (``env.unwrapped.platform.identifier``): ``preset="paper"`` (the paper's) or
+    ``"dynamics"`` (segment on the entries the hidden condition acts on). A preset naming
+    ``targets`` becomes the identifier's ``select`` / ``n_inputs`` for the platform's
+    :class:`TransitionFeaturizer`. ``TypeError`` for an env without a descriptor."""
+    platform = _platform(env)
+    cfg = platform.identifier_settings(preset)
+    targets = cfg.pop("targets", None)
+    if targets is not None:
+        feat = TransitionFeaturizer(platform.state_layout, platform.action_dim)
+        ni = feat.input_dim
+        outputs = [ni + feat.state_feature_names.index(n) for n in targets]
+        cfg["select"] = list(range(ni)) + outputs
+        cfg["n_inputs"] = ni
+    return cfg
 
 
-#: Beyond the paper, per platform: segment and identify on the dynamics of the state entries
-#: the hidden condition acts on (``DYNAMICS_TARGETS``), regressed on all of ``f(s_prev)`` and
-#: ``a``; the library holds Gaussians of the residuals of the pooled dynamics. Chosen on
-#: streams of env seeds 9000-9500 (``examples/identify_envs.py``), never on the evaluation
-#: seeds. A wind is a force, so the quadrotor's velocities; the ground robot's surface acts
-#: through slip, so its forward speed and yaw rate.
-DYNAMICS_TARGETS: dict[str, tuple[str, ...]] = {
-    "sa_envs/UGV": ("vx", "wz"),
-    "sa_envs/QuadX": ("vx", "vy", "vz"),
-}
-DYNAMICS_SETTINGS: dict[str, dict[str, Any]] = {
-    "sa_envs/UGV": {"hazard_lambda": 60.0, "tau": 2.0, "min_support": 30},
-    "sa_envs/QuadX": {"hazard_lambda": 30.0, "tau": 2.0, "min_support": 15},
-}
-_DYNAMICS_COMMON: dict[str, Any] = {
-    "detector": "conditional",
-    "library_model": "residual",
-    "refine": True,
-    "library_floor": 1.0,
-    "warmup": 300,
-    "symbol": "mean",
-}
+def _platform(env: gym.Env | str) -> Platform:
+    if isinstance(env, str):
+        import sa_envs
 
-
-def dynamics_defaults(env_id: str, featurizer: TransitionFeaturizer | None = None) -> dict:
-    """Identifier settings that segment on the dynamics (see ``DYNAMICS_TARGETS``) for an
-    ``sa_envs`` ID; the paper's settings for other envs. ``featurizer``: the env's (default:
-    the platform's state layout with its action size)."""
-    for prefix, targets in DYNAMICS_TARGETS.items():
-        if not env_id.startswith(prefix):
-            continue
-        if featurizer is None:
-            from sa_envs.core.state import GROUND_STATE_LAYOUT, QUADX_STATE_LAYOUT
-
-            quad = prefix.endswith("QuadX")
-            layout = QUADX_STATE_LAYOUT if quad else GROUND_STATE_LAYOUT
-            featurizer = TransitionFeaturizer(layout, 4 if quad else 2)
-        ni = featurizer.input_dim
-        outputs = [ni + featurizer.state_feature_names.index(n) for n in targets]
-        return {
-            **_DYNAMICS_COMMON,
-            **DYNAMICS_SETTINGS[prefix],
-            "select": list(range(ni)) + outputs,
-            "n_inputs": ni,
-        }
-    return paper_defaults(env_id)
-
-
-def identifier_defaults(env_id: str, preset: str = "paper") -> dict:
-    """``SituationIdentifier`` settings for an env: ``preset="paper"`` (the paper's) or
-    ``"dynamics"`` (:func:`dynamics_defaults`)."""
-    if preset == "paper":
-        return paper_defaults(env_id)
-    if preset == "dynamics":
-        return dynamics_defaults(env_id)
-    raise ValueError(f"unknown preset {preset!r}; choose 'paper' or 'dynamics'")
+        return sa_envs.platform_for(env)
+    return platform_of(env)
 
 
 def make_situation_env(
@@ -208,13 +167,15 @@ def make_situation_env(
     library: str | Path | None = None,
     training: bool | None = None,
     env_kwargs: dict | None = None,
+    preset: str = "paper",
     **identifier_kwargs: Any,
 ) -> SituationObservationWrapper:
     """``gym.make(env_id)`` wrapped with a situation identifier, in one line.
 
     With ``library`` (a file saved by ``SituationIdentifier.save``) the saved identifier is
     loaded, frozen unless ``training=True`` (test phase). Without it a new identifier is built
-    with the paper's defaults for the platform, overridden by ``identifier_kwargs``.
+    with the platform's ``preset`` settings (:func:`identifier_defaults`), overridden by
+    ``identifier_kwargs``.
     """
     import sa_envs  # noqa: F401  (registers the IDs)
 
@@ -224,8 +185,7 @@ def make_situation_env(
             raise TypeError("identifier settings come from the saved library; drop the kwargs")
         ident = SituationIdentifier.load(library, training=bool(training))
         return SituationObservationWrapper(env, identifier=ident)
-    cfg = paper_defaults(env_id)
-    cfg.update(identifier_kwargs)
+    cfg = dict(identifier_kwargs)
     if training is not None:
         cfg["training"] = training
-    return SituationObservationWrapper(env, **cfg)
+    return SituationObservationWrapper(env, preset=preset, **cfg)

@@ -159,8 +159,7 @@ def curves(job: Job, preset: Preset) -> list[dict]:
         ep = run_episode(env, method, True, 1000 * job.seed + i, preset.curve_max_steps, dt)
         _log(job, f"episode {i + 1}/{preset.curve_episodes}: {ep.ret:.0f} waypoints, "
                   f"{ep.steps} steps")  # fmt: skip
-        rows.append(_row(job, "waypoints", ep.final_info.get("waypoints_reached", ep.ret),
-                         episode=i))  # fmt: skip
+        rows.append(_row(job, "waypoints", ep.final_info["targets_reached"], episode=i))
         rows.append(_row(job, "return", ep.ret, episode=i))
         rows.append(_row(job, "episode_time_s", ep.sim_time, episode=i))
         for k, t in enumerate(ep.waypoint_times):
@@ -175,7 +174,7 @@ def quadx(job: Job, preset: Preset) -> list[dict]:
     """Train on ``preset.quad_budget`` transitions, then the task reward over test episodes.
 
     Model-based methods learn passively, as in the paper: one exploratory dataset (the same
-    for every method of a seed, :class:`~sa_agents.pets.exploration.QuadExplorer`) is fed in
+    for every method of a seed, :class:`~sa_envs.quadx.explorer.QuadExplorer`) is fed in
     order through the identifier, then the model is trained. SB3 methods get the same number
     of environment steps in their own loop.
     """
@@ -195,7 +194,7 @@ def quadx(job: Job, preset: Preset) -> list[dict]:
         ep = run_episode(env, method, False, QUAD_EVAL_SEED + i, cap, dt)
         _log(job, f"test episode {i + 1}/{preset.quad_eval_episodes}: reward {ep.ret:.1f}")
         rewards.append(ep.ret)
-        gates.append(ep.final_info.get("num_targets_reached", 0))
+        gates.append(ep.final_info["targets_reached"])
         done.append(ep.success)
         steps.append(ep.steps)
     env.close()
@@ -213,15 +212,14 @@ def quadx(job: Job, preset: Preset) -> list[dict]:
 
 # ------------------------------------------------------------------------ prediction
 def _stream(env_id: str, steps: int, seed: int, preset: Preset):
-    """Exploratory transitions (episodes of at most 400 / 200 steps)."""
+    """Exploratory transitions under the platform's explorer (``preset.explore``), episodes
+    of at most ``platform.episode_cap`` steps."""
     from sa_agents.pets.buffer import collect
-    from sa_agents.pets.exploration import GroundExplorer, QuadExplorer
+    from sa_envs.exploration import explorer_for
 
-    if "QuadX" in env_id:
-        policy, cap = QuadExplorer(max_tilt=preset.quad_explore_tilt), 400
-    else:
-        policy, cap = GroundExplorer(), 200
-    return collect(env_id, steps, policy, seed=seed, max_episode_steps=cap)
+    platform = sa_envs.platform_for(env_id)
+    policy = explorer_for(platform, **preset.explore_for(platform.name))
+    return collect(env_id, steps, policy, seed=seed, max_episode_steps=platform.episode_cap)
 
 
 def predict(job: Job, preset: Preset) -> list[dict]:
@@ -290,17 +288,16 @@ def detect(job: Job, preset: Preset) -> list[dict]:
     exploratory driving / flying (:mod:`sa_agents.pets.exploration`), episodes reset on
     termination (a reset is not a hidden switch).
     """
-    from sa_agents.pets.exploration import explorer_for
     from sa_agents.situation.evaluation import DetectionLog
-    from sa_agents.wrappers import SituationObservationWrapper, identifier_defaults
+    from sa_agents.wrappers import SituationObservationWrapper
+    from sa_envs.exploration import explorer_for
 
     if job.method not in DETECTORS:
         raise ValueError(f"detect runs the detectors {DETECTORS}, not {job.method!r}")
     if job.method == "dynamics":
-        kwargs = identifier_defaults(job.env, "dynamics")
+        env = SituationObservationWrapper(gym.make(job.env), preset="dynamics")
     else:
-        kwargs = {**identifier_defaults(job.env, "paper"), "detector": job.method}
-    env = SituationObservationWrapper(gym.make(job.env), **kwargs)
+        env = SituationObservationWrapper(gym.make(job.env), detector=job.method)
     policy = explorer_for(job.env)
     rng = np.random.default_rng(job.seed)
     ep_seed = 1000 * job.seed

@@ -16,20 +16,22 @@ class Preset:
     """Sizes for every ``sa-compare`` experiment.
 
     ``planner``: the agent's MPPI preset ("cpu"/"paper") and ``planner_overrides`` on top of
-    it. ``model``: :class:`~sa_agents.pets.model.ModelSpec` overrides per platform
-    ("ground", "quadrotor"); ``context_model``: keyword arguments of the PE+LSTM and CaDM
-    models. Navigation: ``train_episodes`` active episodes (the first explores at random) of
-    at most ``train_max_steps`` on the world itself, then ``pairs`` seeded start/goal pairs
-    of at most ``eval_max_steps``. Curves: ``curve_episodes`` active episodes in the
-    Inspection World. Quadrotor: train until ``quad_budget`` transitions, then
-    ``quad_eval_episodes`` test episodes. SB3 methods get ``sb3_timesteps`` (navigation,
-    curves) or ``quad_budget`` transitions. Prediction: ``predict_train_steps`` /
-    ``predict_test_steps`` transitions of exploratory driving. Detection: ``detect_steps``.
-    Quadrotor data: attitude set-points up to ``quad_explore_tilt`` rad; ``quad_cost``:
-    :class:`~sa_agents.pets.costs.GatesCost` arguments. A tilt limit at the data's tilt
-    keeps MPPI inside the region the model was trained on (with PyFlyt's 1.2 rad and
-    near-hover data the planner tilted past what the model had seen, its one-step error
-    grew tenfold and more, and the inspected E3 episodes crashed after 40-60 steps).
+    it. ``model``: :class:`~sa_agents.pets.model.ModelSpec` overrides per platform name
+    (``env.unwrapped.platform.name``; ``"*"`` for any other platform); ``context_model``:
+    keyword arguments of the PE+LSTM and CaDM models. Navigation: ``train_episodes`` active
+    episodes (the first explores at random) of at most ``train_max_steps`` on the world
+    itself, then ``pairs`` seeded start/goal pairs of at most ``eval_max_steps``. Curves:
+    ``curve_episodes`` active episodes in the Inspection World. Quadrotor: train until
+    ``quad_budget`` transitions, then ``quad_eval_episodes`` test episodes. SB3 methods get
+    ``sb3_timesteps`` (navigation, curves) or ``quad_budget`` transitions. Prediction:
+    ``predict_train_steps`` / ``predict_test_steps`` transitions of exploratory driving.
+    Detection: ``detect_steps``. ``explore``: explorer arguments per platform name for the
+    training data (quadrotor attitude set-points up to 0.6 rad). ``cost``: task-cost
+    arguments per platform name (the quadrotor's :class:`~sa_agents.pets.costs.GatesCost`).
+    A tilt limit at the data's tilt keeps MPPI inside the region the model was trained on
+    (with PyFlyt's 1.2 rad and near-hover data the planner tilted past what the model had
+    seen, its one-step error grew tenfold and more, and the inspected E3 episodes crashed
+    after 40-60 steps).
     """
 
     name: str
@@ -50,11 +52,23 @@ class Preset:
     predict_test_steps: int = 1000
     detect_steps: int = 3000
     seeds: int = 3
-    quad_explore_tilt: float = 0.6
-    quad_cost: dict = field(default_factory=lambda: {"tilt_limit": 0.6})
+    explore: dict = field(default_factory=lambda: {"quadx": {"max_tilt": 0.6}})
+    cost: dict = field(default_factory=lambda: {"quadx": {"tilt_limit": 0.6}})
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+    def model_for(self, platform: str) -> dict:
+        """The ModelSpec overrides for platform ``platform`` (its own, else ``"*"``)."""
+        return dict(self.model.get(platform, self.model.get("*", {})))
+
+    def explore_for(self, platform: str) -> dict:
+        """The explorer arguments for platform ``platform`` ({} if none)."""
+        return dict(self.explore.get(platform, {}))
+
+    def cost_for(self, platform: str) -> dict:
+        """The task-cost arguments for platform ``platform`` ({} if none)."""
+        return dict(self.cost.get(platform, {}))
 
 
 _SMOKE_MODEL = {"members": 2, "hidden": 16, "max_epochs": 3, "patience": 2}
@@ -62,15 +76,15 @@ _SMOKE_MODEL = {"members": 2, "hidden": 16, "max_epochs": 3, "patience": 2}
 # The paper's networks, except the quadrotor's 1024-wide resmlp (seconds per plan step on a
 # CPU): the 3x200 mlp instead. Fits stop at 64 epochs (early stopping usually ends sooner).
 _CPU_MODEL = {
-    "ground": {"max_epochs": 64},
-    "quadrotor": {"arch": "mlp", "hidden": 200, "lr_plateau": False, "max_epochs": 64},
+    "*": {"max_epochs": 64},
+    "quadx": {"arch": "mlp", "hidden": 200, "lr_plateau": False, "max_epochs": 64},
 }
 
 PRESETS: dict[str, Preset] = {
     "smoke": Preset(
         name="smoke",
         planner_overrides={"population": 32, "horizon": 4, "iterations": 1},
-        model={"ground": _SMOKE_MODEL, "quadrotor": {**_SMOKE_MODEL, "arch": "mlp"}},
+        model={"*": _SMOKE_MODEL, "quadx": {**_SMOKE_MODEL, "arch": "mlp"}},
         context_model={"hidden": 16, "max_epochs": 2, "members": 2},
         train_episodes=2,
         train_max_steps=12,

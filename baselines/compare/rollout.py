@@ -49,7 +49,7 @@ def run_episode(
     states = [np.asarray(info["state"], dtype=np.float64)]
     actions, predicted, latents, wp_times = [], [], [], []
     any_prediction = False
-    ret, success, plan_s, last_wp = 0.0, False, 0.0, int(info.get("waypoints_reached", 0))
+    ret, success, plan_s, last_wp = 0.0, False, 0.0, int(info["targets_reached"])
     low, high = env.action_space.low, env.action_space.high
     for step in range(max_steps):
         s = states[-1]
@@ -66,11 +66,11 @@ def run_episode(
         any_prediction |= pred is not None
         predicted.append(np.full_like(s2, np.nan) if pred is None else np.asarray(pred))
         ret += float(r)
-        wp = int(info.get("waypoints_reached", last_wp))
+        wp = int(info["targets_reached"])
         if wp > last_wp:
             wp_times.extend([(step + 1) * dt] * (wp - last_wp))
             last_wp = wp
-        success = bool(info.get("success", info.get("env_complete", False)))
+        success = bool(info["success"])
         if terminated or truncated:
             break
     method.end_episode()

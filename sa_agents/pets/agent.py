@@ -40,8 +40,8 @@ from sa_agents.pets.model import DynamicsModel, ModelSpec
 from sa_agents.pets.mppi import MPPI, MPPIConfig, preset
 from sa_agents.situation import SituationIdentifier, TransitionFeaturizer
 from sa_agents.util import load_npz_checked, save_npz_atomic
-from sa_agents.wrappers import SituationObservationWrapper, paper_defaults
-from sa_envs.core.state import QUADX_STATE_LAYOUT
+from sa_agents.wrappers import SituationObservationWrapper, identifier_defaults
+from sa_envs.core.platform import platform_of
 
 FORMAT = "sa_agents.sapets_agent"
 VERSION = 1
@@ -62,14 +62,9 @@ METRIC_FIELDS = (
 )
 
 
-def platform_of(env: gym.Env) -> str:
-    """``"quadrotor"`` for the PyFlyt state layout, else ``"ground"`` (UGV and boat)."""
-    return "quadrotor" if env.unwrapped.state_layout == QUADX_STATE_LAYOUT else "ground"
-
-
 def default_spec(env: gym.Env) -> ModelSpec:
-    """The paper's SA model for the env's platform (3x200 MLP ground, 1024 resmlp quadrotor)."""
-    return ModelSpec.quadx_sa() if platform_of(env) == "quadrotor" else ModelSpec.ground_sa()
+    """The paper's SA model for the env's platform (its descriptor's ``models["sa"]``)."""
+    return ModelSpec.preset(platform_of(env).model("sa"))
 
 
 @dataclass
@@ -78,7 +73,7 @@ class AgentConfig:
 
     ``planner`` may be a preset name ("paper", "cpu"), resolved for the env's platform.
     ``identifier``: :class:`SituationIdentifier` keyword arguments (default: the paper's for
-    the env ID). ``cost``: keyword arguments of the task cost (:func:`task_cost`).
+    the env's platform). ``cost``: keyword arguments of the task cost (:func:`task_cost`).
     ``sample``: draw rollout states from each member's Gaussian (PETS) or use its mean.
     ``val_fraction``: held out for early stopping at every retraining.
     """
@@ -165,7 +160,7 @@ class SAPETSAgent:
         elif identifier is None:
             kwargs = cfg.identifier
             if kwargs is None:
-                kwargs = paper_defaults(env.spec.id) if env.spec is not None else {}
+                kwargs = identifier_defaults(env)
             identifier = SituationIdentifier(featurizer.dim, **kwargs)
         if identifier.dim != featurizer.dim:
             raise ValueError(f"identifier has dim {identifier.dim}, env needs {featurizer.dim}")
@@ -283,7 +278,7 @@ class SAPETSAgent:
             self.observe(s, a, s2, info)
             ret += float(r)
             steps += 1
-            success = bool(info.get("success", info.get("env_complete", False)))
+            success = bool(info["success"])
             if terminated or truncated:
                 break
         row = {

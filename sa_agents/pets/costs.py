@@ -8,7 +8,8 @@ the cost sums over the predicted states ``1..H``.
   obstacle surface, plus a failure penalty (flip, collision) that stays on once incurred.
 - :class:`GatesCost` (quadrotor): PyFlyt's gates task, as a distance along the remaining gate
   sequence, plus a crash penalty.
-- :func:`task_cost` builds the right one from a live ``sa_envs`` env and its last ``info``.
+- :func:`task_cost` builds the right one from a live env's platform descriptor and its last
+  ``info``.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from sa_envs.core.platform import GatesTarget, GoalTarget, platform_of
 from sa_envs.core.state import GROUND_STATE_LAYOUT, QUADX_STATE_LAYOUT, StateLayout
 
 
@@ -151,21 +153,18 @@ class GatesCost:
 def task_cost(env: Any, info: dict, **kwargs: Any) -> GoalCost | GatesCost:
     """The cost of the task ``env`` is on now (call again when the target changes).
 
-    Quadrotor envs (PyFlyt gates: ``unwrapped.targets``) get :class:`GatesCost` on the
-    remaining gates; envs reporting ``info["goal"]`` (UGV, ASV) get :class:`GoalCost` with
-    ``unwrapped.obstacles`` when present. ``kwargs`` go to the cost's constructor.
+    The env's platform descriptor says what the task is (``platform.task(env, info)``): a
+    :class:`~sa_envs.core.platform.GatesTarget` gives :class:`GatesCost` on the remaining
+    gates, a :class:`~sa_envs.core.platform.GoalTarget` gives :class:`GoalCost` with its
+    obstacles. ``kwargs`` go to the cost's constructor.
     """
     u = env.unwrapped
-    layout = getattr(u, "state_layout", None)
-    if hasattr(u, "targets") and hasattr(u, "goal_reach_distance"):
-        targets = np.asarray(u.targets, dtype=np.float64).reshape(-1, 3)
-        if len(targets) == 0:
-            raise ValueError("the gates env has no remaining gates (call reset first)")
-        kwargs.setdefault("reach_distance", float(u.goal_reach_distance))
-        return GatesCost(targets, layout=layout or QUADX_STATE_LAYOUT, **kwargs)
-    if "goal" in info:
-        obstacles = getattr(u, "obstacles", None)
-        return GoalCost(info["goal"], obstacles, layout=layout or GROUND_STATE_LAYOUT, **kwargs)
-    raise ValueError(
-        f"no task cost for {type(u).__name__}: it reports neither gates nor info['goal']"
-    )
+    platform = platform_of(u)
+    target = platform.task(u, info)
+    layout = platform.state_layout
+    if isinstance(target, GatesTarget):
+        kwargs.setdefault("reach_distance", target.reach_distance)
+        return GatesCost(target.gates, layout=layout, **kwargs)
+    if isinstance(target, GoalTarget):
+        return GoalCost(target.goal, target.obstacles, layout=layout, **kwargs)
+    raise TypeError(f"no planner cost for a {type(target).__name__} task")

@@ -132,6 +132,13 @@ class ModelSpec:
         """Quadrotor PETS: the quadrotor SA model without the symbol."""
         return cls.quadx_sa(**kw).without_symbol()
 
+    @classmethod
+    def preset(cls, name: str, **kw) -> ModelSpec:
+        """The preset ``name`` (a key of :data:`PRESETS`, as platform descriptors name them)."""
+        if name not in PRESETS:
+            raise ValueError(f"unknown model preset {name!r}; have {sorted(PRESETS)}")
+        return PRESETS[name](**kw)
+
 
 PRESETS = {
     "ground_sa": ModelSpec.ground_sa,

@@ -35,6 +35,7 @@ import numpy as np
 import torch
 
 from sa_agents.util import single_thread
+from sa_envs.core.platform import Platform
 
 DynamicsFn = Callable[[torch.Tensor, torch.Tensor, int], torch.Tensor]
 CostFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
@@ -72,43 +73,11 @@ class MPPIConfig:
         return replace(self, **changes)
 
 
-#: The paper's MPPI tables. The paper does not state the horizon; H = 20 is 2 s of look-ahead
-#: for the 10 Hz ground robot (2 m at full speed, a quarter of the nearest goal distance) and
-#: 0.5 s for the 40 Hz quadrotor.
-#:
-#: "cpu": one plan step under ~100 ms on the 2-core dev machine with the 3x200 ensemble
-#: (``examples/bench_planning.py``). The cost is linear in population x horizon x
-#: iterations, so something must shrink 3x; the horizon is kept and the population cut. On
-#: the unicycle with 6 obstacles between start and goal (12 seeded scenes, 250 steps, same
-#: compute budget) H 10 / N 1000 reached 3 goals, H 15 / N 650 8, H 20 / N 500 9 (median 121
-#: steps), H 20 / N 250 also 9: a short horizon leaves the planner stuck in front of
-#: obstacles, while a few hundred candidates already cover a 2-D action box at sigma 0.4.
-#: For the quadrotor the 1024-wide resmlp is seconds per step on a CPU (GPU only); the "cpu"
-#: quadrotor preset is meant for a 3x200 ``arch="mlp"`` model.
-PRESETS: dict[str, dict[str, MPPIConfig]] = {
-    "paper": {
-        "ground": MPPIConfig(horizon=20, population=1500, iterations=2),
-        "quadrotor": MPPIConfig(horizon=20, population=1024, iterations=2),
-    },
-    "cpu": {
-        "ground": MPPIConfig(horizon=20, population=500, iterations=2),
-        "quadrotor": MPPIConfig(horizon=20, population=500, iterations=2),
-    },
-}
-
-
-def preset(name: str, platform: str) -> MPPIConfig:
-    """The MPPI preset ``name`` ("paper" or "cpu") for ``platform`` ("ground" or "quadrotor").
-
-    The boat (ASV) uses the ground presets: same layout, same goal-reaching cost.
-    """
-    try:
-        return PRESETS[name][platform]
-    except KeyError:
-        raise ValueError(
-            f"no MPPI preset {name!r} for {platform!r}; have "
-            f"{sorted(PRESETS)} x {sorted(PRESETS['paper'])}"
-        ) from None
+def preset(name: str, platform: Platform) -> MPPIConfig:
+    """The MPPI preset ``name`` ("paper" or "cpu") of a platform descriptor
+    (``env.unwrapped.platform.planner``; the values and their measurements are in
+    :mod:`sa_envs.core.defaults`)."""
+    return MPPIConfig(**platform.planner_settings(name))
 
 
 class MPPI:

@@ -17,7 +17,7 @@ the new run. An episode end (:meth:`SituationIdentifier.end_run`) also closes th
 (:class:`~sa_agents.situation.bocd.RegressionBOCD`), which ignores changes of the policy.
 The library and the symbol are the same for both.
 
-Beyond the paper (all off by default; ``sa_agents.wrappers.dynamics_defaults`` combines them
+Beyond the paper (all off by default; the platforms' ``dynamics`` identifier preset combines them
 per platform):
 
 - ``select`` keeps only some entries of each vector: the regressors and the few state

@@ -72,12 +72,12 @@ import pybullet
 from gymnasium import spaces
 
 from sa_envs.asv.hull import HullModel, HullSpec, build_body, mix
+from sa_envs.asv.platform import ASV
 from sa_envs.asv.scene import WaterSurface
 from sa_envs.asv.waves import SeaState, WaveField, draw_components
 from sa_envs.core.bullet import BulletSim
 from sa_envs.core.control import checked_action, yaw_frame_offset
 from sa_envs.core.latent import Condition, ConditionSet, SwitchingSchedule
-from sa_envs.core.state import GROUND_STATE_LAYOUT
 
 SEA_STATES = ConditionSet(
     [
@@ -146,7 +146,8 @@ class LakeWavesEnv(gym.Env):
         self.conditions = SEA_STATES
         self.sea_states = tuple(SeaState(**c.params) for c in SEA_STATES)
         self.schedule = SwitchingSchedule(len(SEA_STATES), switch_interval)
-        self.state_layout = GROUND_STATE_LAYOUT
+        self.platform = ASV.with_(control_dt=1.0 / float(control_hz))
+        self.state_layout = self.platform.state_layout
         self.lake_size = float(lake_size)
         self.n_targets = int(n_targets)
         self.target_distance = (float(target_distance[0]), float(target_distance[1]))
@@ -315,7 +316,13 @@ class LakeWavesEnv(gym.Env):
 
         _, switched = self.schedule.step()  # the condition for the *next* step
         info = self._info(latent, switched=self._just_switched, reached=reached)
-        info.update(out_of_bounds=out, capsized=capsized, flipped=capsized, timeout=truncated)
+        info.update(
+            out_of_bounds=out,
+            capsized=capsized,
+            crashed=capsized,
+            flipped=capsized,
+            timeout=truncated,
+        )
         self._just_switched = switched
         return self._obs(), float(reward), terminated, truncated, info
 
@@ -385,6 +392,7 @@ class LakeWavesEnv(gym.Env):
             success=bool(self._target_idx >= len(self._targets)),
             out_of_bounds=False,
             capsized=False,
+            crashed=False,
             flipped=False,
             timeout=False,
             sim_time=self.time,

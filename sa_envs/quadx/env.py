@@ -48,6 +48,7 @@ from PyFlyt.gym_envs.quadx_envs.quadx_gates_env import QuadXGatesEnv
 from sa_envs.core.control import checked_action
 from sa_envs.core.latent import ConditionSet, SwitchingSchedule
 from sa_envs.core.state import QUADX_STATE_LAYOUT
+from sa_envs.quadx.platform import QUADX
 from sa_envs.quadx.scenarios import SCENARIOS
 from sa_envs.quadx.wind import SwitchableWind, make_field
 
@@ -138,7 +139,8 @@ class QuadXGatesWindEnv(QuadXGatesEnv):
         self._schedule = SwitchingSchedule(len(self.conditions), self.switch_interval)
         self.drag_scale = drag_scale
         self.use_camera = bool(use_camera)
-        self.state_layout = QUADX_STATE_LAYOUT
+        self.platform = QUADX.with_(control_dt=1.0 / float(agent_hz))
+        self.state_layout = self.platform.state_layout
         self._wind = SwitchableWind([make_field(dict(c.params)) for c in self.conditions])
 
         low = self.action_space.low.astype(np.float32)
@@ -168,6 +170,9 @@ class QuadXGatesWindEnv(QuadXGatesEnv):
         info = dict(self.info)
         reached = self.num_targets - len(self.targets) + int(bool(info.get("env_complete")))
         info["num_targets_reached"] = reached
+        info["targets_reached"] = int(reached)
+        info["success"] = bool(info.get("env_complete", False))
+        info["crashed"] = bool(info.get("collision", False))
         info["state"] = np.asarray(self.env.state(0), dtype=np.float64).reshape(12).copy()
         info.update(self.conditions.info(latent))
         return info
@@ -235,6 +240,56 @@ class QuadXGatesWindEnv(QuadXGatesEnv):
             del self.env
 
     # ------------------------------------------------------------ PyFlyt hooks
+    def compute_base_term_trunc_reward(self) -> None:
+        """PyFlyt's step cap, crash and flight-dome rules, with the crash counted only when
+        the drone itself touches something.
+
+        PyFlyt 0.29.0 flags a collision on *any* contact with the floor, including a gate's
+        base resting on it, which ended ~13% of episodes at step 1 with -100 while the drone
+        hovered untouched. Here a crash is a contact between the drone and the floor or a
+        gate (``info["collision"]``, ``info["crashed"]``).
+        """
+        if self.step_count > self.max_steps:
+            self.truncation |= True
+        if self.drone_contact():
+            self.reward = -100.0
+            self.info["collision"] = True
+            self.termination |= True
+        if np.linalg.norm(self.env.state(0)[-1]) > self.flight_dome_size:
+            self.reward = -100.0
+            self.info["out_of_bounds"] = True
+            self.termination |= True
+
+    def compute_term_trunc_reward(self) -> None:
+        """PyFlyt's gates rules (out of range, gate reached, done) on top of the base rules.
+
+        A copy of ``QuadXGatesEnv.compute_term_trunc_reward`` (PyFlyt 0.29.0) except for its
+        first line: PyFlyt calls ``super().compute_base_term_trunc_reward()``, which would
+        skip the drone-only crash rule above.
+        """
+        self.compute_base_term_trunc_reward()
+        if self.dis_error_scalar > 2 * self.max_gate_distance:
+            self.reward += -100.0
+            self.info["out_of_bounds"] = True
+            self.termination = self.termination or True
+        if self.target_reached:
+            self.reward += 100.0
+            if len(self.targets) > 1:
+                self.targets = self.targets[1:]
+            else:
+                self.info["env_complete"] = True
+                self.termination = self.termination or True
+            self.colour_dead_gate(self.gates[0])
+            self.gates = self.gates[1:]
+            self.colour_first_gate()
+
+    def drone_contact(self) -> bool:
+        """Whether the drone touched another body during the last physics steps."""
+        drone = self.env.drones[0].Id
+        row = self.env.contact_array[drone].copy()
+        row[drone] = False
+        return bool(np.any(row))
+
     def compute_state(self) -> None:
         """Flat observation: 12-D state then the next gate in the body frame.
 

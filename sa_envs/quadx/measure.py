@@ -15,9 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sa_envs.quadx.env import QuadXGatesWindEnv
-
-#: Thrust at which the crazyflie roughly holds height after PyFlyt's settle steps.
-HOVER_THRUST: float = 0.31
+from sa_envs.quadx.explorer import HOVER_THRUST
 
 
 @dataclass(frozen=True)

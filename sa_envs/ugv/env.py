@@ -44,7 +44,7 @@ import numpy as np
 from gymnasium import spaces
 
 from sa_envs.core.control import checked_action, yaw_frame_offset
-from sa_envs.core.state import GROUND_STATE_LAYOUT
+from sa_envs.ugv.platform import UGV
 from sa_envs.ugv.sim import CONTROL_HZ, UGVSim
 from sa_envs.ugv.surfaces import TERRAIN_CLASSES
 from sa_envs.ugv.tasks import GoalTask, WaypointTask
@@ -97,7 +97,8 @@ class UGVEnv(gym.Env):
             raise ValueError(f"n_obstacles must be >= 0, got {n_obstacles}")
         self.world = world
         self.render_mode = render_mode
-        self.state_layout = GROUND_STATE_LAYOUT
+        self.platform = UGV
+        self.state_layout = UGV.state_layout
         self.conditions = TERRAIN_CLASSES
         self.terrain: Terrain = build_world(world, terrain_seed)
         self.n_obstacles = int(n_obstacles)
@@ -133,7 +134,7 @@ class UGVEnv(gym.Env):
         low = -high
         low[2] = -20.0
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
-        self._state = np.zeros(GROUND_STATE_LAYOUT.size)
+        self._state = np.zeros(self.state_layout.size)
         self._t = 0.0
 
     # ------------------------------------------------------------------ episode
@@ -240,6 +241,8 @@ class UGVEnv(gym.Env):
             **self.conditions.info(latent),
             "wheel_latents": self.sim.wheel_latents.copy(),
             "success": bool(success),
+            "targets_reached": self._targets_reached(success),
+            "crashed": bool(flipped),
             "flipped": bool(flipped),
             "out_of_bounds": bool(out_of_bounds),
             "timeout": bool(timeout),
@@ -251,6 +254,12 @@ class UGVEnv(gym.Env):
             info["waypoint_index"] = min(self.task.index, len(self.task.waypoints) - 1)
             info["waypoints_reached"] = self.task.index
         return info
+
+    def _targets_reached(self, success: bool) -> int:
+        """Waypoints passed (Inspection World) or 1 once the single goal is reached."""
+        if isinstance(self.task, WaypointTask):
+            return int(self.task.index)
+        return int(bool(success))
 
     def render(self):
         if self.render_mode != "rgb_array" or not self._started:

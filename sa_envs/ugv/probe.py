@@ -1,11 +1,10 @@
 """Probes of the UGV physics and worlds: synthetic test terrains, open-loop drives, and a
-straight-line pursuit driver. Used by the tests and by ``python -m sa_envs.ugv.probe``, which
+straight-line pursuit driver. Used by the tests and by ``examples/probe_ugv.py``, which
 prints the physics-sanity table and the pursuit baseline's success on D1-D4.
 """
 
 from __future__ import annotations
 
-import argparse
 from collections import Counter
 
 import gymnasium as gym
@@ -76,21 +75,3 @@ def pursuit_baseline(env_id: str, episodes: int = 20) -> Counter:
         out[ended[0] if ended else "timeout"] += 1
     env.close()
     return out
-
-
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--episodes", type=int, default=20)
-    args = parser.parse_args()
-    print("1 m/s uphill for 2 s from rest: forward metres (slip)")
-    rows = sanity_table()
-    for slope in sorted({r[0] for r in rows}):
-        cells = [f"{r[1]} {r[2]:5.2f} ({r[3]:.2f})" for r in rows if r[0] == slope]
-        print(f"  {slope:2.0f} deg: " + ", ".join(cells))
-    for d in ("D1", "D2", "D3", "D4"):
-        outcomes = pursuit_baseline(f"sa_envs/UGV-Terrain-{d}-v0", args.episodes)
-        print(f"pursuit baseline {d}: {dict(outcomes)}")
-
-
-if __name__ == "__main__":
-    main()

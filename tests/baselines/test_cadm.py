@@ -15,6 +15,7 @@ from baselines.context_agent import ContextAgent
 from sa_agents.pets.buffer import TransitionDataset
 from sa_agents.pets.mppi import preset
 from sa_envs.core.state import GROUND_STATE_LAYOUT as LAYOUT
+from sa_envs.ugv.platform import UGV as UGV_PLATFORM
 from tests.baselines.test_pe_lstm import TOY_SPEC, UGV, no_context_mse, toy_dataset
 
 CADM_KW = {"encoder_hidden": (64, 64), "backward_hidden": (64,)}
@@ -101,7 +102,7 @@ def test_seeded_determinism_and_state_dict():
 def test_agent_trains_and_acts_in_the_action_space():
     env = gym.make(UGV)
     try:
-        planner = preset("cpu", "ground").with_(population=64, horizon=5)
+        planner = preset("cpu", UGV_PLATFORM).with_(population=64, horizon=5)
         agent = make_cadm_agent(env, seed=0, planner=planner, hidden=32, members=2,
                                 max_epochs=3, patience=2, encoder_hidden=(32,),
                                 backward_hidden=(32,))  # fmt: skip
@@ -127,7 +128,7 @@ def test_same_seed_same_episodes():
     def run() -> np.ndarray:
         env = gym.make(UGV)
         try:
-            planner = preset("cpu", "ground").with_(population=32, horizon=4)
+            planner = preset("cpu", UGV_PLATFORM).with_(population=32, horizon=4)
             tiny = {"hidden": 16, "members": 2, "max_epochs": 2, "encoder_hidden": (16,),
                     "backward_hidden": (16,)}  # fmt: skip
             agent = make_cadm_agent(env, seed=3, planner=planner, **tiny)

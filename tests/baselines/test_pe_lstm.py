@@ -16,6 +16,7 @@ from sa_agents.pets.buffer import TransitionDataset
 from sa_agents.pets.model import DynamicsModel, ModelSpec
 from sa_agents.pets.mppi import preset
 from sa_envs.core.state import GROUND_STATE_LAYOUT as LAYOUT
+from sa_envs.ugv.platform import UGV as UGV_PLATFORM
 
 UGV = "sa_envs/UGV-Terrain-D1-v0"
 TOY_SPEC = ModelSpec(("yaw", "action"), ("x", "y"), hidden=32, members=2, max_epochs=60,
@@ -134,7 +135,7 @@ def test_seeded_determinism_and_state_dict(toy):
 def test_agent_trains_and_acts_in_the_action_space():
     env = gym.make(UGV)
     try:
-        planner = preset("cpu", "ground").with_(population=64, horizon=5)
+        planner = preset("cpu", UGV_PLATFORM).with_(population=64, horizon=5)
         agent = make_pe_lstm_agent(env, seed=0, planner=planner, hidden=32, members=2,
                                    max_epochs=3, patience=2, window=10, lstm_hidden=8)  # fmt: skip
         assert isinstance(agent, ContextAgent) and not agent.model.fitted

@@ -101,7 +101,7 @@ def test_asv_switches_inside_the_stated_interval():
 
 def test_asv_each_sea_state_changes_the_dynamics_measurably():
     """Same action, same seeds: vertical acceleration, heave and roll-rate spread rank
-    calm < ripples < high_waves with clear gaps (numbers: ``python -m sa_envs.asv.measure``)."""
+    calm < ripples < high_waves with clear gaps (numbers: ``python examples/measure_asv.py``)."""
     calm, rip, high = motion_table(seeds=(0, 1), steps=150)
     assert (calm.name, rip.name, high.name) == SEA_STATES.names
     assert calm.acc_z_std < 1e-3 and calm.heave_std < 1e-4 and calm.roll_rate_std < 1e-3

@@ -45,3 +45,69 @@ def test_state_latent_contract_and_wrapper(env_id):
                 break
     finally:
         wrapped.close()
+
+
+_PLATFORM_NAMES = {"UGV": "ugv", "QuadX": "quadx", "ASV": "asv"}
+
+
+@pytest.mark.parametrize("env_id", sa_envs.ENV_IDS)
+def test_every_id_keeps_the_published_contract(env_id):
+    """``sa_envs.check_env``: descriptor, state, latent and the uniform info keys."""
+    env = gym.make(env_id)
+    try:
+        sa_envs.check_env(env, steps=8)
+        p = env.unwrapped.platform
+        assert p is sa_envs.platform_for(env_id) or p == sa_envs.platform_for(env_id)
+        family = env_id.split("/")[1].split("-")[0]
+        assert p.name == _PLATFORM_NAMES[family]
+        assert p.state_layout is env.unwrapped.state_layout
+        assert p.control_dt == {"ugv": 0.1, "quadx": 0.025, "asv": 0.1}[p.name]
+    finally:
+        env.close()
+
+
+class _NoPlatform(gym.Env):
+    observation_space = gym.spaces.Box(-1, 1, (2,))
+    action_space = gym.spaces.Box(-1, 1, (2,))
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return np.zeros(2, np.float32), {}
+
+    def step(self, action):
+        return np.zeros(2, np.float32), 0.0, False, False, {}
+
+
+def test_check_env_names_the_broken_promise():
+    with pytest.raises(AssertionError, match="no platform descriptor"):
+        sa_envs.check_env(_NoPlatform())
+    with pytest.raises(TypeError, match="no platform descriptor"):
+        sa_envs.platform_of(_NoPlatform())
+    env = gym.make("sa_envs/ASV-LakeWaves-v0")
+    try:
+        inner = env.unwrapped
+        real_info = inner._info
+
+        def without_crashed(*a, **kw):
+            info = real_info(*a, **kw)
+            info.pop("crashed")
+            return info
+
+        inner._info = without_crashed
+        with pytest.raises(AssertionError, match="reset: info lacks 'crashed'"):
+            sa_envs.check_env(env)
+    finally:
+        env.close()
+
+
+def test_platform_descriptor_rejects_bad_fields():
+    from sa_envs.ugv.platform import UGV
+
+    with pytest.raises(ValueError, match="control_dt"):
+        UGV.with_(control_dt=0.0)
+    with pytest.raises(ValueError, match="'paper' preset"):
+        UGV.with_(identifier={"dynamics": {}})
+    with pytest.raises(KeyError, match="no state entry named 'vq'"):
+        UGV.with_(identifier={"paper": {"targets": ("vq",)}})
+    with pytest.raises(ValueError, match="does not apply to platform 'quadx'"):
+        sa_envs.platform_for("sa_envs/QuadX-GatesWind-E1-v0").model("pe_y")

@@ -11,7 +11,8 @@ from PyFlyt.gym_envs.quadx_envs.quadx_gates_env import QuadXGatesEnv
 import sa_envs
 from sa_envs.core.state import QUADX_STATE_LAYOUT
 from sa_envs.quadx.env import DEFAULT_DRAG_SCALE, GATE_URDF, QuadXGatesWindEnv
-from sa_envs.quadx.measure import HOVER_THRUST, measure_scenario
+from sa_envs.quadx.explorer import HOVER_THRUST
+from sa_envs.quadx.measure import measure_scenario
 from sa_envs.quadx.scenarios import SCENARIOS
 
 IDS = [f"sa_envs/QuadX-GatesWind-{s}-v0" for s in ("E1", "E2", "E3")]
@@ -260,12 +261,15 @@ class _PyFlytGates(QuadXGatesEnv):
 
 
 def test_calm_raw_drag_reproduces_pyflyt_gates_task(make):
-    """Nominal wind at drag_scale=1 is PyFlyt's task: same states, gates, rewards, endings."""
+    """Nominal wind at drag_scale=1 is PyFlyt's task: same states, gates, rewards, endings.
+
+    Seed 12: on seed 11 PyFlyt ends the episode at step 1 with a false floor-gate "crash"
+    (see ``test_no_false_crash_at_the_first_step``), which this env does not copy."""
     ours = make("E1", drag_scale=1.0, initial_condition="nominal", switch_interval=(1000, 1000))
     ref = _PyFlytGates()
     try:
-        obs, _ = ours.reset(seed=11)
-        ref_obs, _ = ref.reset(seed=11)
+        obs, _ = ours.reset(seed=12)
+        ref_obs, _ = ref.reset(seed=12)
         np.testing.assert_allclose(np.asarray(ref.targets), np.asarray(ours.targets))
         rng = np.random.default_rng(0)
         for _ in range(60):
@@ -281,3 +285,27 @@ def test_calm_raw_drag_reproduces_pyflyt_gates_task(make):
                 break
     finally:
         ref.close()
+
+
+def test_no_false_crash_at_the_first_step(make):
+    """PyFlyt 0.29.0 counts a gate resting on the floor as a crash: 27 of 200 E3 seeds ended
+    at step 1 with -100 while the drone hovered at z = 0.97. Only the drone's own contacts
+    count here; a real crash (thrust cut, drone hits the floor) still does."""
+    env = make("E3")
+    hover = np.array([0.0, 0.0, 0.0, 0.3], dtype=np.float32)
+    ended = []
+    for seed in range(200):
+        env.reset(seed=seed)
+        _, r, term, _, info = env.step(hover)
+        if term or info["collision"] or info["crashed"]:
+            ended.append(seed)
+    assert ended == []
+    env.reset(seed=5)  # the issue's reproduction: floor contact with gate body 3
+    assert env.unwrapped.env.contact_array[env.unwrapped.env.planeId].any()
+    assert not env.unwrapped.drone_contact()
+    for t in range(100):  # noqa: B007  (t is read after the loop)
+        _, r, term, _, info = env.step(np.zeros(4, dtype=np.float32))
+        if term:
+            break
+    assert (term, info["collision"], info["crashed"], r) == (True, True, True, -100.0)
+    assert info["state"][11] < 0.05 and t == 21  # fell from 1 m in 22 steps (seeded, E3 wind)

@@ -112,12 +112,19 @@ def test_seeded_determinism():
 
 
 def test_presets_follow_the_paper():
-    g, q = preset("paper", "ground"), preset("paper", "quadrotor")
+    from sa_envs.asv.platform import ASV
+    from sa_envs.quadx.platform import QUADX
+    from sa_envs.ugv.platform import UGV
+
+    g, q = preset("paper", UGV), preset("paper", QUADX)
     assert (g.iterations, g.population, g.gamma, g.sigma, g.beta) == (2, 1500, 0.9, 0.4, 0.4)
     assert (q.iterations, q.population, q.gamma, q.sigma, q.beta) == (2, 1024, 0.9, 0.4, 0.4)
-    assert preset("cpu", "ground").horizon <= g.horizon
-    with pytest.raises(ValueError, match="no MPPI preset"):
-        preset("gpu", "ground")
+    assert (g.horizon, q.horizon) == (20, 20)
+    c = preset("cpu", UGV)
+    assert (c.horizon, c.population, c.iterations) == (20, 500, 2)
+    assert preset("paper", ASV) == g  # the boat plans like the ground robot
+    with pytest.raises(ValueError, match="no planner preset 'gpu'"):
+        preset("gpu", UGV)
     with pytest.raises(ValueError):
         MPPIConfig(beta=0.0)
 
@@ -174,14 +181,18 @@ class _Unwrapped:
 
 def test_task_cost_picks_the_platforms_cost():
     from sa_agents.pets.costs import task_cost
-    from sa_envs.core.state import GROUND_STATE_LAYOUT, QUADX_STATE_LAYOUT
+    from sa_envs.quadx.platform import QUADX
+    from sa_envs.ugv.platform import UGV
 
     gates = [np.array([1.0, 0.0, 1.0]), np.array([2.0, 1.0, 1.5])]
-    quad = _Unwrapped(targets=gates, goal_reach_distance=0.3, state_layout=QUADX_STATE_LAYOUT)
+    quad = _Unwrapped(targets=gates, goal_reach_distance=0.3, platform=QUADX)
     c = task_cost(quad, {})
     assert isinstance(c, GatesCost) and c.reach_distance == 0.3 and len(c.gates) == 2
-    ugv = _Unwrapped(obstacles=np.array([[1.0, 1.0, 0.3]]), state_layout=GROUND_STATE_LAYOUT)
+    ugv = _Unwrapped(obstacles=np.array([[1.0, 1.0, 0.3]]), platform=UGV)
     c = task_cost(ugv, {"goal": np.array([4.0, 0.0])}, rho=2.0)
     assert isinstance(c, GoalCost) and c.rho == 2.0 and len(c.obstacles) == 1
-    with pytest.raises(ValueError, match="no task cost"):
-        task_cost(_Unwrapped(state_layout=GROUND_STATE_LAYOUT), {})
+    np.testing.assert_array_equal(c.goal.numpy(), [4.0, 0.0])
+    with pytest.raises(ValueError, match="no remaining gates"):
+        task_cost(_Unwrapped(targets=[], goal_reach_distance=0.3, platform=QUADX), {})
+    with pytest.raises(TypeError, match="no platform descriptor"):
+        task_cost(_Unwrapped(), {"goal": np.zeros(2)})

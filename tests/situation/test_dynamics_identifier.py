@@ -1,6 +1,7 @@
 """Identification on the dynamics: feature selection, conditional and residual libraries,
 pooling runs into entries, the differenced prior, the run symbol, and the platform preset."""
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -8,7 +9,7 @@ from sa_agents.situation import SituationIdentifier, SituationLibrary, Transitio
 from sa_agents.situation.metrics import normalized_mutual_information as nmi
 from sa_agents.situation.regression import MatrixNormalInverseWishart as MNIW
 from sa_agents.situation.synthetic import dynamics_stream
-from sa_agents.wrappers import dynamics_defaults, identifier_defaults, paper_defaults
+from sa_agents.wrappers import identifier_defaults
 from sa_envs.core.state import QUADX_STATE_LAYOUT
 
 #: regressors z (4) and the two targets; the last, pure-noise entry is left out
@@ -153,17 +154,21 @@ def test_bad_option_combinations_are_refused():
 
 
 def test_dynamics_preset_selects_the_velocities_of_the_quadrotor():
-    cfg = dynamics_defaults("sa_envs/QuadX-GatesWind-E3-v0")
+    cfg = identifier_defaults("sa_envs/QuadX-GatesWind-E3-v0", "dynamics")
     feat = TransitionFeaturizer(QUADX_STATE_LAYOUT, 4)
     targets = [feat.names[i] for i in cfg["select"][cfg["n_inputs"] :]]
     assert targets == ["vx", "vy", "vz"]
     assert cfg["select"][: cfg["n_inputs"]] == list(range(feat.input_dim))
     ident = SituationIdentifier(feat.dim, **cfg)
     assert ident.model_dim == feat.input_dim + 3 and ident.symbol_dim == 3
-    assert identifier_defaults("sa_envs/UGV-Terrain-D4-v0") == paper_defaults(
-        "sa_envs/UGV-Terrain-D4-v0"
-    )
-    assert dynamics_defaults("my/Other-v0") == {}
+    assert identifier_defaults("sa_envs/UGV-Terrain-D4-v0") == {
+        "hazard_lambda": 60.0, "tau": 80.0, "min_support": 60
+    }  # the paper's hyperparameter table
+    assert identifier_defaults("sa_envs/QuadX-GatesWind-E1-v0") == {
+        "hazard_lambda": 60.0, "tau": 200.0, "min_support": 40
+    }
+    with pytest.raises(TypeError, match="platform descriptor"):
+        identifier_defaults(gym.make("CartPole-v1"))
     with pytest.raises(ValueError, match="preset"):
         identifier_defaults("sa_envs/UGV-Terrain-D4-v0", "best")
 
