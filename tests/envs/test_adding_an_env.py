@@ -1,0 +1,91 @@
+"""The README's "Adding an environment" walk-through, run as written.
+
+The env module is the README's first code block, written to a temporary module: adding one
+descriptor must give it the contract check, the situation wrapper (both env checkers) and
+the ``sa-compare detect`` and ``predict`` tables.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import sa_envs
+
+README = Path(__file__).resolve().parents[2] / "README.md"
+ENV_ID = "my/WindyHovercraft-v0"
+
+
+def _section_blocks() -> list[str]:
+    text = README.read_text()
+    start = text.index("## Adding an environment")
+    end = text.find("\n## ", start + 1)
+    section = text[start : end if end > 0 else None]
+    return re.findall(r"```python\n(.*?)```", section, re.S)
+
+
+@pytest.fixture(scope="module")
+def my_env(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("user_env")
+    (folder / "my_env.py").write_text(_section_blocks()[0])
+    sys.path.insert(0, str(folder))
+    try:
+        import my_env
+
+        yield my_env
+    finally:
+        sys.path.remove(str(folder))
+        sys.modules.pop("my_env", None)
+        gym.registry.pop(ENV_ID, None)
+
+
+def test_the_readme_env_keeps_the_contract(my_env):
+    env = gym.make(ENV_ID)
+    sa_envs.check_env(env, steps=50)
+    assert sa_envs.platform_for(ENV_ID) is my_env.HOVERCRAFT
+    _, info = env.reset(seed=3)
+    for _ in range(40):
+        _, _, _, _, info = env.step(np.array([0.5, 0.0], np.float32))
+    assert info["latent_name"] in ("calm", "crosswind")
+
+
+def test_the_readme_env_gets_a_situation_wrapper(my_env):
+    from gymnasium.utils.env_checker import check_env as gym_check
+    from stable_baselines3.common.env_checker import check_env as sb3_check
+
+    from sa_agents import make_situation_env
+
+    ns: dict = {}
+    exec(_section_blocks()[1], ns)  # the README's wrapper line
+    env = ns["env"]
+    assert env.identifier.symbol_dim == 2  # residual means of vx, vy (dynamics preset)
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (16,) and info["situation"]["id"] == -1
+    gym_check(make_situation_env(ENV_ID, warmup=5), skip_render_check=True)
+    sb3_check(make_situation_env(ENV_ID, warmup=5))
+
+
+@pytest.mark.parametrize("experiment", ["detect", "predict"])
+def test_the_readme_env_gets_detect_and_predict_tables(my_env, tmp_path, experiment):
+    from baselines.compare.cli import main
+
+    out = tmp_path / experiment
+    args = [experiment, "--import", "my_env", "--env", ENV_ID, "--preset", "smoke",
+            "--seeds", "1", "--out", str(out), "--no-progress"]  # fmt: skip
+    if experiment == "predict":
+        args += ["--methods", "SA-PETS,PETS"]
+    assert main(args) == 0
+    res = json.loads((out / "results.json").read_text())
+    envs = {r["env"] for r in res["rows"]}
+    assert envs == {ENV_ID}
+    table = (out / "table.md").read_text()
+    assert "WindyHovercraft" in table
+    metric = "nmi" if experiment == "detect" else "mse"
+    values = [r["value"] for r in res["rows"] if r["metric"] == metric]
+    assert values and all(np.isfinite(values))
