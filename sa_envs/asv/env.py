@@ -62,8 +62,6 @@ boat leaves the lake (``out_of_bounds``) or capsizes (roll or pitch beyond 60 de
 
 from __future__ import annotations
 
-import os
-import sys
 from typing import Any
 
 import gymnasium as gym
@@ -77,6 +75,7 @@ from sa_envs.asv.scene import WaterSurface
 from sa_envs.asv.waves import SeaState, WaveField, draw_components
 from sa_envs.core.bullet import BulletSim
 from sa_envs.core.control import checked_action, yaw_frame_offset
+from sa_envs.core.display import has_display
 from sa_envs.core.latent import Condition, ConditionSet, SwitchingSchedule
 
 SEA_STATES = ConditionSet(
@@ -98,13 +97,6 @@ SEA_STATES = ConditionSet(
 _RESET_OPTIONS = frozenset({"start", "targets", "goal", "sea_state"})
 _CAPSIZE = np.deg2rad(60.0)
 _SHORE_MARGIN = 3.0
-
-
-def _headless() -> bool:
-    """True on Linux without an X or Wayland display."""
-    if not sys.platform.startswith("linux"):
-        return False
-    return not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
 class LakeWavesEnv(gym.Env):
@@ -129,7 +121,7 @@ class LakeWavesEnv(gym.Env):
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None")
-        if render_mode == "human" and _headless():
+        if render_mode == "human" and not has_display():
             raise RuntimeError(
                 'render_mode="human" needs a display (pybullet\'s GUI exits the process without '
                 'one); use render_mode="rgb_array" headless'

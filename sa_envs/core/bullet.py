@@ -3,13 +3,82 @@
 ``BulletSim`` owns a :class:`pybullet_utils.bullet_client.BulletClient`; environments build
 their world on ``sim.client`` and call :meth:`BulletSim.reset` to wipe it completely, so a
 seeded reset always starts from the same simulation state.
+
+:func:`camera_image` renders any client (PyFlyt's ``Aviary`` included) with TinyRenderer,
+which needs no display. :func:`quiet_stdout` hides what pybullet prints from C when a client
+connects (``argv[0]=``), which otherwise lands in every log at every reset.
 """
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import os
+import sys
+from collections.abc import Iterator, Sequence
+from typing import Any
+
 import numpy as np
 import pybullet
 from pybullet_utils.bullet_client import BulletClient
+
+
+def _flush_c_stdio() -> None:
+    """Flush C's stdio buffers (pybullet prints with ``printf``); no-op where libc is absent."""
+    try:
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError, TypeError):
+        pass
+
+
+@contextlib.contextmanager
+def quiet_stdout() -> Iterator[None]:
+    """Send stdout, both Python's ``sys.stdout`` and the C-level file descriptor 1, to
+    ``os.devnull`` inside the block, restoring both afterwards (also on error)."""
+    fd = 1
+    with open(os.devnull, "w") as devnull, contextlib.redirect_stdout(devnull):
+        try:
+            saved = os.dup(fd)
+        except OSError:  # no fd 1 at all (e.g. a detached process): only Python's is muted
+            yield
+            return
+        try:
+            sys.stdout.flush()
+            _flush_c_stdio()
+            os.dup2(devnull.fileno(), fd)
+            yield
+        finally:
+            _flush_c_stdio()  # what was printed in the block goes to devnull, not later
+            os.dup2(saved, fd)
+            os.close(saved)
+
+
+def camera_image(
+    client: Any,
+    eye: Sequence[float],
+    target: Sequence[float],
+    width: int,
+    height: int,
+    fov: float = 60.0,
+) -> np.ndarray:
+    """An RGB frame (height, width, 3) uint8 from ``eye`` looking at ``target`` (z up),
+    rendered by TinyRenderer through ``client`` (any pybullet client; works headless)."""
+    view = client.computeViewMatrix(
+        cameraEyePosition=[float(v) for v in eye],
+        cameraTargetPosition=[float(v) for v in target],
+        cameraUpVector=[0.0, 0.0, 1.0],
+    )
+    return _image(client, view, width, height, fov)
+
+
+def _image(client: Any, view: Sequence[float], width: int, height: int, fov: float) -> np.ndarray:
+    proj = client.computeProjectionMatrixFOV(
+        fov=fov, aspect=width / height, nearVal=0.05, farVal=200.0
+    )
+    _, _, rgba, _, _ = client.getCameraImage(
+        width, height, viewMatrix=view, projectionMatrix=proj, renderer=pybullet.ER_TINY_RENDERER
+    )
+    return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
 
 
 class BulletSim:
@@ -21,7 +90,8 @@ class BulletSim:
         self.timestep = float(timestep)
         self.gravity = float(gravity)
         self.gui = gui
-        self.client = BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
+        with quiet_stdout():
+            self.client = BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
         self.reset()
 
     def reset(self) -> None:
@@ -55,14 +125,7 @@ class BulletSim:
             roll=0.0,
             upAxisIndex=2,
         )
-        proj = c.computeProjectionMatrixFOV(
-            fov=60.0, aspect=width / height, nearVal=0.05, farVal=200.0
-        )
-        _, _, rgba, _, _ = c.getCameraImage(
-            width, height, viewMatrix=view, projectionMatrix=proj,
-            renderer=pybullet.ER_TINY_RENDERER,
-        )
-        return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
+        return _image(c, view, width, height, 60.0)
 
     def close(self) -> None:
         try:

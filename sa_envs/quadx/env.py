@@ -29,7 +29,14 @@ reward and termination are PyFlyt's, unchanged. What this subclass changes, and 
 - **Fixes for PyFlyt 0.29.0.** The gate URDF path (``gym_envs/models/`` does not exist; the
   file is ``PyFlyt/models/race_gate.urdf``); gate colouring through the env's own pybullet
   client instead of the global one (which points at whichever world was opened first); the
-  camera is off unless asked for (it costs ~10x in speed and is not in the observation).
+  drone camera is off unless asked for (it costs ~10x in speed and is not in the
+  observation); pybullet's start-up output (``argv[0]=`` and PyFlyt's escape sequence) is
+  silenced at every reset.
+- **Rendering.** ``rgb_array`` is a chase camera (TinyRenderer through the env's own
+  client, headless) behind the drone, looking past it at the next gate; PyFlyt's frame came
+  from the drone's own camera and showed only the floor. ``human`` opens PyFlyt's GUI where
+  a display exists and otherwise warns and runs headless (pybullet's GUI without a display
+  kills Python), see :mod:`sa_envs.core.display`.
 """
 
 from __future__ import annotations
@@ -45,7 +52,9 @@ import PyFlyt
 from gymnasium import spaces
 from PyFlyt.gym_envs.quadx_envs.quadx_gates_env import QuadXGatesEnv
 
+from sa_envs.core.bullet import camera_image, quiet_stdout
 from sa_envs.core.control import checked_action
+from sa_envs.core.display import gui_for
 from sa_envs.core.latent import ConditionSet, SwitchingSchedule
 from sa_envs.core.state import QUADX_STATE_LAYOUT
 from sa_envs.quadx.platform import QUADX
@@ -63,6 +72,13 @@ GATE_URDF: str = os.path.join(os.path.dirname(PyFlyt.__file__), "models", "race_
 
 #: Observation entries: the 12-D state, then the next gate in the body frame.
 OBS_NAMES: tuple[str, ...] = (*QUADX_STATE_LAYOUT.names, "gate_dx", "gate_dy", "gate_dz")
+
+#: The only ``reset(options=...)`` key: the first wind condition of the episode.
+RESET_OPTIONS: frozenset[str] = frozenset({"condition"})
+
+#: Chase camera: this far behind the drone (m, horizontally), this high above it, looking at
+#: a point this far ahead of it towards the next gate; 60 deg field of view.
+CHASE_BACK, CHASE_UP, CHASE_AHEAD = 1.2, 0.45, 1.5
 
 
 class QuadXGatesWindEnv(QuadXGatesEnv):
@@ -114,6 +130,11 @@ class QuadXGatesWindEnv(QuadXGatesEnv):
         drag_scale = float(drag_scale)
         if not (math.isfinite(drag_scale) and drag_scale >= 0.0):
             raise ValueError(f"drag_scale must be finite and >= 0, got {drag_scale}")
+        if render_mode not in (None, "human", "rgb_array"):
+            raise ValueError(
+                f"render_mode must be None, 'human' or 'rgb_array', got {render_mode!r}"
+            )
+        self._gui = gui_for(render_mode, f"QuadX-GatesWind-{scenario}")
         super().__init__(
             num_targets=num_targets,
             flight_mode=0,
@@ -193,6 +214,11 @@ class QuadXGatesWindEnv(QuadXGatesEnv):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Rebuild the world (PyFlyt), the gates, then register the wind before settling."""
         options = {} if options is None else dict(options)
+        unknown = sorted(map(str, set(options) - RESET_OPTIONS))
+        if unknown:
+            raise ValueError(
+                f"unknown reset option(s) {unknown}; accepted: {sorted(RESET_OPTIONS)}"
+            )
         initial = self._condition_index(options.pop("condition", self.initial_condition))
         aviary_options: dict[str, Any] = {"use_camera": self.use_camera, "use_gimbal": False}
         if self.use_camera:
@@ -223,12 +249,48 @@ class QuadXGatesWindEnv(QuadXGatesEnv):
             self._wind.active = active
         return self.state.copy(), float(reward), bool(terminated), bool(truncated), info
 
-    def render(self) -> np.ndarray:
-        """PyFlyt's chase-camera frame; ``rgb_array`` drops PyFlyt's alpha channel (H, W, 3)."""
-        frame = super().render()
-        if self.render_mode == "rgb_array":
-            return np.ascontiguousarray(frame[:, :, :3])
-        return frame
+    def begin_reset(
+        self,
+        seed: int | None = None,
+        options: dict[str, Any] | None = None,
+        drone_options: dict[str, Any] | None = None,
+    ) -> None:
+        """PyFlyt's first half of reset (a new Aviary), with its start-up output silenced.
+
+        PyFlyt derives the GUI and the drone camera from ``render_mode``; here the GUI opens
+        only when :func:`~sa_envs.core.display.gui_for` allows it and the drone camera only
+        for ``use_camera`` (the chase camera of :meth:`render` does not need it).
+        """
+        mode = self.render_mode
+        self.render_mode = "human" if self._gui else None
+        try:
+            with quiet_stdout():
+                super().begin_reset(seed, options, drone_options)
+        finally:
+            self.render_mode = mode
+
+    def render(self) -> np.ndarray | None:
+        """``rgb_array``: an (H, W, 3) uint8 chase-camera frame (``render_resolution`` is
+        (H, W)); ``None`` for ``human`` (the GUI shows the flight), without a render mode,
+        or before the first reset."""
+        if self.render_mode != "rgb_array" or not hasattr(self, "env"):
+            return None
+        drone = np.asarray(self.env.state(0)[3], dtype=np.float64)
+        ahead = self._chase_direction(drone)
+        eye = drone - CHASE_BACK * ahead + np.array([0.0, 0.0, CHASE_UP])
+        target = drone + CHASE_AHEAD * ahead
+        height, width = (int(v) for v in self.render_resolution)
+        return camera_image(self.env, eye, target, width, height)
+
+    def _chase_direction(self, drone: np.ndarray) -> np.ndarray:
+        """Horizontal unit vector from the drone to the next gate (its heading if none)."""
+        if len(self.targets):
+            d = np.asarray(self.targets[0], dtype=np.float64)[:2] - drone[:2]
+            norm = float(np.hypot(*d))
+            if norm > 1e-6:
+                return np.array([d[0] / norm, d[1] / norm, 0.0])
+        yaw = float(self.env.state(0)[1][2])
+        return np.array([math.cos(yaw), math.sin(yaw), 0.0])
 
     def close(self) -> None:
         """Disconnect the Aviary; safe to call more than once."""

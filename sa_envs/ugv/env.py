@@ -34,9 +34,7 @@ surface class; ``human`` opens pybullet's GUI when a display exists.
 
 from __future__ import annotations
 
-import os
-import sys
-import warnings
+import numbers
 from typing import Any
 
 import gymnasium as gym
@@ -44,6 +42,7 @@ import numpy as np
 from gymnasium import spaces
 
 from sa_envs.core.control import checked_action, yaw_frame_offset
+from sa_envs.core.display import gui_for
 from sa_envs.ugv.platform import UGV
 from sa_envs.ugv.sim import CONTROL_HZ, UGVSim
 from sa_envs.ugv.surfaces import TERRAIN_CLASSES
@@ -58,18 +57,6 @@ OPTION_MARGIN = 2.0
 V_MAX = 1.0
 OMEGA_MAX = np.pi / 2
 _OPTION_KEYS = frozenset({"start", "goal"})
-
-
-def _has_display() -> bool:
-    """Whether pybullet's GUI can open; without one, "human" falls back to headless."""
-    if sys.platform.startswith("linux") and not (
-        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
-    ):
-        warnings.warn(
-            "render_mode='human' needs a display; none found, running headless", stacklevel=3
-        )
-        return False
-    return True
 
 
 class UGVEnv(gym.Env):
@@ -95,6 +82,12 @@ class UGVEnv(gym.Env):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
         if n_obstacles < 0:
             raise ValueError(f"n_obstacles must be >= 0, got {n_obstacles}")
+        if not (
+            isinstance(terrain_seed, numbers.Integral)
+            and not isinstance(terrain_seed, bool)
+            and terrain_seed >= 0
+        ):
+            raise ValueError(f"terrain_seed must be an integer >= 0, got {terrain_seed!r}")
         self.world = world
         self.render_mode = render_mode
         self.platform = UGV
@@ -112,7 +105,7 @@ class UGVEnv(gym.Env):
             self.task = GoalTask(distance_band, goal_radius, max_episode_s)
         self.sim = UGVSim(
             self.terrain,
-            gui=render_mode == "human" and _has_display(),
+            gui=gui_for(render_mode, f"UGV-{world}"),
             textured=render_mode is not None,
         )
         self._started = False

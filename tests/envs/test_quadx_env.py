@@ -309,3 +309,24 @@ def test_no_false_crash_at_the_first_step(make):
             break
     assert (term, info["collision"], info["crashed"], r) == (True, True, True, -100.0)
     assert info["state"][11] < 0.05 and t == 21  # fell from 1 m in 22 steps (seeded, E3 wind)
+
+
+def test_unknown_reset_option_raises_naming_it(make):
+    """PyFlyt ignored any option it did not know; a typo ("conditon") went unnoticed."""
+    env = make("E1")
+    with pytest.raises(ValueError, match=r"unknown reset option\(s\) \['conditon'\].*condition"):
+        env.reset(seed=0, options={"conditon": 1})
+    _, info = env.reset(seed=0, options={"condition": 1})
+    assert info["latent"] == 1
+
+
+def test_reset_prints_nothing(make, capfd):
+    """pybullet printed ``argv[0]=`` and PyFlyt an escape sequence at every reset."""
+    env = make("E1")
+    capfd.readouterr()
+    env.reset(seed=0)
+    env.reset(seed=1)
+    out, _ = capfd.readouterr()
+    assert out == ""
+    print("still here")  # stdout is restored afterwards
+    assert capfd.readouterr().out == "still here\n"
