@@ -45,7 +45,9 @@ class BOCDStep:
 
     ``run_length_posterior[k] = P(r_t = k | x_1:t)``; ``changepoint`` is True at the step the
     criterion fires, and ``changepoint_at`` is then the index (0-based, counting observations
-    fed to this detector) of the first observation of the new segment.
+    absorbed by this detector) of the first observation of the new segment. ``outlier``: the
+    observation was a gross outlier (see :class:`RunLengthDetector`) and was left out: nothing
+    changed and it got no index.
     """
 
     t: int
@@ -54,6 +56,7 @@ class BOCDStep:
     run_length_posterior: np.ndarray
     map_run_length: int
     segment_start: int
+    outlier: bool = False
 
 
 class RunLengthDetector:
@@ -74,6 +77,16 @@ class RunLengthDetector:
        so the guard rejects it (and leaves it out of later comparisons).
 
     Then ``changepoint`` is True, ``changepoint_at = c_t`` and the segment start moves there.
+
+    Gross outliers: a finite observation farther than ``gross_sigmas`` (default 1000)
+    predictive standard deviations from the prior (a sensor glitch such as 1e10 in a
+    unit-scale stream) would wreck the rank-one updates of every run (precision lost, then
+    NaN). It is left out instead: the step returns ``outlier=True`` and changes nothing. Any
+    non-finite statistic after an update raises ``FloatingPointError`` naming the step.
+
+    Pruning (``prune_mass``): the longest run lengths whose posterior mass is below it are
+    dropped (after a change the old runs hold almost none), so a step costs what the runs
+    that matter cost instead of ``max_run_length`` hypotheses.
     """
 
     prior_type: type = object
@@ -87,6 +100,8 @@ class RunLengthDetector:
         start_tolerance: int = 2,
         outlier_guard: bool = True,
         refactor_every: int = 100,
+        prune_mass: float | None = None,
+        gross_sigmas: float = 1e3,
     ):
         if not isinstance(prior, self.prior_type):
             raise TypeError(
@@ -105,6 +120,16 @@ class RunLengthDetector:
         self.start_tolerance = int(start_tolerance)
         self.outlier_guard = bool(outlier_guard)
         self.refactor_every = int(refactor_every)
+        if prune_mass is not None and not (math.isfinite(prune_mass) and 0.0 < prune_mass < 0.1):
+            raise ValueError(f"prune_mass must be in (0, 0.1) or None, got {prune_mass}")
+        if not (math.isfinite(gross_sigmas) and gross_sigmas > 1.0):
+            raise ValueError(f"gross_sigmas must be > 1, got {gross_sigmas}")
+        #: run lengths whose posterior mass (and Viterbi score, in :meth:`segment`) falls
+        #: below this are dropped from the tail (None: keep up to ``max_run_length``)
+        self.prune_mass = None if prune_mass is None else float(prune_mass)
+        #: an observation farther than this many predictive standard deviations from the
+        #: prior (squared Mahalanobis distance > gross_sigmas^2 * dim) is a gross outlier
+        self.gross_sigmas = float(gross_sigmas)
         self.dim = prior.dim
         self._log_h = -math.log(self.hazard_lambda)
         self._log_1mh = math.log1p(-1.0 / self.hazard_lambda)
@@ -136,6 +161,10 @@ class RunLengthDetector:
         """Rebuild every held run's statistics exactly from the data window."""
         raise NotImplementedError
 
+    def _prior_distance(self, x: np.ndarray) -> float:
+        """Squared Mahalanobis distance of ``x`` under the prior predictive, per dimension."""
+        raise NotImplementedError
+
     # ------------------------------------------------------------------ state
     # Hypotheses live in a ring of ``cap`` slots; the slot of run length k is (head - k) % cap.
     def reset(self) -> None:
@@ -152,11 +181,20 @@ class RunLengthDetector:
         self._outliers: set[int] = set()  # indices the guard judged outliers
         cap_x = 64 if self.max_run_length is None else self.max_run_length
         self._xbuf = np.zeros((cap_x, self.dim))
+        self._vit: np.ndarray | None = None  # Viterbi scores per slot (only in segment())
+        self._vit_back: list[int] = []
 
     def _alloc(self, cap: int) -> None:
         self._cap = cap
         self._logp = np.full(cap, -np.inf)
+        if getattr(self, "_vit", None) is not None:
+            self._vit = np.full(cap, -np.inf)
         self._alloc_stats(cap)
+
+    def _arrays(self) -> tuple[np.ndarray, ...]:
+        """Every per-slot array: the run statistics, the log masses and the Viterbi scores."""
+        extra = () if self._vit is None else (self._vit,)
+        return (*self._stats(), self._logp, *extra)
 
     def _slots(self) -> np.ndarray:
         """Slot index of run lengths 0..n-1."""
@@ -164,12 +202,29 @@ class RunLengthDetector:
 
     def _grow_capacity(self) -> None:
         order = self._slots()[::-1]  # oldest first: afterwards run length k sits at n-1-k
-        old = [a[order] for a in (*self._stats(), self._logp)]
+        old = [a[order] for a in self._arrays()]
         self._alloc(2 * self._cap)
         n = self._n
-        for new, values in zip((*self._stats(), self._logp), old, strict=True):
+        for new, values in zip(self._arrays(), old, strict=True):
             new[:n] = values
         self._head = n - 1
+
+    def _prune(self, post: np.ndarray) -> None:
+        """Drop the tail of run lengths with negligible mass (and Viterbi score); keeps at
+        least the runs the change criterion looks at."""
+        keep_mask = post >= self.prune_mass
+        if self._vit is not None:
+            v = self._vit[self._slots()]
+            keep_mask |= v - v.max() >= math.log(self.prune_mass)
+        keep = int(np.flatnonzero(keep_mask)[-1]) + 1 if keep_mask.any() else 1
+        keep = max(keep, self.confirm + self.start_tolerance + 2)
+        if self._n - keep < 8:  # compaction copies every run: only when it pays
+            return
+        order = self._slots()[:keep][::-1]  # oldest kept first
+        for a in self._arrays():
+            a[:keep] = a[order]
+        self._logp[keep:] = -np.inf
+        self._n, self._head = keep, keep - 1
 
     def _window(self, k: int) -> np.ndarray:
         """The last ``k`` observations, oldest first."""
@@ -181,10 +236,24 @@ class RunLengthDetector:
     def update(self, x: np.ndarray) -> BOCDStep:
         """Feed one observation; returns the run-length posterior and the change decision."""
         x = as_vector(x, "x", self.dim)
+        if self._prior_distance(x) > self.gross_sigmas**2:
+            return self._outlier_step()
         cap, head, n = self._cap, self._head, self._n
         # active slots are always 0..n-1 (the ring only wraps once it is full)
         rl = (head - np.arange(n)) % cap  # run length held by each slot
-        joint = self._logp[:n] + self._predict_and_update(x, n, rl)
+        logpdf = self._predict_and_update(x, n, rl)
+        if not np.all(np.isfinite(logpdf)):
+            raise FloatingPointError(
+                f"observation {self.t}: a run's predictive density is not finite "
+                f"(largest |x| entry {float(np.max(np.abs(x))):.3g})"
+            )
+        joint = self._logp[:n] + logpdf
+        if self._vit is not None:
+            vj = self._vit[:n] + logpdf
+            best = int(np.argmax(vj))
+            self._vit_back.append(int(rl[best]))  # the closed run held rl + 1 observations
+            v_fresh = float(vj[best]) + self._log_h
+            self._vit[:n] = vj + self._log_1mh
         step_evidence = _logsumexp(joint)
         self.log_evidence += step_evidence
         growth = joint + (self._log_1mh - step_evidence)
@@ -205,6 +274,8 @@ class RunLengthDetector:
             if cap > 1:
                 second = (head + 2) % cap
                 self._logp[second] = np.logaddexp(self._logp[second], self._logp[oldest])
+                if self._vit is not None:
+                    self._vit[second] = max(self._vit[second], self._vit[oldest])
             new_slot = oldest
         else:
             if n == cap:
@@ -214,11 +285,16 @@ class RunLengthDetector:
         self._head = new_slot
         self._set_prior(new_slot)
         self._logp[new_slot] = self._log_h
+        if self._vit is not None:
+            self._vit[new_slot] = v_fresh
 
         if self.t % self.refactor_every == 0 and self._n > 1:
             self._refactor()
 
         post = self.run_length_posterior
+        if self.prune_mass is not None and self._n > 16:
+            self._prune(post)
+            post = self.run_length_posterior
         map_r = int(np.argmax(post))
         changepoint, changepoint_at = self._criterion(map_r)
         return BOCDStep(
@@ -229,6 +305,62 @@ class RunLengthDetector:
             map_run_length=map_r,
             segment_start=self.segment_start,
         )
+
+    def _outlier_step(self) -> BOCDStep:
+        """The answer for a gross outlier: nothing absorbed, nothing changed."""
+        post = self.run_length_posterior
+        return BOCDStep(
+            t=self.t - 1,
+            changepoint=False,
+            changepoint_at=None,
+            run_length_posterior=post,
+            map_run_length=int(np.argmax(post)),
+            segment_start=self.segment_start,
+            outlier=True,
+        )
+
+    def segment(self, X: np.ndarray) -> list[int]:
+        """MAP segmentation of a whole series: the rows where a new segment starts (not 0).
+
+        The most probable sequence of run lengths given all of ``X`` (Viterbi on the
+        run-length lattice, decoded backwards; Adams & MacKay's model, the "bocpd" of
+        benchmark tables), under this detector's prior and hazard, with no run-length cap.
+        Rows with NaN are missing: skipped, as are gross outliers (the class docstring).
+        Does not touch this detector's online state.
+        """
+        X = np.asarray(X, dtype=np.float64)
+        if X.ndim != 2 or X.shape[1] != self.dim:
+            raise ValueError(f"X must have shape (n, {self.dim}), got {X.shape}")
+        if np.isinf(X).any():
+            raise ValueError("X has infinite entries (use NaN to mark missing values)")
+        det = type(self)(
+            self.prior,
+            hazard_lambda=self.hazard_lambda,
+            max_run_length=None,
+            refactor_every=self.refactor_every,
+            prune_mass=self.prune_mass or 1e-12,
+            gross_sigmas=self.gross_sigmas,
+        )
+        det._vit = np.full(det._cap, -np.inf)
+        det._vit[0] = 0.0
+        rows = []  # row of X of every absorbed observation
+        for i, x in enumerate(X):
+            if np.isnan(x).any():
+                continue
+            if not det.update(x).outlier:
+                rows.append(i)
+        if not rows:
+            return []
+        v = det._vit[det._slots()]
+        r = int(np.argmax(v))  # the last segment holds the last r observations
+        j = len(rows) - r  # absorbed index of its first observation
+        starts = []
+        if r == 0:  # the best path closed a run exactly at the end
+            j = len(rows) - 1 - det._vit_back[len(rows) - 1]
+        while j > 0:
+            starts.append(j)
+            j = j - 1 - det._vit_back[j - 1]
+        return sorted(rows[s] for s in starts)
 
     def _criterion(self, map_r: int) -> tuple[bool, int | None]:
         start = self.t - map_r  # index of the first observation of the MAP run
@@ -310,6 +442,15 @@ class MultivariateBOCD(RunLengthDetector):
     def _stats(self) -> tuple[np.ndarray, ...]:
         return self._mu, self._tinv, self._logdet
 
+    def _prior_distance(self, x: np.ndarray) -> float:
+        p = self.prior
+        D = x - p.mu
+        df = p.nu - self.dim + 1.0
+        # the predictive shape is T0 (kappa + 1) / (kappa df); its covariance df / (df - 2)
+        # times that: distance in units of the predictive spread
+        q = float(D @ self._prior_tinv @ D) * p.kappa * df / (p.kappa + 1.0)
+        return q / self.dim
+
     def _tables(self, cap: int) -> None:
         """Per-run-length constants of the Student-t predictive and the update."""
         d = self.dim
@@ -384,7 +525,6 @@ class MultivariateBOCD(RunLengthDetector):
         self._mu[target] = mu.numpy()
 
 
-
 class RegressionBOCD(RunLengthDetector):
     """BOCD on the conditional model ``f(s) | f(s_prev), a`` (matrix-normal inverse-Wishart).
 
@@ -401,6 +541,16 @@ class RegressionBOCD(RunLengthDetector):
         self._prior_pinv = 0.5 * (pinv + pinv.T)
         self._prior_logdet = float(np.linalg.slogdet(p.Psi)[1])
         self._ni = p.n_inputs
+
+    def _prior_distance(self, x: np.ndarray) -> float:
+        p = self.prior
+        z = np.append(x[: self._ni], 1.0)
+        h = float(z @ p.V @ z)
+        e = x[self._ni :] - p.M.T @ z
+        q = p.n_outputs
+        g = float(e @ self._prior_pinv @ e) * (p.nu - q - 1.0)  # e^T E[Sigma]^-1 e
+        # a regressor far outside the prior's data (h) is as harmful as a far target
+        return max(g / ((1.0 + h) * q), h / len(z))
 
     def _alloc_stats(self, cap: int) -> None:
         p = self.prior
@@ -439,9 +589,7 @@ class RegressionBOCD(RunLengthDetector):
         Pe = np.matmul(pinv, e[:, :, None])[:, :, 0]
         g = np.einsum("rq,rq->r", e, Pe)
         logpdf = (
-            self._const[rl]
-            - 0.5 * (logdet + q * np.log(s))
-            - self._half_df_q[rl] * np.log1p(g / s)
+            self._const[rl] - 0.5 * (logdet + q * np.log(s)) - self._half_df_q[rl] * np.log1p(g / s)
         )
         a = Vz / s[:, None]
         with single_thread():
@@ -470,8 +618,7 @@ class RegressionBOCD(RunLengthDetector):
             Vn = torch.linalg.inv(Vn_inv)
             Mn = Vn @ (V0inv @ M0 + ZY)
             Psin = (
-                torch.from_numpy(pr.Psi) + YY + M0.T @ V0inv @ M0
-                - Mn.transpose(1, 2) @ Vn_inv @ Mn
+                torch.from_numpy(pr.Psi) + YY + M0.T @ V0inv @ M0 - Mn.transpose(1, 2) @ Vn_inv @ Mn
             )
             Psin = 0.5 * (Psin + Psin.transpose(1, 2))
             L, info = torch.linalg.cholesky_ex(Psin)

@@ -17,12 +17,18 @@ from sa_envs.core.state import StateLayout
 class TransitionFeaturizer:
     """Builds situation vectors for states described by a :class:`StateLayout`."""
 
-    def __init__(self, layout: StateLayout, action_dim: int):
+    def __init__(self, layout: StateLayout, action_dim: int, keep_positions: tuple[str, ...] = ()):
         if int(action_dim) < 0:
             raise ValueError(f"action_dim must be >= 0, got {action_dim}")
         self.layout = layout
         self.action_dim = int(action_dim)
-        pos = set(layout.position)
+        #: position entries kept anyway: a condition that varies with height (a wind
+        #: gradient) needs the height
+        self.keep_positions = tuple(keep_positions)
+        kept = set(layout.indices(*self.keep_positions))
+        if not kept <= set(layout.position):
+            raise ValueError(f"keep_positions must name position entries, got {keep_positions}")
+        pos = set(layout.position) - kept
         ang = set(layout.angles)
         # output order follows the state order: plain entries as they are, angles as (sin, cos)
         order: list[tuple[str, int]] = []

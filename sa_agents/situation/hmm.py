@@ -90,6 +90,15 @@ def episode_starts_of(episodes: np.ndarray | None, T: int) -> np.ndarray | None:
     return s
 
 
+def _scaled_likelihoods(L: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``exp(L - rowmax)`` and the row maxima: probabilities that cannot all underflow."""
+    m = L.max(axis=1)
+    if not np.all(np.isfinite(m)):
+        t = int(np.flatnonzero(~np.isfinite(m))[0])
+        raise FloatingPointError(f"step {t}: every situation gives the data zero likelihood")
+    return np.exp(L - m[:, None]), m
+
+
 def forward_filter(
     loglik: np.ndarray,
     transition: np.ndarray,
@@ -99,23 +108,22 @@ def forward_filter(
     """The forward filter: ``P(s_t | x_1:t)`` for every step of a (T, K) log-likelihood table."""
     L, logA, logpi, starts = _prepare(loglik, transition, episode_starts, initial)
     T, K = L.shape
+    A, pi = np.exp(logA), np.exp(logpi)
+    lik, m = _scaled_likelihoods(L) if T else (L, np.zeros(0))
     post = np.zeros((T, K))
     pred = np.zeros((T, K))
     evidence = 0.0
-    log_b = logpi
+    b = pi
     for t in range(T):
-        if starts[t]:
-            log_prior = logpi
-        else:
-            log_prior = logsumexp(log_b[:, None] + logA, axis=0)
-        joint = log_prior + L[t]
-        z = float(logsumexp(joint))
-        if not math.isfinite(z):
-            raise FloatingPointError(f"step {t}: every situation gives the data zero likelihood")
-        evidence += z
-        log_b = joint - z
-        pred[t] = np.exp(log_prior)
-        post[t] = np.exp(log_b)
+        prior = pi if starts[t] else b @ A
+        joint = prior * lik[t]
+        z = joint.sum()
+        if not z > 0.0:
+            raise FloatingPointError(f"step {t}: the data has zero likelihood under the belief")
+        evidence += math.log(z) + m[t]
+        b = joint / z
+        pred[t] = prior
+        post[t] = b
     ids = post.argmax(axis=1) if T else np.zeros(0, dtype=np.int64)
     mp = post.max(axis=1) if T else np.zeros(0)
     return FilterResult(ids, post, pred, mp, evidence)
@@ -128,33 +136,32 @@ def forward_backward(
     initial: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, float]:
     """Smoothed ``P(s_t | x_1:T)`` (T, K), expected transition counts (K, K) within episodes,
-    and log p(x_1:T): the E-step of EM for a switching model."""
+    and log p(x_1:T): the E-step of EM for a switching model (scaled recursions)."""
     L, logA, logpi, starts = _prepare(loglik, transition, episode_starts, initial)
     T, K = L.shape
+    A, pi = np.exp(logA), np.exp(logpi)
+    lik, m = _scaled_likelihoods(L)
     alpha = np.zeros((T, K))
-    evidence = 0.0
+    c = np.zeros(T)
     for t in range(T):
-        prior = logpi if starts[t] else logsumexp(alpha[t - 1][:, None] + logA, axis=0)
-        joint = prior + L[t]
-        z = float(logsumexp(joint))
-        if not math.isfinite(z):
-            raise FloatingPointError(f"step {t}: every situation gives the data zero likelihood")
-        evidence += z
-        alpha[t] = joint - z
-    beta = np.zeros((T, K))
+        prior = pi if starts[t] else alpha[t - 1] @ A
+        joint = prior * lik[t]
+        c[t] = joint.sum()
+        if not c[t] > 0.0:
+            raise FloatingPointError(f"step {t}: the data has zero likelihood under the belief")
+        alpha[t] = joint / c[t]
+    evidence = float(np.sum(np.log(c)) + np.sum(m))
+    beta = np.ones((T, K))
     xi = np.zeros((K, K))
     for t in range(T - 2, -1, -1):
         if starts[t + 1]:
-            beta[t] = 0.0
             continue
-        m = logA + (L[t + 1] + beta[t + 1])[None, :]
-        beta[t] = logsumexp(m, axis=1)
-        beta[t] -= float(logsumexp(alpha[t] + beta[t]))
-        lx = alpha[t][:, None] + m
-        xi += np.exp(lx - logsumexp(lx))
-    g = alpha + beta
-    g -= logsumexp(g, axis=1, keepdims=True)
-    return np.exp(g), xi, evidence
+        w = lik[t + 1] * beta[t + 1]
+        xi += np.outer(alpha[t], w) * A / c[t + 1]
+        beta[t] = (A @ w) / c[t + 1]
+    g = alpha * beta
+    g /= g.sum(axis=1, keepdims=True)
+    return g, xi, evidence
 
 
 class OnlineFilter:
