@@ -141,17 +141,33 @@ def identifier_defaults(env: gym.Env | str, preset: str = "paper") -> dict[str, 
     descriptor (``env.unwrapped.platform.identifier``): ``preset="paper"`` (the paper's) or
     ``"dynamics"`` (segment on the entries the hidden condition acts on). A preset naming
     ``targets`` becomes the identifier's ``select`` / ``n_inputs`` for the platform's
-    :class:`TransitionFeaturizer`. ``TypeError`` for an env without a descriptor."""
+    :class:`TransitionFeaturizer`; one naming ``state_entries`` selects the columns of those
+    entries (and every action): the ground robot's paper preset sees the paper's 26-D vector
+    although its state also holds motor readings. ``TypeError`` for an env without a
+    descriptor."""
     platform = _platform(env)
     cfg = platform.identifier_settings(preset)
     targets = cfg.pop("targets", None)
-    if targets is not None:
+    entries = cfg.pop("state_entries", None)
+    if targets is not None or entries is not None:
         feat = TransitionFeaturizer(platform.state_layout, platform.action_dim)
         ni = feat.input_dim
-        outputs = [ni + feat.state_feature_names.index(n) for n in targets]
-        cfg["select"] = list(range(ni)) + outputs
-        cfg["n_inputs"] = ni
+        kept = list(range(feat.state_feature_dim))
+        if entries is not None:
+            kept = _feature_columns(feat, entries)
+        inputs = kept + list(range(feat.state_feature_dim, ni))
+        outputs = kept if targets is None else _feature_columns(feat, targets)
+        cfg["select"] = inputs + [ni + i for i in outputs]
+        if targets is not None:
+            cfg["n_inputs"] = len(inputs)
     return cfg
+
+
+def _feature_columns(feat: TransitionFeaturizer, entries) -> list[int]:
+    """Columns of ``f(s)`` that come from the named state entries (an angle gives two)."""
+    names = feat.state_feature_names
+    cols = [i for n in entries for i, f in enumerate(names) if f in (n, f"sin_{n}", f"cos_{n}")]
+    return sorted(cols)
 
 
 def _platform(env: gym.Env | str) -> Platform:

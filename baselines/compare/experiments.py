@@ -126,7 +126,9 @@ def navigate(job: Job, preset: Preset) -> list[dict]:
         _log(job, f"pair {p + 1}/{preset.pairs}: {'reached' if ep.success else 'failed'} "
                   f"in {ep.steps} steps, {ep.wall_s:.0f} s")  # fmt: skip
         successes.append(ep.success)
-        per_pair.append(trajectory_metrics(ep.states, dt, ep.success))
+        per_pair.append(
+            trajectory_metrics(ep.states, dt, ep.success, layout=env.unwrapped.state_layout)
+        )
         if ep.predicted is not None and np.isfinite(ep.predicted).all():
             ci.append(control_inconsistency(ep.predicted[:, POSE], ep.states[1:, POSE],
                                             angle_columns=(3, 4, 5)))  # fmt: skip

@@ -76,7 +76,10 @@ class Platform:
         control_dt: seconds per env step.
         identifier: ``SituationIdentifier`` settings per preset name (at least ``"paper"``).
             A preset may name ``targets``: state entries the hidden condition acts on,
-            which ``sa_agents.wrappers`` turns into the identifier's selection.
+            which ``sa_agents.wrappers`` turns into the identifier's selection; and
+            ``state_entries``: the only state entries the identifier sees (in both
+            ``f(s_prev)`` and ``f(s)``, with every action), e.g. the paper's 12 entries of
+            a platform whose state has more.
         planner: ``MPPIConfig`` keyword arguments per preset name (``"paper"``, ``"cpu"``).
         models: ``ModelSpec`` preset name per model role (``"sa"``, ``"pets"`` and, where the
             inputs apply, the ablations ``"pe_y"``, ``"pe_rpy_vw"``, ``"full"``).
@@ -111,10 +114,9 @@ class Platform:
         for role in ("sa", "pets"):
             if role not in self.models:
                 raise ValueError(f"{self.name}: models needs a {role!r} entry")
-        for preset, cfg in self.identifier.items():
-            for t in cfg.get("targets", ()):
+        for cfg in self.identifier.values():
+            for t in (*cfg.get("targets", ()), *cfg.get("state_entries", ())):
                 self.state_layout.index(t)  # KeyError naming the bad entry
-            del preset
         object.__setattr__(self, "identifier", _frozen(self.identifier))
         object.__setattr__(self, "planner", _frozen(self.planner))
         object.__setattr__(self, "models", MappingProxyType(dict(self.models)))

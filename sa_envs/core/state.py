@@ -1,4 +1,4 @@
-"""The 12-D proprioceptive state layout shared by every platform.
+"""The proprioceptive state layouts of the platforms.
 
 Every ``sa_envs`` environment puts its state vector in ``info["state"]`` (float64) and
 describes it with a :class:`StateLayout` at ``env.unwrapped.state_layout``. The situation
@@ -62,12 +62,28 @@ class StateLayout:
         return s
 
 
-#: Ground robot and boat: [x, y, z, roll, pitch, yaw, vx, vy, vz, wx, wy, wz],
-#: linear and angular velocities in the body frame.
+#: Boat, and the paper's ground-robot state: [x, y, z, roll, pitch, yaw, vx, vy, vz, wx, wy,
+#: wz], linear and angular velocities in the body frame.
 GROUND_STATE_LAYOUT = StateLayout(
     names=("x", "y", "z", "roll", "pitch", "yaw", "vx", "vy", "vz", "wx", "wy", "wz"),
     position=(0, 1, 2),
     angles=(3, 4, 5),
+)
+
+#: Ground robot (Jackal): the 12 entries of :data:`GROUND_STATE_LAYOUT`, then what its motor
+#: drivers report per side (left = front-left + rear-left wheel): encoder wheel speeds
+#: [rad/s] and motor efforts as torque at the wheels [N m, summed over the side's two
+#: wheels], each averaged over the control step. Signs: positive drives the robot forward.
+UGV_STATE_LAYOUT = StateLayout(
+    names=(
+        *GROUND_STATE_LAYOUT.names,
+        "wheel_speed_left",
+        "wheel_speed_right",
+        "torque_left",
+        "torque_right",
+    ),
+    position=GROUND_STATE_LAYOUT.position,
+    angles=GROUND_STATE_LAYOUT.angles,
 )
 
 #: Quadrotor, in PyFlyt's order: [wx, wy, wz, roll, pitch, yaw, vx, vy, vz, x, y, z].

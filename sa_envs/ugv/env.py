@@ -6,12 +6,15 @@ module adds the task, the observation and the checks on what the caller passes i
 Action: float32 ``[v_cmd, omega_cmd]`` in ``[-1, 1] m/s x [-pi/2, pi/2] rad/s``. Actions
 outside the box are clipped to it; NaN or infinite actions raise ``ValueError``.
 
-Observation: float32, 15-D: the 12-D state ``s = [x, y, z, roll, pitch, yaw, vx, vy, vz, wx,
-wy, wz]`` (velocities in the body frame, position of the base's centre of mass) followed by
-the goal (D1-D4) or next waypoint (Inspection World) relative to the robot, in the
-yaw-aligned frame: ``[forward, left, up]`` in metres (``up`` = ground height at the target
-minus the robot's z). ``info["state"]`` holds ``s`` as float64; ``info["latent"]`` is the
-hidden surface under the robot's base (ground truth, never observed).
+Observation: float32, 19-D: the 16-D state ``s = [x, y, z, roll, pitch, yaw, vx, vy, vz, wx,
+wy, wz, wheel_speed_left, wheel_speed_right, torque_left, torque_right]`` (velocities in the
+body frame, position of the base's centre of mass; then what the motor drivers report per
+side, averaged over the step: encoder speed [rad/s] and torque at the wheels [N m];
+:data:`~sa_envs.core.state.UGV_STATE_LAYOUT`) followed by the goal (D1-D4) or next waypoint
+(Inspection World) relative to the robot, in the yaw-aligned frame: ``[forward, left, up]``
+in metres (``up`` = ground height at the target minus the robot's z).
+``info["state"]`` holds ``s`` as float64; ``info["latent"]`` is the hidden surface under the
+robot's base (ground truth, never observed).
 
 Tasks (:mod:`sa_envs.ugv.tasks`). D1-D4: each reset draws, from the env's seeded generator,
 a start on ground gentler than 15 deg and a goal 8-15 m away; reward = progress towards the
@@ -118,12 +121,11 @@ class UGVEnv(gym.Env):
         half = float(self.terrain.half_extent.max()) + 10.0
         ztop = float(self.terrain.heights.max()) + 20.0
         reach = 2 * half + ztop
-        lin, ang = 20.0, 50.0
-        high = np.array(
-            [half, half, ztop, np.pi, np.pi, np.pi, lin, lin, lin, ang, ang, ang,
-             reach, reach, reach],
-            dtype=np.float32,
-        )
+        lin, ang, wheel, torque = 20.0, 50.0, 200.0, 50.0
+        high = np.concatenate(
+            [[half, half, ztop], np.full(3, np.pi), np.full(3, lin), np.full(3, ang),
+             [wheel, wheel, torque, torque], np.full(3, reach)]
+        ).astype(np.float32)  # fmt: skip
         low = -high
         low[2] = -20.0
         self.observation_space = spaces.Box(low, high, dtype=np.float32)

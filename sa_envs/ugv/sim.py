@@ -4,6 +4,9 @@ Rates: control at ``CONTROL_HZ`` = 10 Hz; each control step runs ``PHYSICS_HZ / 
 = 10 pybullet substeps of 0.01 s (100 Hz physics) with Bullet's cone friction and 20 solver
 iterations. Once per control step the surface class under each wheel is looked up and
 written to that wheel's contact friction and rolling resistance; nothing scales the action.
+Before every substep the motors get the torque limit of their current speed
+(:meth:`~sa_envs.ugv.robot.Jackal.drive`); the wheel speeds and torques seen over the step
+are averaged per side into :attr:`UGVSim.motors` (the encoder and motor-current readings).
 """
 
 from __future__ import annotations
@@ -12,7 +15,7 @@ import numpy as np
 import pybullet
 
 from sa_envs.core.bullet import BulletSim
-from sa_envs.ugv.robot import WHEEL_RADIUS, Jackal
+from sa_envs.ugv.robot import WHEEL_RADIUS, Jackal, MotorReadings
 from sa_envs.ugv.surfaces import TERRAIN_CLASSES
 from sa_envs.ugv.terrain import Terrain
 
@@ -37,6 +40,11 @@ _FRICTION = np.array([c.params["friction"] for c in TERRAIN_CLASSES])
 _ROLLING = np.array([c.params["rolling_resistance"] for c in TERRAIN_CLASSES])
 
 
+def _per_side(per_wheel: np.ndarray) -> np.ndarray:
+    """Sum of (FL, FR, RL, RR) values per side: [left, right]."""
+    return np.array([per_wheel[0] + per_wheel[2], per_wheel[1] + per_wheel[3]])
+
+
 class UGVSim:
     """Builds the world on every :meth:`reset` (a full pybullet reset) and steps it."""
 
@@ -48,6 +56,7 @@ class UGVSim:
         self.dt = 1.0 / CONTROL_HZ
         self.robot: Jackal | None = None
         self.wheel_latents = np.zeros(4, dtype=np.int64)
+        self.motors = MotorReadings()
 
     @property
     def client(self):
@@ -67,7 +76,7 @@ class UGVSim:
         self.robot = Jackal(c, self._drop_position(np.asarray(start_xy)[:2]), float(yaw))
         self.robot.command(0.0, 0.0)
         self._apply_surfaces()
-        self.bullet.step(int(SETTLE_S * PHYSICS_HZ))
+        self._run(int(SETTLE_S * PHYSICS_HZ))
 
     def _drop_position(self, xy: np.ndarray) -> np.ndarray:
         """Base position just above the highest ground under the robot's footprint."""
@@ -90,7 +99,23 @@ class UGVSim:
             raise RuntimeError("UGVSim.step() called before reset()")
         self._apply_surfaces()
         self.robot.command(v, omega)
-        self.bullet.step(self.substeps)
+        self._run(self.substeps)
+
+    def _run(self, substeps: int) -> None:
+        """Physics substeps under the motor model; the readings average the substeps."""
+        assert self.robot is not None
+        speed_sum, torque_sum = np.zeros(4), np.zeros(4)
+        speed, _ = self.robot.wheel_states()
+        for _ in range(substeps):
+            self.robot.drive(speed)
+            self.bullet.step(1)
+            speed, torque = self.robot.wheel_states()
+            speed_sum += speed
+            torque_sum += torque
+        self.motors = MotorReadings(
+            wheel_speed=_per_side(speed_sum) / (2 * substeps),
+            effort=_per_side(torque_sum) / substeps,
+        )
 
     def _apply_surfaces(self) -> None:
         assert self.robot is not None
@@ -99,8 +124,10 @@ class UGVSim:
         self.wheel_latents = ids
 
     def state(self) -> np.ndarray:
+        """The robot's state in :data:`~sa_envs.core.state.UGV_STATE_LAYOUT` order: body
+        pose and velocities, then per-side wheel speeds and torques of the last step."""
         assert self.robot is not None
-        return self.robot.state()
+        return np.concatenate([self.robot.state(), self.motors.wheel_speed, self.motors.effort])
 
     def flipped(self) -> bool:
         assert self.robot is not None

@@ -20,14 +20,17 @@ def test_state_latent_contract_and_wrapper(env_id):
     env = gym.make(env_id)
     try:
         layout = env.unwrapped.state_layout
-        assert isinstance(layout, StateLayout) and layout.size == 12
+        # the 12 pose and velocity entries every platform has; the ground robot adds its
+        # four motor readings after them
+        assert isinstance(layout, StateLayout) and layout.size == (16 if "UGV" in env_id else 12)
         assert len(layout.position) == 3 and len(layout.angles) == 3
         obs, info = env.reset(seed=0)
         assert env.observation_space.contains(obs)
         for _ in range(5):
             obs, _, term, trunc, info = env.step(env.action_space.sample())
             s = info["state"]
-            assert isinstance(s, np.ndarray) and s.shape == (12,) and s.dtype == np.float64
+            assert isinstance(s, np.ndarray) and s.shape == (layout.size,)
+            assert s.dtype == np.float64
             assert isinstance(info["latent"], int) and isinstance(info["latent_name"], str)
             if term or trunc:
                 break

@@ -11,7 +11,7 @@ from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import sa_envs
-from sa_envs.core.state import GROUND_STATE_LAYOUT
+from sa_envs.core.state import GROUND_STATE_LAYOUT, UGV_STATE_LAYOUT
 from sa_envs.ugv.surfaces import TERRAIN_CLASSES
 
 UGV_IDS = [
@@ -22,8 +22,17 @@ UGV_IDS = [
     "sa_envs/UGV-Terrain-D4-v0",
 ]
 INFO_KEYS = {
-    "state", "latent", "latent_name", "wheel_latents", "success", "flipped", "out_of_bounds",
-    "timeout", "distance_to_goal", "goal", "sim_time",
+    "state",
+    "latent",
+    "latent_name",
+    "wheel_latents",
+    "success",
+    "flipped",
+    "out_of_bounds",
+    "timeout",
+    "distance_to_goal",
+    "goal",
+    "sim_time",
 }
 
 
@@ -54,7 +63,7 @@ def test_gymnasium_and_sb3_checkers_pass(env_id):
         warnings.simplefilter("ignore")  # the paper's action box is not [-1, 1]^2: a warning
         check_env(env.unwrapped)
         sb3_check_env(env.unwrapped)
-    assert env.unwrapped.state_layout is GROUND_STATE_LAYOUT
+    assert env.unwrapped.state_layout is UGV_STATE_LAYOUT
     env.close()
 
 
@@ -62,7 +71,7 @@ def test_spaces(d1):
     assert d1.action_space.dtype == np.float32
     np.testing.assert_allclose(d1.action_space.low, [-1, -np.pi / 2], rtol=1e-6)
     np.testing.assert_allclose(d1.action_space.high, [1, np.pi / 2], rtol=1e-6)
-    assert d1.observation_space.shape == (15,) and d1.observation_space.dtype == np.float32
+    assert d1.observation_space.shape == (19,) and d1.observation_space.dtype == np.float32
 
 
 def test_same_seed_same_actions_same_observations(d1):
@@ -83,8 +92,8 @@ def test_info_has_state_latent_and_evaluation_keys(d1):
     for _ in range(3):
         assert INFO_KEYS <= set(info)
         s = info["state"]
-        assert s.dtype == np.float64 and s.shape == (12,)
-        np.testing.assert_allclose(obs[:12], s.astype(np.float32))
+        assert s.dtype == np.float64 and s.shape == (16,)
+        np.testing.assert_allclose(obs[:16], s.astype(np.float32))
         assert 0 <= info["latent"] < len(TERRAIN_CLASSES)
         assert info["latent_name"] == TERRAIN_CLASSES[info["latent"]].name
         assert info["latent"] == d1.unwrapped.terrain.patch_at(s[:2])
@@ -95,7 +104,7 @@ def test_info_has_state_latent_and_evaluation_keys(d1):
 
 def test_latent_never_enters_the_observation(d1):
     _, info = d1.reset(seed=3)
-    assert d1.observation_space.shape[0] == GROUND_STATE_LAYOUT.size + 3
+    assert d1.observation_space.shape[0] == UGV_STATE_LAYOUT.size + 3
 
 
 def test_start_and_goal_options(d1):
@@ -108,7 +117,7 @@ def test_start_and_goal_options(d1):
     # goal relative to the robot, in its yaw-aligned frame
     dx, dy = np.subtract(goal, s[:2])
     c, sn = np.cos(s[5]), np.sin(s[5])
-    np.testing.assert_allclose(obs[12:14], [c * dx + sn * dy, -sn * dx + c * dy], atol=1e-4)
+    np.testing.assert_allclose(obs[16:18], [c * dx + sn * dy, -sn * dx + c * dy], atol=1e-4)
     # the same options replay the same episode start whatever the seed
     obs2, _ = d1.reset(seed=99, options={"start": start, "goal": goal})
     np.testing.assert_array_equal(obs, obs2)
@@ -156,8 +165,9 @@ def test_flip_terminates(d1):
     sim = d1.unwrapped.sim
     pos, _ = sim.client.getBasePositionAndOrientation(sim.robot.body)
     upside_down = sim.client.getQuaternionFromEuler([np.pi, 0.0, 0.0])
-    sim.client.resetBasePositionAndOrientation(sim.robot.body, [pos[0], pos[1], pos[2] + 0.3],
-                                               upside_down)
+    sim.client.resetBasePositionAndOrientation(
+        sim.robot.body, [pos[0], pos[1], pos[2] + 0.3], upside_down
+    )
     _, r, term, trunc, info = d1.step(np.zeros(2, dtype=np.float32))
     assert term and info["flipped"] and not info["success"]
     assert r < -5.0
@@ -238,3 +248,27 @@ def test_obstacles_are_off_by_default_and_exposed_when_on(d1):
         assert np.hypot(*(info["goal"] - [x, y])) > r + 2.0
         assert np.hypot(*(info["state"][:2] - [x, y])) > r + 1.5
     env.close()
+
+
+def test_state_layout_adds_the_motor_readings_after_the_papers_entries():
+    assert UGV_STATE_LAYOUT.names[:12] == GROUND_STATE_LAYOUT.names
+    assert UGV_STATE_LAYOUT.names[12:] == (
+        "wheel_speed_left", "wheel_speed_right", "torque_left", "torque_right",
+    )  # fmt: skip
+    assert UGV_STATE_LAYOUT.position == (0, 1, 2) and UGV_STATE_LAYOUT.angles == (3, 4, 5)
+
+
+def test_paper_preset_sees_the_papers_26_d_situation_vector():
+    from sa_agents.situation import TransitionFeaturizer
+    from sa_agents.wrappers import identifier_defaults
+
+    full = TransitionFeaturizer(UGV_STATE_LAYOUT, 2)
+    paper = TransitionFeaturizer(GROUND_STATE_LAYOUT, 2)
+    sel = identifier_defaults("sa_envs/UGV-Terrain-D1-v0", "paper")["select"]
+    assert full.dim == 34 and paper.dim == 26
+    assert [full.names[i] for i in sel] == list(paper.names)
+    dyn = identifier_defaults("sa_envs/UGV-Terrain-D1-v0", "dynamics")
+    assert [full.names[i] for i in dyn["select"][dyn["n_inputs"] :]] == [
+        "vx", "wz", "torque_left", "torque_right",
+    ]  # fmt: skip
+    assert dyn["n_inputs"] == full.input_dim
