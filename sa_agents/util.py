@@ -76,21 +76,41 @@ def save_npz_atomic(path: str | os.PathLike, header: dict, arrays: dict[str, np.
     return write_atomic(path, lambda f: np.savez(f, **payload), True)
 
 
+_ZIP_MAGIC = b"PK\x03\x04"  # every .npz (a zip archive with entries) starts with this
+
+
 def load_npz_checked(
     path: str | os.PathLike, fmt: str, max_version: int
 ) -> tuple[dict, dict[str, np.ndarray]]:
     """Read a file written by :func:`save_npz_atomic`, checking its format name and version;
     ``ValueError`` naming what the file is not when it is corrupt or of another kind."""
     path = Path(path)
+    not_it = f"{path} is not a {fmt} file (corrupt or wrong type)"
     try:
         raw = path.read_bytes()
-        with np.load(io.BytesIO(raw), allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
-        header = json.loads(arrays.pop("__header__").tobytes().decode())
     except FileNotFoundError:
         raise
-    except (zipfile.BadZipFile, KeyError, ValueError, OSError, EOFError) as e:
-        raise ValueError(f"{path} is not a readable {fmt} file (corrupt or wrong type): {e}") from e
+    except OSError as e:  # a folder, no permission, ...
+        raise ValueError(f"{not_it}: it cannot be read ({e})") from e
+    if not raw.startswith(_ZIP_MAGIC):
+        # np.load would try it as a pickle and say "pickled data", which misleads
+        raise ValueError(
+            f"{not_it}: not an .npz archive (no zip signature; {len(raw)} bytes, "
+            f"starting {raw[:8]!r})"
+        )
+    try:
+        with np.load(io.BytesIO(raw), allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except (zipfile.BadZipFile, OSError, EOFError) as e:
+        raise ValueError(f"{not_it}: a damaged .npz archive ({e})") from e
+    except ValueError as e:  # e.g. object arrays, which this project never writes
+        raise ValueError(f"{not_it}: an .npz archive this project did not write ({e})") from e
+    if "__header__" not in arrays:
+        raise ValueError(f"{not_it}: an .npz archive without the header this project writes")
+    try:
+        header = json.loads(arrays.pop("__header__").tobytes().decode())
+    except ValueError as e:  # UnicodeDecodeError and JSONDecodeError are ValueErrors
+        raise ValueError(f"{not_it}: its header is not JSON ({e})") from e
     if not isinstance(header, dict) or header.get("format") != fmt:
         got = header.get("format") if isinstance(header, dict) else None
         raise ValueError(f"{path} holds {got!r}, expected {fmt!r}")

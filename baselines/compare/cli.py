@@ -20,6 +20,7 @@ import json
 import platform
 import sys
 import time
+import typing
 from pathlib import Path
 
 from baselines.compare.experiments import EXPERIMENTS, Job, check_methods
@@ -28,8 +29,13 @@ from baselines.compare.report import curve_summary, curve_table, make_figures, m
 from baselines.compare.report import summarize as summarize_rows
 from baselines.compare.runner import collect_rows, run_jobs
 from sa_agents.util import write_json_atomic
+from sa_envs.core.platform import GoalTarget
 
 RESULTS_FORMAT = "sa-compare.results"
+
+#: The task an experiment's envs must have (``env.unwrapped.platform.task``): ``navigate``
+#: drives to start/goal pairs, so a gates task (the quadrotor) would give nonsense metrics.
+REQUIRED_TASK: dict[str, type] = {"navigate": GoalTarget}
 
 
 def _split(s: str) -> list[str]:
@@ -56,6 +62,63 @@ def _apply_overrides(preset: Preset, sets: list[str], pairs: int | None) -> Pres
             raise ValueError("--pairs must be >= 1")
         changes["pairs"] = pairs
     return dataclasses.replace(preset, **changes) if changes else preset
+
+
+def _check_counts(args: argparse.Namespace, n_seeds: int) -> None:
+    """``ValueError`` for counts that would run nothing or fail deep inside a job."""
+    if n_seeds < 1:
+        raise ValueError(f"--seeds must be >= 1 (the number of seeds to run), got {n_seeds}")
+    if args.seed < 0:
+        raise ValueError(f"--seed must be >= 0 (seeds are numpy seeds), got {args.seed}")
+    if args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+
+
+def _task_type(env_id: str) -> type:
+    """The class of the task ``env_id``'s platform descriptor returns: read from the task
+    function's return annotation, or by resetting the env where it has none."""
+    import sa_envs
+
+    platform = sa_envs.platform_for(env_id)
+    try:
+        hint = typing.get_type_hints(platform.task).get("return")
+    except (NameError, TypeError):
+        hint = None
+    if isinstance(hint, type):
+        return hint
+    import gymnasium as gym
+
+    env = gym.make(env_id)
+    try:
+        _, info = env.reset(seed=0)
+        return type(platform.task(env.unwrapped, info))
+    finally:
+        env.close()
+
+
+def _check_envs(experiment: str, envs: list[str]) -> None:
+    """``ValueError`` for an unknown, repeated or (for the experiment's task) unsuitable env."""
+    import sa_envs
+
+    if not envs:
+        raise ValueError(f"{experiment}: no env given")
+    bad = [e for e in envs if e not in sa_envs.ENV_IDS]
+    if bad:
+        raise ValueError(f"unknown env(s) {bad}; choose from {', '.join(sa_envs.ENV_IDS)}")
+    twice = sorted({e for e in envs if envs.count(e) > 1})
+    if twice:
+        raise ValueError(f"{experiment}: env(s) {twice} given more than once")
+    need = REQUIRED_TASK.get(experiment)
+    if need is None:
+        return
+    for env_id in envs:
+        got = _task_type(env_id)
+        if not issubclass(got, need):
+            fit = [e for e in sa_envs.ENV_IDS if issubclass(_task_type(e), need)]
+            raise ValueError(
+                f"{experiment} needs envs whose platform task is a {need.__name__}; {env_id} "
+                f"has a {got.__name__} task. Choose from {', '.join(fit)}"
+            )
 
 
 def _versions() -> dict:
@@ -91,13 +154,10 @@ def _run(args: argparse.Namespace) -> int:
     preset = _apply_overrides(get_preset(args.preset), args.set or [], args.pairs)
     envs = _split(args.env) if args.env else list(exp.envs)
     methods = _split(args.methods) if args.methods else list(exp.methods)
-    check_methods(args.experiment, methods)
-    import sa_envs
-
-    bad = [e for e in envs if e not in sa_envs.ENV_IDS]
-    if bad:
-        raise ValueError(f"unknown env(s) {bad}; choose from {', '.join(sa_envs.ENV_IDS)}")
     n_seeds = args.seeds if args.seeds is not None else preset.seeds
+    _check_counts(args, n_seeds)
+    check_methods(args.experiment, methods)
+    _check_envs(args.experiment, envs)
     seeds = [args.seed + i for i in range(n_seeds)]
     out = Path(args.out or f"results/{args.experiment}")
     jobs = [Job(args.experiment, m, e, s) for e in envs for m in methods for s in seeds]

@@ -379,6 +379,11 @@ EXPERIMENTS: dict[str, Experiment] = {
 
 def check_methods(experiment: str, methods: list[str]) -> None:
     """``ValueError`` for a method the experiment cannot run (before any job starts)."""
+    if not methods:
+        raise ValueError(f"{experiment}: no method given")
+    twice = sorted({m for m in methods if methods.count(m) > 1})
+    if twice:
+        raise ValueError(f"{experiment}: method(s) {twice} given more than once")
     known = DETECTORS if experiment == "detect" else tuple(METHODS)
     bad = [m for m in methods if m not in known]
     if bad:

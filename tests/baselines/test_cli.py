@@ -1,0 +1,56 @@
+"""``sa-compare`` rejects, before any job runs, arguments that would run nothing, fail deep
+inside a job, or give meaningless numbers; each with a message naming the argument."""
+
+from __future__ import annotations
+
+import pytest
+
+from baselines.compare.cli import _task_type, main
+from sa_envs.core.platform import GatesTarget, GoalTarget
+
+D1 = "sa_envs/UGV-Terrain-D1-v0"
+QUAD = "sa_envs/QuadX-GatesWind-E1-v0"
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["navigate", "--seeds", "0"], "--seeds must be >= 1"),
+        (["navigate", "--seed", "-5"], "--seed must be >= 0"),
+        (["navigate", "--workers", "0"], "--workers must be >= 1"),
+        (["navigate", "--set", "seeds=0"], "--seeds must be >= 1"),
+        (["navigate", "--methods", "PETS,Dubins,PETS"], "['PETS'] given more than once"),
+        (["detect", "--methods", "joint,joint"], "['joint'] given more than once"),
+        (["navigate", "--methods", ","], "no method given"),
+        (["navigate", "--env", f"{D1},{D1}"], "given more than once"),
+        (["navigate", "--env", QUAD], "GatesTarget task"),
+        (["navigate", "--env", f"{D1},sa_envs/QuadX-GatesWind-E3-v0"], "GoalTarget"),
+    ],
+)
+def test_bad_arguments_are_rejected_before_any_job(tmp_path, capsys, args, message):
+    out = tmp_path / "out"
+    assert main([*args, "--preset", "smoke", "--out", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("sa-compare: error: ") and message in err
+    assert not out.exists()  # nothing ran, nothing written
+
+
+def test_task_type_is_read_from_the_platform_descriptor():
+    assert _task_type(D1) is GoalTarget
+    assert _task_type("sa_envs/ASV-LakeWaves-v0") is GoalTarget
+    assert _task_type(QUAD) is GatesTarget
+
+
+def test_navigate_names_the_goal_reaching_envs(capsys):
+    assert main(["navigate", "--env", QUAD, "--preset", "smoke", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert D1 in err and "ASV-LakeWaves" in err and "QuadX" not in err.split("Choose from")[1]
+
+
+def test_task_type_without_an_annotation_asks_a_reset_env(monkeypatch):
+    import sa_envs
+    from sa_envs.core.platform import goal_task
+
+    unannotated = sa_envs.platform_for(D1).with_(task=lambda env, info: goal_task(env, info))
+    monkeypatch.setattr(sa_envs, "platform_for", lambda env_id: unannotated)
+    assert _task_type(D1) is GoalTarget
