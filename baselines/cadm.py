@@ -13,6 +13,7 @@ one-step prediction losses only (the paper also sums multi-step future losses).
 
 from __future__ import annotations
 
+from functools import partial
 from pathlib import Path
 
 import gymnasium as gym
@@ -20,8 +21,9 @@ import torch
 from torch import Tensor, nn
 
 from baselines.context_agent import ContextAgent, ContextModel, make_context_agent
-from sa_agents.pets.model import ModelSpec
 from sa_agents.pets.mppi import MPPIConfig
+from sa_agents.pets.spec import ModelSpec
+from sa_agents.pets.trainer import AuxLoss, Prediction
 from sa_envs.core.state import StateLayout
 
 
@@ -93,12 +95,15 @@ class CaDMModel(ContextModel):
         x = torch.cat([windows, present[..., None]], dim=2).reshape(R, -1)
         return self.nets["encoder"](x)
 
-    def _aux_loss(self, rows: Tensor, ctx: Tensor, data: dict) -> Tensor | None:
-        """Backward MSE: ``(s', a, c) -> s - s'`` (normalized: the negated forward target)."""
-        c = self.context_dim
-        xin = torch.cat([ctx, data["x2n"][rows, c:]], dim=1)
-        pred = self.nets["backward"](xin)
-        return self.backward_weight * ((pred + data["yn"][rows]) ** 2).mean()
+    def _aux_losses(self, data: dict[str, Tensor]) -> list[AuxLoss]:
+        """The backward model's MSE, weight :attr:`backward_weight`."""
+        return [AuxLoss("backward", self.backward_weight, partial(self._backward_mse, data))]
+
+    def _backward_mse(self, data: dict[str, Tensor], rows: Tensor, pred: Prediction) -> Tensor:
+        """``(s', a, c) -> s - s'`` (normalized: the negated forward target), ``c`` the
+        minibatch's contexts from the forward pass."""
+        xin = torch.cat([pred.extra, data["x2n"][rows, self.context_dim :]], dim=1)
+        return ((self.nets["backward"](xin) + data["yn"][rows]) ** 2).mean()
 
 
 def make_cadm_agent(

@@ -4,8 +4,9 @@ Both baselines replace SA-PETS's situation symbol with a context vector that a n
 infers from the current episode's recent transitions, and plan through the *same* MPPI and
 agent loop as SA-PETS. So the comparison isolates the model: :class:`ContextModel` wraps a
 :class:`~sa_agents.pets.model.DynamicsModel` whose spec is the PETS input set with the context
-in the ``"symbol"`` slot (first input column), and reuses its feature code, normalizers,
-ensemble, batched :meth:`~sa_agents.pets.model.DynamicsModel.step` and ``evaluate``.
+in the ``"symbol"`` slot (first input column), and reuses its features and normalizers
+(:mod:`sa_agents.pets.inputs`), ensemble, trainer (:class:`~sa_agents.pets.trainer.
+EnsembleTrainer`), batched :meth:`~sa_agents.pets.model.DynamicsModel.step` and ``evaluate``.
 Subclasses only supply the context encoder (and, for CaDM, an auxiliary loss).
 
 Context at time ``t`` is computed from the transitions ``t - W .. t - 1`` of the same episode
@@ -27,17 +28,11 @@ from torch import Tensor, nn
 from sa_agents.pets.agent import AgentConfig, SAPETSAgent, mean_next_state
 from sa_agents.pets.buffer import TransitionDataset
 from sa_agents.pets.dynamics import EnsembleDynamics
-from sa_agents.pets.ensemble import gaussian_nll
-from sa_agents.pets.model import (
-    DynamicsModel,
-    EarlyStopping,
-    ModelSpec,
-    _Features,
-    _safe_std,
-    _split,
-    wrap_angle,
-)
+from sa_agents.pets.inputs import InputFeatures, StateDeltas, as_rows, column_stats
+from sa_agents.pets.model import DynamicsModel
 from sa_agents.pets.mppi import MPPIConfig
+from sa_agents.pets.spec import ModelSpec
+from sa_agents.pets.trainer import AuxLoss, EnsembleTrainer, Prediction
 from sa_agents.util import single_thread
 from sa_envs.core.platform import platform_of
 from sa_envs.core.state import StateLayout
@@ -105,7 +100,7 @@ class ContextModel:
         device: torch device.
 
     Subclasses set ``align`` and implement :meth:`_new_nets` (a ``ModuleDict`` with at least
-    ``"encoder"``) and :meth:`_encode`; optionally :meth:`_aux_loss`.
+    ``"encoder"``) and :meth:`_encode`; optionally :meth:`_aux_losses`.
     """
 
     align = "right"
@@ -131,19 +126,9 @@ class ContextModel:
         self.base = DynamicsModel(
             self.spec.with_symbol(), layout, action_dim, context_dim, seed, self.device
         )
-        self._hist = _Features(
-            ModelSpec(self.history_inputs or ("action",), self.spec.targets),
-            layout,
-            self.action_dim,
-            0,
-        )
-        self._hist_raw = bool(self.history_inputs)
-        self._hist.parts = [
-            (k, v.to(self.device) if isinstance(v, Tensor) else v) for k, v in self._hist.parts
-        ]
-        self._angles = torch.zeros(layout.size, dtype=torch.bool, device=self.device)
-        self._angles[list(layout.angles)] = True
-        self.history_dim = (self._hist.dim if self._hist_raw else 0) + layout.size
+        self._hist = InputFeatures(self.history_inputs, layout, self.action_dim, 0, self.device)
+        self._state_change = StateDeltas(layout, layout.names, self.device)
+        self.history_dim = self._hist.dim + layout.size
         self.hist_mean = torch.zeros(self.history_dim, device=self.device)
         self.hist_std = torch.ones(self.history_dim, device=self.device)
         self._fits = 0
@@ -158,9 +143,11 @@ class ContextModel:
         """``windows [R, W, F]`` (normalized, zero-padded per :attr:`align`) -> ``[R, c]``."""
         raise NotImplementedError
 
-    def _aux_loss(self, rows: Tensor, ctx: Tensor, data: dict) -> Tensor | None:
-        """Extra training loss for the minibatch ``rows`` with their contexts ``ctx``."""
-        return None
+    def _aux_losses(self, data: dict[str, Tensor]) -> list[AuxLoss]:
+        """Extra training losses; ``data`` holds the normalized ``"xn"`` (inputs of ``s``),
+        ``"x2n"`` (the same of ``s'``) and ``"yn"`` (targets) of every row, and each loss's
+        ``fn`` gets the minibatch rows and the :class:`Prediction` (``extra``: the contexts)."""
+        return []
 
     def _config(self) -> dict:
         """Constructor keyword arguments of the subclass (saved by :meth:`state_dict`)."""
@@ -178,9 +165,8 @@ class ContextModel:
 
     def _history(self, s: Tensor, a: Tensor, s2: Tensor) -> Tensor:
         """Per-transition encoder features: ``history_inputs`` of ``s`` and ``s' - s``."""
-        d = s2 - s
-        d = torch.where(self._angles, wrap_angle(d), d)
-        if not self._hist_raw:
+        d = self._state_change(s, s2)
+        if not self.history_inputs:
             return d
         return torch.cat([self._hist(s, a, None), d], dim=1)
 
@@ -189,11 +175,15 @@ class ContextModel:
         return hpad[idx]
 
     def _tensors(self, dataset: TransitionDataset) -> tuple[Tensor, Tensor, Tensor]:
-        b = self.base
-        s = b._tensor(dataset.states, self.layout.size, "states")
-        a = b._tensor(dataset.actions, self.action_dim, "actions")
-        s2 = b._tensor(dataset.next_states, self.layout.size, "next_states")
-        return s, a, s2
+        return self._rows(dataset.states, dataset.actions, dataset.next_states)
+
+    def _rows(self, states, actions, next_states) -> tuple[Tensor, Tensor, Tensor]:
+        S, A, dev = self.layout.size, self.action_dim, self.device
+        return (
+            as_rows(np.reshape(states, (-1, S)), S, "states", dev),
+            as_rows(np.reshape(actions, (-1, A)), A, "actions", dev),
+            as_rows(np.reshape(next_states, (-1, S)), S, "next_states", dev),
+        )
 
     def _padded_history(self, s: Tensor, a: Tensor, s2: Tensor) -> Tensor:
         hn = (self._history(s, a, s2) - self.hist_mean) / self.hist_std
@@ -216,36 +206,34 @@ class ContextModel:
     ) -> dict:
         """Train encoder and ensemble jointly on ``dataset`` (fresh seeded weights each call).
 
-        Gaussian NLL of the normalized target deltas (plus the ensemble's log-variance bound
-        penalty and the subclass's auxiliary loss), Adam, each member's loss weighted by its
-        own bootstrap resample of the training rows (the encoder is shared), early stopping
-        on the NLL of a random ``val_fraction`` of the rows (patience ``spec.patience``, best
-        epoch kept): the protocol of :meth:`DynamicsModel.fit` in the SA-PETS agent.
-        Normalizers come from the training rows. Returns ``{"train_loss", "val_loss",
-        "epochs", "best_epoch", "best_val_loss"}``.
+        :meth:`EnsembleTrainer.fit` on the Gaussian NLL of the normalized target deltas (plus
+        the ensemble's log-variance bound penalty and the subclass's auxiliary losses), with
+        the ``"counts"`` bootstrap: each member's loss weights the rows by its own bootstrap
+        resample of the training rows while the shared encoder runs once per row; early
+        stopping on the NLL of a random ``val_fraction`` of the rows. Normalizers come from
+        the training rows. ``spec.lr_plateau`` is not applied (it never was for these
+        models; kept so results stay comparable). Returns the trainer's history.
         """
-        sp, b, c = self.spec, self.base, self.context_dim
+        b, c = self.base, self.context_dim
         n = len(dataset)
         if n < 2:
             raise ValueError("need at least 2 transitions")
         if self._fits > 0:
-            b.net = b._new_net(self.seed + 1_000_003 * self._fits)
+            b.net = b.new_net(self.seed + 1_000_003 * self._fits)
             self.nets = self._seeded_nets(self.seed + 1_000_003 * self._fits)
         self._fits += 1
         s, a, s2 = self._tensors(dataset)
         zeros = torch.zeros(n, c, device=self.device)
         x = b.features(s, a, zeros)
         x2 = b.features(s2, a, zeros)
-        y = b.target_deltas(s, s2)
-        h = self._history(s, a, s2)
-        gen = torch.Generator().manual_seed(self.seed)
-        val, train = _split(n, val_fraction, None, gen)
-        val, train = val.to(self.device), train.to(self.device)
-        xt, yt, ht = x[train], y[train], h[train]
-        b.in_mean, b.in_std = xt.mean(0), _safe_std(xt)
+        y = b.deltas(s, s2)
+        trainer = EnsembleTrainer(replace(self.spec.training, lr_plateau=False), self.seed,
+                                  self.device)  # fmt: skip
+        rows = trainer.split(n, val_fraction)
+        b.in_mean, b.in_std = column_stats(x[rows.train])
         b.in_mean[:c], b.in_std[:c] = 0.0, 1.0  # the context enters as the encoder made it
-        b.out_mean, b.out_std = yt.mean(0), _safe_std(yt)
-        self.hist_mean, self.hist_std = ht.mean(0), _safe_std(ht)
+        b.out_mean, b.out_std = column_stats(y[rows.train])
+        self.hist_mean, self.hist_std = column_stats(self._history(s, a, s2)[rows.train])
         data = {
             "xn": (x - b.in_mean) / b.in_std,
             "x2n": (x2 - b.in_mean) / b.in_std,
@@ -253,78 +241,19 @@ class ContextModel:
         }
         hpad = self._padded_history(s, a, s2)
         idx, lengths = self._index(dataset.episodes, n)
-        n_tr, M = train.shape[0], sp.members
-        # Bootstrap as per-member row counts: all members see the same minibatch, so the
-        # shared encoder runs once per row instead of once per member (5x cheaper for the LSTM)
-        boot = train[torch.randint(0, n_tr, (M, n_tr), generator=gen).to(self.device)]
-        counts = torch.zeros(M, n, device=self.device).scatter_add_(
-            1, boot, torch.ones(M, n_tr, device=self.device)
-        )
-        params = list(b.net.parameters()) + list(self.nets.parameters())
-        opt = torch.optim.Adam(params, lr=sp.lr, weight_decay=sp.weight_decay)
-        hist: dict = {"train_loss": [], "val_loss": []}
-        stopper = EarlyStopping([b.net, self.nets], sp.patience, sp.min_epochs)
-        bar = None
-        if progress:
-            from tqdm.auto import tqdm
 
-            bar = tqdm(total=sp.max_epochs, desc=f"fit {type(self).__name__}", leave=False)
-        with single_thread():
-            for epoch in range(sp.max_epochs):
-                b.net.train()
-                self.nets.train()
-                order = train[torch.randperm(n_tr, generator=gen).to(self.device)]
-                tot, cnt = 0.0, 0
-                for start in range(0, n_tr, sp.batch_size):
-                    rows = order[start : start + sp.batch_size]
-                    ctx = self._contexts(hpad, idx, lengths, rows)
-                    xin = torch.cat([ctx, data["xn"][rows, c:]], dim=1)
-                    mean, logvar = b.net(xin.expand(M, -1, -1))
-                    loss = gaussian_nll(mean, logvar, data["yn"][rows], counts[:, rows])
-                    full = loss + sp.bound_coef * b.net.bound_penalty()
-                    aux = self._aux_loss(rows, ctx, data)
-                    if aux is not None:
-                        full = full + aux
-                    opt.zero_grad(set_to_none=True)
-                    full.backward()
-                    opt.step()
-                    tot += float(loss.detach()) * rows.shape[0]
-                    cnt += rows.shape[0]
-                hist["train_loss"].append(tot / cnt)
-                v = (
-                    self._val_loss(hpad, idx, lengths, val, data)
-                    if val.shape[0]
-                    else hist["train_loss"][-1]
-                )
-                hist["val_loss"].append(v)
-                stop = stopper.update(epoch, v)
-                if bar is not None:
-                    bar.update(1)
-                    bar.set_postfix(train=f"{hist['train_loss'][-1]:.3f}", val=f"{v:.3f}")
-                if stop:
-                    break
-        if bar is not None:
-            bar.close()
-        stopper.restore()
-        b.net.eval()
-        self.nets.eval()
+        def forward(batch: Tensor) -> Prediction:
+            ctx = self._contexts(hpad, idx, lengths, batch)
+            xin = torch.cat([ctx, data["xn"][batch, c:]], dim=1)
+            return Prediction(*b.net(xin.expand(self.members, -1, -1)), extra=ctx)
+
+        hist = trainer.fit(
+            b.net, forward, data["yn"], rows, bootstrap="counts", modules=[self.nets],
+            aux_losses=self._aux_losses(data), progress=progress,
+            desc=f"fit {type(self).__name__}",
+        )  # fmt: skip
         self.fitted = b.fitted = True
-        hist.update(epochs=len(hist["val_loss"]), best_epoch=stopper.best_epoch,
-                    best_val_loss=stopper.best)  # fmt: skip
         return hist
-
-    @torch.no_grad()
-    def _val_loss(self, hpad, idx, lengths, val: Tensor, data: dict) -> float:
-        self.base.net.eval()
-        self.nets.eval()
-        M, c, tot = self.members, self.context_dim, 0.0
-        for start in range(0, val.shape[0], 4096):
-            rows = val[start : start + 4096]
-            ctx = self._contexts(hpad, idx, lengths, rows)
-            xin = torch.cat([ctx, data["xn"][rows, c:]], dim=1)
-            mean, logvar = self.base.net(xin.expand(M, -1, -1))
-            tot += float(gaussian_nll(mean, logvar, data["yn"][rows])) * rows.shape[0]
-        return tot / val.shape[0]
 
     # -------------------------------------------------------------------- inference
     @torch.no_grad()
@@ -333,12 +262,7 @@ class ContextModel:
     ) -> np.ndarray:
         """Context from the current episode's most recent ``k`` transitions (``k`` may be 0;
         only the last :attr:`window` are read), in time order."""
-        b = self.base
-        s = b._tensor(np.reshape(states, (-1, self.layout.size)), self.layout.size, "states")
-        a = b._tensor(np.reshape(actions, (-1, self.action_dim)), self.action_dim, "actions")
-        s2 = b._tensor(
-            np.reshape(next_states, (-1, self.layout.size)), self.layout.size, "next_states"
-        )
+        s, a, s2 = self._rows(states, actions, next_states)
         if not (s.shape[0] == a.shape[0] == s2.shape[0]):
             raise ValueError("states, actions and next_states must have the same length")
         k = min(s.shape[0], self.window)

@@ -19,8 +19,8 @@ from torch import Tensor, nn
 from torch.nn.utils.rnn import pack_padded_sequence
 
 from baselines.context_agent import ContextAgent, ContextModel, make_context_agent
-from sa_agents.pets.model import ModelSpec
 from sa_agents.pets.mppi import MPPIConfig
+from sa_agents.pets.spec import ModelSpec
 from sa_envs.core.state import StateLayout
 
 #: Per-transition LSTM features besides the state change: orientation (sin, cos),

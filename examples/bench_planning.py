@@ -23,8 +23,9 @@ import torch
 
 from sa_agents.pets.costs import GatesCost, GoalCost
 from sa_agents.pets.dynamics import EnsembleDynamics
-from sa_agents.pets.model import DynamicsModel, ModelSpec
+from sa_agents.pets.model import DynamicsModel
 from sa_agents.pets.mppi import MPPI, preset
+from sa_agents.pets.spec import ModelSpec
 from sa_envs.core.state import GROUND_STATE_LAYOUT, QUADX_STATE_LAYOUT
 from sa_envs.quadx.platform import QUADX
 from sa_envs.ugv.platform import UGV

@@ -51,7 +51,8 @@ import numpy as np
 
 import sa_envs
 from sa_agents.pets.buffer import TransitionDataset, annotate_situations, collect
-from sa_agents.pets.model import PRESETS, DynamicsModel, ModelSpec
+from sa_agents.pets.model import DynamicsModel
+from sa_agents.pets.spec import PRESETS, ModelSpec
 from sa_agents.situation import SituationIdentifier, TransitionFeaturizer
 from sa_agents.situation.metrics import normalized_mutual_information
 from sa_agents.wrappers import identifier_defaults

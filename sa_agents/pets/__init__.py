@@ -17,9 +17,12 @@ from sa_agents.pets.dynamics import DubinsDynamics as DubinsDynamics
 from sa_agents.pets.dynamics import EnsembleDynamics as EnsembleDynamics
 from sa_agents.pets.ensemble import BatchedLinear as BatchedLinear
 from sa_agents.pets.ensemble import ProbabilisticEnsemble as ProbabilisticEnsemble
-from sa_agents.pets.ensemble import gaussian_nll as gaussian_nll
 from sa_agents.pets.model import DynamicsModel as DynamicsModel
-from sa_agents.pets.model import ModelSpec as ModelSpec
-from sa_agents.pets.model import situation_weights as situation_weights
 from sa_agents.pets.mppi import MPPI as MPPI
 from sa_agents.pets.mppi import MPPIConfig as MPPIConfig
+from sa_agents.pets.spec import ModelSpec as ModelSpec
+from sa_agents.pets.spec import TrainSettings as TrainSettings
+from sa_agents.pets.trainer import AuxLoss as AuxLoss
+from sa_agents.pets.trainer import EnsembleTrainer as EnsembleTrainer
+from sa_agents.pets.trainer import gaussian_nll as gaussian_nll
+from sa_agents.pets.trainer import situation_weights as situation_weights

@@ -9,7 +9,7 @@ Each member outputs a mean and a log-variance. The log-variance is soft-bounded 
 learnable ``min_logvar`` and ``max_logvar`` (Chua et al. 2018, PETS), which keeps the variance
 from collapsing to zero on training points or blowing up off-distribution; a small penalty
 ``bound_coef * (sum(max_logvar) - sum(min_logvar))`` (:meth:`ProbabilisticEnsemble.bound_penalty`)
-keeps the bounds tight.
+keeps the bounds tight. The training loss and loop are :mod:`sa_agents.pets.trainer`.
 """
 
 from __future__ import annotations
@@ -141,25 +141,3 @@ class ProbabilisticEnsemble(nn.Module):
     def bound_penalty(self) -> Tensor:
         """``sum(max_logvar) - sum(min_logvar)``: added (times a small coefficient) to the loss."""
         return self.max_logvar.sum() - self.min_logvar.sum()
-
-
-def gaussian_nll(
-    mean: Tensor, logvar: Tensor, target: Tensor, weights: Tensor | None = None
-) -> Tensor:
-    """Training loss ``||mu - y||^2 / sigma^2 + log sigma^2``, averaged over everything.
-
-    The paper's printed formula (``log sigma^2 ||mu - y||^2 + log sigma^2``) is garbled; this
-    is twice the Gaussian NLL without its constant. Per sample the term is the mean over the
-    output dims; samples are combined as ``mean(w * term)`` over the batch (and members), so
-    with ``weights`` normalized to average 1 over the dataset a minibatch is an unbiased
-    estimate of the weighted dataset loss.
-
-    Args:
-        mean, logvar, target: same shape ``[..., B, out]`` (``target`` may omit leading dims
-            and is broadcast).
-        weights: per-sample weights broadcastable to ``[..., B]``, or None.
-    """
-    term = ((mean - target) ** 2 * torch.exp(-logvar) + logvar).mean(dim=-1)
-    if weights is not None:
-        term = term * weights
-    return term.mean()

@@ -99,6 +99,18 @@ def test_seeded_determinism_and_state_dict():
         CaDMModel.from_state_dict({"format": "nope"}, LAYOUT)
 
 
+def test_fit_reproduces_the_numbers_of_the_old_fit_loop():
+    """Pinned from ``ContextModel.fit``'s own loop before the shared trainer (issue 10), the
+    backward MSE then added inside it; now an auxiliary loss through the trainer's hook."""
+    small = toy_dataset(8, 12, 3)
+    m = CaDMModel(replace(TOY_SPEC, max_epochs=3), LAYOUT, 2, seed=0, **CADM_KW)
+    h = m.fit(small)
+    assert h["train_loss"] == pytest.approx([1.1422232, 1.1302457, 1.1189874], abs=1e-6)
+    assert h["val_loss"] == pytest.approx([0.5040382, 0.5003978, 0.49669], abs=1e-6)
+    assert len(h["backward_loss"]) == 3 and h["backward_loss"][-1] < h["backward_loss"][0]
+    assert m.contexts(small)[5, 0] == pytest.approx(-0.0584008, abs=1e-6)
+
+
 def test_agent_trains_and_acts_in_the_action_space():
     env = gym.make(UGV)
     try:

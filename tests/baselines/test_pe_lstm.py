@@ -13,8 +13,9 @@ import sa_envs  # noqa: F401  (registers the IDs)
 from baselines.context_agent import ContextAgent, window_index
 from baselines.pe_lstm import PELSTMModel, make_pe_lstm_agent
 from sa_agents.pets.buffer import TransitionDataset
-from sa_agents.pets.model import DynamicsModel, ModelSpec
+from sa_agents.pets.model import DynamicsModel
 from sa_agents.pets.mppi import preset
+from sa_agents.pets.spec import ModelSpec
 from sa_envs.core.state import GROUND_STATE_LAYOUT as LAYOUT
 from sa_envs.ugv.platform import UGV as UGV_PLATFORM
 
@@ -132,6 +133,16 @@ def test_seeded_determinism_and_state_dict(toy):
     assert r.evaluate(small)["mse"] == a.evaluate(small)["mse"] and r.fitted
 
 
+def test_fit_reproduces_the_numbers_of_the_old_fit_loop():
+    """Pinned from ``ContextModel.fit``'s own loop before the shared trainer (issue 10)."""
+    small = toy_dataset(8, 12, 3)
+    m = PELSTMModel(replace(TOY_SPEC, max_epochs=3), LAYOUT, 2, seed=0, **LSTM_KW)
+    h = m.fit(small)
+    assert h["train_loss"] == pytest.approx([1.1645006, 1.155357, 1.1464988], abs=1e-6)
+    assert h["val_loss"] == pytest.approx([0.4876403, 0.4853238, 0.4830497], abs=1e-6)
+    assert m.contexts(small)[5, 0] == pytest.approx(0.0510956, abs=1e-6)
+
+
 def test_agent_trains_and_acts_in_the_action_space():
     env = gym.make(UGV)
     try:
@@ -149,7 +160,7 @@ def test_agent_trains_and_acts_in_the_action_space():
         a = agent.act(s, info)
         assert env.action_space.contains(a.astype(np.float32))
         nxt = agent.predict_next(s, a)
-        assert nxt.shape == (12,) and np.all(np.isfinite(nxt))
+        assert nxt.shape == s.shape and np.all(np.isfinite(nxt))
         rows = agent.evaluate(1, max_steps=5)
         assert rows[0]["steps"] == 5 and len(agent.buffer) == 60
     finally:

@@ -1,12 +1,11 @@
-"""Batched ensemble layers and the Gaussian NLL."""
-
-import math
+"""Batched ensemble layers (the loss itself is tested in test_trainer.py)."""
 
 import pytest
 import torch
 from torch import nn
 
-from sa_agents.pets.ensemble import BatchedLinear, ProbabilisticEnsemble, gaussian_nll
+from sa_agents.pets.ensemble import BatchedLinear, ProbabilisticEnsemble
+from sa_agents.pets.trainer import gaussian_nll
 from sa_agents.util import single_thread
 
 
@@ -39,24 +38,6 @@ def test_batched_linear_equals_per_member_linear():
 def test_members_are_initialised_differently():
     layer = BatchedLinear(2, 5, 4)
     assert not torch.allclose(layer.weight[0], layer.weight[1])
-
-
-def test_gaussian_nll_matches_hand_formula():
-    torch.manual_seed(1)
-    mean, logvar, y = torch.randn(2, 6, 3), torch.randn(2, 6, 3), torch.randn(6, 3)
-    w = torch.rand(6)
-    hand = 0.0
-    for m in range(2):
-        for i in range(6):
-            per = sum(
-                (mean[m, i, j] - y[i, j]) ** 2 / math.exp(logvar[m, i, j]) + logvar[m, i, j]
-                for j in range(3)
-            )
-            hand += w[i] * per / 3
-    hand /= 2 * 6
-    torch.testing.assert_close(gaussian_nll(mean, logvar, y, w), torch.as_tensor(hand).float())
-    unweighted = gaussian_nll(mean, logvar, y)
-    torch.testing.assert_close(unweighted, gaussian_nll(mean, logvar, y, torch.ones(6)))
 
 
 @pytest.mark.parametrize("arch", ["mlp", "resmlp"])

@@ -6,7 +6,10 @@ import numpy as np
 import pytest
 import torch
 
-from sa_agents.pets.model import DynamicsModel, ModelSpec, situation_weights, wrap_angle
+from sa_agents.pets.inputs import wrap_angle
+from sa_agents.pets.model import DynamicsModel
+from sa_agents.pets.spec import ModelSpec
+from sa_agents.pets.trainer import validation_split
 from sa_agents.util import single_thread
 from sa_envs.core.state import GROUND_STATE_LAYOUT, QUADX_STATE_LAYOUT
 
@@ -50,19 +53,6 @@ def test_presets_and_spec_helpers():
     assert DynamicsModel(q, QUADX_STATE_LAYOUT, 4, symbol_dim=3).features.dim == 3 + 15 + 4
 
 
-def test_situation_weights_formula():
-    ids = np.array([0] * 8 + [1] * 2)
-    raw = situation_weights(ids, normalize=False)
-    assert np.allclose(raw[:8], 10 / 8) and np.allclose(raw[8:], 10 / 2)
-    w = situation_weights(ids)
-    assert w.mean() == pytest.approx(1.0)
-    assert w[:8].sum() == pytest.approx(w[8:].sum())  # every situation weighs the same in total
-    with_unknown = situation_weights(np.array([-1, -1, 0, 0, 0, 1]))
-    assert np.allclose(with_unknown, [1, 1, 2 / 3, 2 / 3, 2 / 3, 2])  # -1: not a situation
-    rows = np.array([[0.1, 2.0]] * 3 + [[0.5, 1.0]])
-    assert np.allclose(situation_weights(rows, normalize=False), [4 / 3] * 3 + [4])
-
-
 def test_fit_reduces_loss_and_history():
     s, a, s2, sym, sid = toy_data()
     m = DynamicsModel(
@@ -77,6 +67,17 @@ def test_fit_reduces_loss_and_history():
         m.predict(s[:5], a[:5])
 
 
+def test_fit_reproduces_the_numbers_of_the_old_fit_loop():
+    """Pinned from ``DynamicsModel.fit``'s own loop before the shared trainer (issue 10): the
+    move changed no arithmetic, and a later change to it must be deliberate."""
+    s, a, s2, sym, sid = toy_data(200)
+    m = DynamicsModel(ModelSpec.ground_sa(max_epochs=3, **SMALL), GROUND_STATE_LAYOUT, 2)
+    h = m.fit(s, a, s2, sym, sid)
+    assert h["train_loss"] == pytest.approx([0.8497281, 0.8115768, 0.7792489], abs=1e-6)
+    assert h["val_loss"] == pytest.approx([0.7791147, 0.7670139, 0.7574324], abs=1e-6)
+    assert m.predict(s[:1], a[:1], sym[:1])[0][0, 0, 0] == pytest.approx(-0.0141236, abs=1e-6)
+
+
 def test_each_fit_starts_from_fresh_weights():
     """The MBRL loop retrains from scratch every episode: a second fit must not depend on
     what the first one saw (and reinit=False continues instead)."""
@@ -87,20 +88,20 @@ def test_each_fit_starts_from_fresh_weights():
     two.fit(s[200:], a[200:], s2[200:], sym[200:], sid[200:])
     for m in (one, two):
         m.fit(s, a, s2, sym, sid)
-    np.testing.assert_array_equal(one.predict(s[:20], a[:20], sym[:20])[0],
-                                  two.predict(s[:20], a[:20], sym[:20])[0])
+    np.testing.assert_array_equal(
+        one.predict(s[:20], a[:20], sym[:20])[0], two.predict(s[:20], a[:20], sym[:20])[0]
+    )
     warm = DynamicsModel(spec, GROUND_STATE_LAYOUT, 2)
     warm.fit(s[:200], a[:200], s2[:200], sym[:200], sid[:200])
     warm.fit(s, a, s2, sym, sid, reinit=False)
-    assert not np.array_equal(warm.predict(s[:20], a[:20], sym[:20])[0],
-                              one.predict(s[:20], a[:20], sym[:20])[0])
+    assert not np.array_equal(
+        warm.predict(s[:20], a[:20], sym[:20])[0], one.predict(s[:20], a[:20], sym[:20])[0]
+    )
 
 
 def test_validation_by_episode_holds_out_whole_episodes():
-    from sa_agents.pets.model import _split
-
     ep = np.repeat(np.arange(10), 30)
-    val, train = _split(len(ep), 0.2, ep, torch.Generator().manual_seed(0))
+    val, train = validation_split(len(ep), 0.2, ep, torch.Generator().manual_seed(0))
     assert len(val) + len(train) == len(ep) and len(val) >= 0.2 * len(ep)
     assert not set(ep[val.numpy()]) & set(ep[train.numpy()])
     s, a, s2, sym, sid = toy_data(300)
