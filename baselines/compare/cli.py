@@ -27,7 +27,7 @@ from baselines.compare.experiments import EXPERIMENTS, Job, check_methods
 from baselines.compare.presets import PRESETS, Preset, get_preset
 from baselines.compare.report import curve_summary, curve_table, make_figures, markdown_table
 from baselines.compare.report import summarize as summarize_rows
-from baselines.compare.runner import collect_rows, run_jobs
+from baselines.compare.runner import collect_rows, import_modules, run_jobs
 from sa_agents.util import write_json_atomic
 from sa_envs.core.platform import GoalTarget
 
@@ -97,14 +97,25 @@ def _task_type(env_id: str) -> type:
 
 
 def _check_envs(experiment: str, envs: list[str]) -> None:
-    """``ValueError`` for an unknown, repeated or (for the experiment's task) unsuitable env."""
+    """``ValueError`` for an unknown, repeated or (for the experiment's task) unsuitable env,
+    or one without a platform descriptor."""
+    import gymnasium as gym
+
     import sa_envs
 
     if not envs:
         raise ValueError(f"{experiment}: no env given")
-    bad = [e for e in envs if e not in sa_envs.ENV_IDS]
+    bad = [e for e in envs if e not in sa_envs.ENV_IDS and e not in gym.registry]
     if bad:
-        raise ValueError(f"unknown env(s) {bad}; choose from {', '.join(sa_envs.ENV_IDS)}")
+        raise ValueError(
+            f"unknown env(s) {bad}; choose from {', '.join(sa_envs.ENV_IDS)}, or register your "
+            "own in a module and name it with --import"
+        )
+    for env_id in envs:
+        try:
+            sa_envs.platform_for(env_id)
+        except TypeError as e:
+            raise ValueError(f"{env_id}: {e}") from None
     twice = sorted({e for e in envs if envs.count(e) > 1})
     if twice:
         raise ValueError(f"{experiment}: env(s) {twice} given more than once")
@@ -155,6 +166,8 @@ def _run(args: argparse.Namespace) -> int:
     envs = _split(args.env) if args.env else list(exp.envs)
     methods = _split(args.methods) if args.methods else list(exp.methods)
     n_seeds = args.seeds if args.seeds is not None else preset.seeds
+    imports = tuple(args.imports)
+    import_modules(imports)
     _check_counts(args, n_seeds)
     check_methods(args.experiment, methods)
     _check_envs(args.experiment, envs)
@@ -162,7 +175,9 @@ def _run(args: argparse.Namespace) -> int:
     out = Path(args.out or f"results/{args.experiment}")
     jobs = [Job(args.experiment, m, e, s) for e in envs for m in methods for s in seeds]
     t0 = time.perf_counter()
-    status = run_jobs(jobs, preset, out, args.workers, args.backend, not args.no_progress)
+    status = run_jobs(
+        jobs, preset, out, args.workers, args.backend, not args.no_progress, imports
+    )
     rows = collect_rows(out, jobs)
     meta = {
         "preset": preset.name, "preset_config": preset.to_dict(), "envs": envs, "seeds": seeds,
@@ -223,6 +238,9 @@ def build_parser() -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=exp.help)
         p.set_defaults(func=_run, experiment=name)
         p.add_argument("--env", help=f"comma-separated env IDs (default: {','.join(exp.envs)})")
+        p.add_argument("--import", dest="imports", action="append", default=[],
+                       metavar="MODULE", help="import MODULE first (it registers your own env "
+                       "IDs; repeatable)")  # fmt: skip
         p.add_argument("--methods", help=f"comma-separated (default: {','.join(exp.methods)})")
         p.add_argument("--preset", default="cpu", choices=sorted(PRESETS))
         p.add_argument("--seed", type=int, default=0, help="first seed")

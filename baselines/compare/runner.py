@@ -9,6 +9,7 @@ without redoing finished work. A failed job is recorded in ``<out>/failed.json``
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
 import time
@@ -44,11 +45,26 @@ def load_job(path: Path) -> dict | None:
     return payload if ok else None
 
 
-def _execute(job: Job, preset: Preset, out: str, verbose: bool = True) -> tuple[str, float]:
-    """Run one job in a worker and write its file; returns (key, seconds)."""
+def import_modules(names: tuple[str, ...] | list[str]) -> None:
+    """Import user modules that register their own env IDs (``sa-compare --import``);
+    ``ValueError`` naming a module that cannot be imported."""
+    for name in names:
+        try:
+            importlib.import_module(name)
+        except ImportError as e:
+            raise ValueError(f"--import {name}: cannot import it ({e})") from e
+
+
+def _execute(
+    job: Job, preset: Preset, out: str, verbose: bool = True, imports: tuple[str, ...] = ()
+) -> tuple[str, float]:
+    """Run one job in a worker (after importing ``imports``) and write its file; returns
+    (key, seconds)."""
     import torch
 
     from baselines.compare.experiments import set_verbose
+
+    import_modules(imports)
 
     torch.set_num_threads(1)
     set_verbose(verbose)
@@ -71,8 +87,11 @@ def run_jobs(
     workers: int = 1,
     backend: str = "process",
     progress: bool = True,
+    imports: tuple[str, ...] = (),
 ) -> dict[str, list]:
-    """Run the unfinished ``jobs``; returns ``{"done", "skipped", "failed"}`` lists."""
+    """Run the unfinished ``jobs``; returns ``{"done", "skipped", "failed"}`` lists.
+
+    ``imports``: modules every worker imports first (they register user env IDs)."""
     out = Path(out)
     config = json.loads(json.dumps(preset.to_dict()))  # as it reads back from a file
 
@@ -100,18 +119,20 @@ def run_jobs(
         bar.update(1)
 
     if backend == "ray":
-        _run_ray(todo, preset, out, finished, progress)
+        _run_ray(todo, preset, out, finished, progress, imports)
     elif backend == "process":
         if workers <= 1:
             for job in todo:
                 try:
-                    finished(job, _execute(job, preset, str(out), progress))
+                    finished(job, _execute(job, preset, str(out), progress, imports))
                 except Exception as e:  # noqa: BLE001  (recorded, the rest go on)
                     finished(job, error=e)
         else:
             ctx = get_context("spawn")  # torch + pybullet are not fork-safe
             with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-                futures = {pool.submit(_execute, j, preset, str(out), progress): j for j in todo}
+                futures = {
+                    pool.submit(_execute, j, preset, str(out), progress, imports): j for j in todo
+                }
                 for fut in as_completed(futures):
                     job = futures[fut]
                     try:
@@ -128,7 +149,9 @@ def run_jobs(
     return {"done": done, "skipped": skipped, "failed": failed}
 
 
-def _run_ray(todo: list[Job], preset: Preset, out: Path, finished, verbose: bool) -> None:
+def _run_ray(
+    todo: list[Job], preset: Preset, out: Path, finished, verbose: bool, imports: tuple = ()
+) -> None:
     """The same jobs as Ray tasks (``pip install situational-awareness[ray]``; a running
     cluster is used if ``RAY_ADDRESS`` is set, else a local one is started)."""
     try:
@@ -140,7 +163,7 @@ def _run_ray(todo: list[Job], preset: Preset, out: Path, finished, verbose: bool
     if not ray.is_initialized():
         ray.init(address=os.environ.get("RAY_ADDRESS"))
     remote = ray.remote(num_cpus=1)(_execute)
-    refs = {remote.remote(j, preset, str(out), verbose): j for j in todo}
+    refs = {remote.remote(j, preset, str(out), verbose, imports): j for j in todo}
     pending = list(refs)
     while pending:
         ready, pending = ray.wait(pending, num_returns=1)

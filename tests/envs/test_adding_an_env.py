@@ -89,3 +89,15 @@ def test_the_readme_env_gets_detect_and_predict_tables(my_env, tmp_path, experim
     metric = "nmi" if experiment == "detect" else "mse"
     values = [r["value"] for r in res["rows"] if r["metric"] == metric]
     assert values and all(np.isfinite(values))
+
+
+def test_sa_compare_names_what_it_cannot_import_or_run(tmp_path, capsys):
+    from baselines.compare.cli import main
+
+    args = ["detect", "--preset", "smoke", "--seeds", "1", "--out", str(tmp_path)]
+    assert main([*args, "--import", "no_such_module_here", "--env", ENV_ID]) == 2
+    assert "--import no_such_module_here: cannot import it" in capsys.readouterr().err
+    assert main([*args, "--env", "my/NotRegistered-v0"]) == 2
+    assert "register your own in a module and name it with --import" in capsys.readouterr().err
+    assert main([*args, "--env", "CartPole-v1"]) == 2  # registered, but no descriptor
+    assert "CartPole-v1: CartPoleEnv has no platform descriptor" in capsys.readouterr().err
