@@ -49,10 +49,17 @@ from sa_envs.exploration import explorer_for
 
 #: Steps per episode of the streams: long enough for several hidden switches per episode.
 EPISODE_CAP = {"QuadX": 400, "ASV": 400, "UGV": 300}
+#: (training, held-out) transitions per platform: the ground robot crosses a surface patch in
+#: ~100-200 exploratory steps, so it needs longer streams for as many switches.
+STREAM_STEPS = {"QuadX": (3000, 1500), "ASV": (3000, 1500), "UGV": (6000, 3000)}
 
 
 def episode_cap(env_id: str) -> int:
     return next(n for key, n in EPISODE_CAP.items() if key in env_id)
+
+
+def stream_steps(env_id: str) -> tuple[int, int]:
+    return next(n for key, n in STREAM_STEPS.items() if key in env_id)
 
 
 def stream(env_id: str, steps: int, seed: int) -> TransitionDataset:
@@ -166,15 +173,22 @@ def table(rows: list[dict]) -> str:
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--ids", default=",".join(sa_envs.ENV_IDS))
-    p.add_argument("--train-steps", type=int, default=3000)
-    p.add_argument("--test-steps", type=int, default=1500)
+    p.add_argument("--train-steps", type=int, help="default: per platform, STREAM_STEPS")
+    p.add_argument("--test-steps", type=int, help="default: per platform, STREAM_STEPS")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--permutations", type=int, default=999)
     p.add_argument("--out", default="results/validity")
     args = p.parse_args(argv)
     rows = []
     for env_id in args.ids.split(","):
-        row = env_row(env_id, args.train_steps, args.test_steps, args.seed, args.permutations)
+        n_train, n_test = stream_steps(env_id)
+        row = env_row(
+            env_id,
+            args.train_steps or n_train,
+            args.test_steps or n_test,
+            args.seed,
+            args.permutations,
+        )
         print(
             f"{env_id}: p {row['permutation_p']:.3f} ({row['permutation_column']}), "
             f"oracle NMI {row['oracle_nmi']:.2f}, MSE pooled/filtered/true "

@@ -106,3 +106,27 @@ def effects_table(slopes: tuple[float, ...] = (0.0, 15.0)) -> list[ManeuverEffec
         for m in MANEUVERS
         for surface in TERRAIN_CLASSES.names
     ]
+
+
+def patch_run_lengths(
+    terrain: Terrain, lines: int = 400, length: float = 30.0, step: float = 0.1, seed: int = 0
+) -> np.ndarray:
+    """Lengths (m) of the runs of one surface class along random straight drives.
+
+    ``lines`` straight lines of ``length`` metres at random positions and headings, sampled
+    every ``step`` metres (a control step at 1 m/s); runs cut off by a line's ends are left
+    out. At 1 m/s a run of 4 m is 40 control steps.
+    """
+    rng = np.random.default_rng(seed)
+    half = terrain.half_extent - 2.0
+    s = np.arange(0.0, length, step)
+    runs: list[np.ndarray] = []
+    for _ in range(lines):
+        p, a = rng.uniform(-half, half), rng.uniform(0.0, 2 * np.pi)
+        pts = p + s[:, None] * np.array([np.cos(a), np.sin(a)])
+        ids = np.asarray(terrain.patch_at(pts[np.all(np.abs(pts) < half, axis=1)]))
+        if len(ids) < 2:
+            continue
+        bounds = np.r_[0, np.flatnonzero(np.diff(ids) != 0) + 1, len(ids)]
+        runs.append(np.diff(bounds)[1:-1] * step)
+    return np.concatenate(runs) if runs else np.zeros(0)

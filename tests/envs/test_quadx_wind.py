@@ -113,3 +113,45 @@ def test_single_point_fast_path_matches_vectorised_formula():
             many = field(0.0, np.array([[1.0, 2.0, z], [0.0, 0.0, 5.0]]))
             assert one.shape == (1, 3)
             np.testing.assert_allclose(one, many[:1], rtol=1e-12, atol=0.0)
+
+
+def test_e1_keeps_the_papers_wind_type_with_a_stronger_thermal():
+    from sa_envs.quadx.scenarios import E1_THERMAL_STRENGTH, PAPER_E1_THERMAL_STRENGTH
+
+    nominal, thermal = SCENARIOS["E1"].conditions
+    assert nominal.params["kind"] == "calm"
+    assert thermal.params == {"kind": "thermal", "strength": E1_THERMAL_STRENGTH}
+    assert (PAPER_E1_THERMAL_STRENGTH, E1_THERMAL_STRENGTH) == (1.0, 3.0)
+    # 3.0 at the hover height of 1 m: a 2.1 m/s updraft, E3's thermal
+    field = make_field(thermal.params)
+    assert field(0.0, np.array([[0.0, 0.0, 1.0]]))[0, 2] == pytest.approx(3.0 * math.log(2.0))
+    assert thermal.params == SCENARIOS["E3"].conditions[3].params
+
+
+def test_e1_thermal_is_detectable_under_a_hover_policy():
+    """Altitude hold at 1 m over four switching episodes: the segment-level permutation test
+    on the per-step velocity changes finds the thermal (at the paper's 1.0 it did not)."""
+    import gymnasium as gym
+
+    import sa_envs  # noqa: F401
+    from baselines.validity import permutation_test
+    from sa_envs.quadx.explorer import HOVER_THRUST
+
+    env = gym.make("sa_envs/QuadX-GatesWind-E1-v0")
+    layout = env.unwrapped.state_layout
+    vel = layout.indices("vx", "vy", "vz")
+    feats, labels, episodes = [], [], []
+    for ep in range(4):
+        _, info = env.reset(seed=ep)
+        for _ in range(120):
+            s = info["state"]
+            thrust = HOVER_THRUST + 0.1 * (1.0 - s[layout.index("z")]) - 0.1 * s[vel[2]]
+            _, _, term, trunc, info = env.step(np.array([0, 0, 0, thrust], dtype=np.float32))
+            if term or trunc:
+                break
+            feats.append(np.r_[info["state"][vel] - s[vel], info["state"][vel]])
+            labels.append(info["latent"])
+            episodes.append(ep)
+    env.close()
+    res = permutation_test(np.array(feats), np.array(labels), np.array(episodes), 199)
+    assert res.p_value < 0.01

@@ -128,3 +128,15 @@ def test_waypoint_rewards_are_sparse(inspection):
 def test_inspection_world_rejects_a_goal_option(inspection):
     with pytest.raises(ValueError, match="waypoint"):
         inspection.reset(seed=0, options={"goal": [0.0, 0.0]})
+
+
+@pytest.mark.parametrize("world", ["D1", "D2", "D3", "D4"])
+def test_patches_take_40_steps_to_cross_at_1_m_s(world):
+    """Of the distance a straight drive covers, at least 85 % lies in runs of one surface of
+    4 m or more (40 control steps at 1 m/s); the rest is corners and the staircase of a
+    boundary met at a glancing angle."""
+    from sa_envs.ugv.measure import patch_run_lengths
+
+    runs = patch_run_lengths(build_world(world))
+    assert len(runs) > 100
+    assert runs[runs >= 4.0].sum() / runs.sum() >= 0.85
