@@ -2,9 +2,10 @@
 
 The robot is driven by its platform's exploratory policy (``env.unwrapped.platform``), so it
 moves the way data collection moves it; frames come from ``render_mode="rgb_array"``
-(pybullet's TinyRenderer, no display needed) and play at the env's control rate. GIFs are
-written with Pillow (a matplotlib dependency, so nothing extra to install); ``.mp4`` needs
-``imageio`` with its ffmpeg plugin.
+(pybullet's TinyRenderer, no display needed) and play in real time. GIFs are written with
+Pillow (a matplotlib dependency, so nothing extra to install); GIF delays are whole
+hundredths of a second, so a 40 Hz env keeps every second frame (20 fps) rather than play
+25% fast. ``.mp4`` needs ``imageio`` with its ffmpeg plugin and keeps every frame.
 
     python examples/render_episode.py --env sa_envs/QuadX-GatesWind-E1-v0 [--steps 120]
         [--seed 0] [--out results/videos/quadx.gif] [--png docs/img/quadx.png]
@@ -13,6 +14,7 @@ written with Pillow (a matplotlib dependency, so nothing extra to install); ``.m
 from __future__ import annotations
 
 import argparse
+import math
 import time
 from pathlib import Path
 
@@ -49,22 +51,34 @@ def record(env_id: str, steps: int, seed: int) -> tuple[list[np.ndarray], float]
     return frames, platform.control_dt
 
 
-def write_video(frames: list[np.ndarray], frame_s: float, out: Path) -> None:
-    """GIF through Pillow, MP4 through imageio (``ValueError`` for any other suffix)."""
+def gif_stride(frame_s: float) -> int:
+    """Keep every k-th frame, k the smallest (up to 10) that makes ``k * frame_s`` a whole
+    number of hundredths of a second and at least 0.02 s (viewers play faster GIFs at 0.1 s)."""
+    for k in range(1, 11):
+        cs = k * frame_s * 100
+        if cs >= 2 - 1e-9 and abs(cs - round(cs)) < 1e-6:
+            return k
+    return max(1, math.ceil(0.02 / frame_s))
+
+
+def write_video(frames: list[np.ndarray], frame_s: float, out: Path) -> int:
+    """Write a GIF (Pillow) or MP4 (imageio); returns the number of frames written."""
     out.parent.mkdir(parents=True, exist_ok=True)
     suffix = out.suffix.lower()
     if suffix == ".gif":
-        images = [Image.fromarray(f) for f in frames]
-        duration = max(20, round(frame_s * 1000))  # ms; most viewers treat < 20 ms as 100 ms
-        images[0].save(out, save_all=True, append_images=images[1:], duration=duration, loop=0)
-    elif suffix == ".mp4":
+        k = gif_stride(frame_s)
+        images = [Image.fromarray(f) for f in frames[::k]]
+        delay_ms = round(k * frame_s * 1000)
+        images[0].save(out, save_all=True, append_images=images[1:], duration=delay_ms, loop=0)
+        return len(images)
+    if suffix == ".mp4":
         try:
             import imageio.v2 as imageio
         except ImportError:
             raise SystemExit("writing .mp4 needs `pip install imageio[ffmpeg]`; use .gif") from None
         imageio.mimwrite(out, frames, fps=1.0 / frame_s)
-    else:
-        raise SystemExit(f"--out must end in .gif or .mp4, got {out}")
+        return len(frames)
+    raise SystemExit(f"--out must end in .gif or .mp4, got {out}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -81,13 +95,14 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"--out must end in .gif or .mp4, got {out}")
     t0 = time.perf_counter()
     frames, frame_s = record(args.env, args.steps, args.seed)
-    write_video(frames, frame_s, out)
+    written = write_video(frames, frame_s, out)
     if args.png:
         Path(args.png).parent.mkdir(parents=True, exist_ok=True)
         Image.fromarray(frames[len(frames) // 2]).save(args.png)
     h, w, _ = frames[0].shape
+    seconds = (len(frames) - 1) * frame_s
     print(
-        f"{out}: {len(frames)} frames {w}x{h}, {len(frames) * frame_s:.1f} s of simulation, "
+        f"{out}: {written} frames {w}x{h} ({len(frames) - 1} env steps, {seconds:.1f} s), "
         f"{out.stat().st_size / 1e6:.2f} MB, {time.perf_counter() - t0:.1f} s to make"
     )
     return 0

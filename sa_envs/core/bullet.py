@@ -34,7 +34,11 @@ def _flush_c_stdio() -> None:
 @contextlib.contextmanager
 def quiet_stdout() -> Iterator[None]:
     """Send stdout, both Python's ``sys.stdout`` and the C-level file descriptor 1, to
-    ``os.devnull`` inside the block, restoring both afterwards (also on error)."""
+    ``os.devnull`` inside the block, restoring both afterwards (also on error).
+
+    File descriptor 1 is process-wide: another thread's output during the block (a client
+    connecting takes milliseconds) is dropped too. stderr is left alone.
+    """
     fd = 1
     with open(os.devnull, "w") as devnull, contextlib.redirect_stdout(devnull):
         try:

@@ -145,11 +145,19 @@ def test_render_episode_writes_a_gif_and_a_png(tmp_path, capsys):
         assert gif.info["duration"] == 100  # the ASV's 10 Hz control rate
     with Image.open(png) as img:
         assert img.size == (320, 240)
-    assert "5 frames 320x240" in capsys.readouterr().out
+    assert "5 frames 320x240 (4 env steps, 0.4 s)" in capsys.readouterr().out
     with pytest.raises(SystemExit, match="unknown env"):
         script.main(["--env", "nope", "--out", str(out)])
     with pytest.raises(SystemExit, match="gif or .mp4"):
         script.main([*args[:2], "--out", str(tmp_path / "a.avi")])
+
+
+def test_gif_keeps_real_time_with_whole_hundredths():
+    stride = _render_episode_module().gif_stride
+    assert stride(0.1) == 1  # ground robot, boat: 10 Hz
+    assert stride(0.025) == 2  # quadrotor: 40 Hz -> 20 fps at 50 ms
+    assert stride(0.005) == 4
+    assert stride(1 / 30) * (1 / 30) >= 0.02
 
 
 def test_rgb_array_does_not_warn():
