@@ -20,7 +20,7 @@ import sa_envs  # noqa: F401  (registers the IDs)
 
 @pytest.fixture(autouse=True)
 def _seeded_global_rngs() -> None:
-    np.random.seed(0)
+    np.random.seed(0)  # noqa: NPY002  (tests that draw from the legacy global RNG)
     torch.manual_seed(0)
 
 
