@@ -64,12 +64,13 @@ def least_distinct(stats: dict[str, tuple[np.ndarray, np.ndarray]]) -> str:
     pairs = []
     for a, b in itertools.combinations(stats, 2):
         means, spread = separation(*stats[a], *stats[b])
-        pairs.append((min(means / 2, spread / 2), a, b, means, spread))
+        pairs.append((max(means / 2, spread / 2), a, b, means, spread))
     score, a, b, means, spread = min(pairs)
     verdict = "every pair distinct" if score > 1 else "NOT every pair distinct"
+    ratio = f"{spread:.1f}x" if spread < 100 else "> 100x"
     return (
         f"Least distinct pair: {a} / {b}, means {means:.1f} noise widths apart, spreads "
-        f"{spread:.1f}x ({verdict})."
+        f"differ {ratio} ({verdict})."
     )
 
 
