@@ -4,14 +4,12 @@ crash for ``render_mode="human"`` without a display, and the episode-recording e
 from __future__ import annotations
 
 import importlib.util
-import os
-import subprocess
-import sys
 import warnings
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+import pybullet
 import pytest
 from PIL import Image
 
@@ -104,27 +102,26 @@ def test_quadx_render_is_none_without_a_frame_mode():
         env.close()
 
 
-def test_quadx_human_without_a_display_warns_and_runs_headless():
-    """pybullet's GUI without a display killed Python (or hung) in gymnasium's check_env;
-    run in a child process so a regression fails the test instead of the test session."""
-    code = (
-        "import warnings, gymnasium as gym, sa_envs\n"
-        "from gymnasium.utils.env_checker import check_env\n"
-        "with warnings.catch_warnings(record=True) as w:\n"
-        "    warnings.simplefilter('always')\n"
-        f"    env = gym.make({QUADX!r}, render_mode='human')\n"
-        "    env.reset(seed=0)\n"
-        "    assert env.render() is None\n"
-        "    check_env(env.unwrapped)  # its render check also makes a 'human' env\n"
-        "    env.close()\n"
-        "assert any('needs a display' in str(x.message) for x in w), [str(x.message) for x in w]\n"
-        "print('HEADLESS-OK')\n"
-    )
-    child_env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    proc = subprocess.run(
-        [sys.executable, "-c", code], env=child_env, capture_output=True, text=True, timeout=120
-    )
-    assert proc.returncode == 0 and "HEADLESS-OK" in proc.stdout, proc.stderr[-2000:]
+def test_quadx_human_without_a_display_warns_and_runs_headless(monkeypatch):
+    """pybullet's GUI without a display killed Python (or hung) in gymnasium's check_env,
+    whose render check makes a "human" env. GUI connections are turned into DIRECT ones
+    here, so a regression fails this test (the Aviary asked for a GUI) instead of killing
+    the test session."""
+    from gymnasium.utils.env_checker import check_env
+
+    _no_display(monkeypatch)
+    monkeypatch.setattr(pybullet, "GUI", pybullet.DIRECT)
+    with pytest.warns(RuntimeWarning, match="needs a display"):
+        env = gym.make(QUADX, render_mode="human")
+    try:
+        env.reset(seed=0)
+        assert env.unwrapped.env.render is False  # PyFlyt's Aviary was not asked for a GUI
+        assert env.render() is None
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            check_env(env.unwrapped)  # render check included: makes "human" and "rgb_array"
+    finally:
+        env.close()
 
 
 def _render_episode_module():
