@@ -47,11 +47,13 @@ from sa_agents.situation.oracle import ceiling_report
 from sa_agents.util import write_atomic, write_json_atomic
 from sa_envs.exploration import explorer_for
 
-#: Steps per episode of the streams: long enough for several hidden switches per episode.
-EPISODE_CAP = {"QuadX": 400, "ASV": 400, "UGV": 300}
-#: (training, held-out) transitions per platform: the ground robot crosses a surface patch in
-#: ~100-200 exploratory steps, so it needs longer streams for as many switches.
-STREAM_STEPS = {"QuadX": (3000, 1500), "ASV": (3000, 1500), "UGV": (6000, 3000)}
+#: Steps per episode of the streams: several hidden switches per episode for the quadrotor
+#: and the boat. The ground robot under exploratory driving stays ~100-200 steps on one
+#: surface patch, so its episodes are shorter (each start is a new place, a new segment)
+#: and its streams longer, for as many segments as the others.
+EPISODE_CAP = {"QuadX": 400, "ASV": 400, "UGV": 150}
+#: (training, held-out) transitions per platform.
+STREAM_STEPS = {"QuadX": (3000, 1500), "ASV": (3000, 1500), "UGV": (6000, 6000)}
 
 
 def episode_cap(env_id: str) -> int:
