@@ -14,6 +14,9 @@ is chosen on an evaluation stream.
 
 from __future__ import annotations
 
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # small matrices: threads only contend
 import argparse
 from pathlib import Path
 

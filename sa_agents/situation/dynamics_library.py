@@ -11,8 +11,6 @@ scores for all entries at once, ``loglik(X) -> (n, K)``, which is all a filter n
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from scipy.special import gammaln
 
@@ -38,6 +36,7 @@ class DynamicsLibrary:
         self.supports: list[float] = []
         self.frozen = False
         self._cache: tuple | None = None
+        self._prior_cache: tuple | None = None
 
     # ------------------------------------------------------------------ basics
     @property
@@ -199,13 +198,3 @@ def _student_t_scores(X, n_inputs, Ms, Vs, W, df, const) -> np.ndarray:
     g = np.sum(U * U, axis=-1)  # e^T Psi^-1 e
     s = 1.0 + h
     return const[None, :] - 0.5 * q * np.log(s) - 0.5 * (df + q)[None, :] * np.log1p(g / s)
-
-
-def gaussian_loglik_table(E: np.ndarray, cov: np.ndarray) -> float:
-    """Sum of Gaussian log densities of residual rows ``E`` (n, q) under ``N(0, cov)``."""
-    L = np.linalg.cholesky(cov)
-    U = np.linalg.solve(L, E.T)
-    n, q = E.shape
-    return float(
-        -0.5 * np.sum(U * U) - n * np.log(np.diag(L)).sum() - 0.5 * n * q * math.log(2 * math.pi)
-    )

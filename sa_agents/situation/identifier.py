@@ -42,8 +42,9 @@ per platform):
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -54,7 +55,7 @@ from sa_agents.situation.normal_wishart import NormalWishart
 from sa_agents.situation.regression import MatrixNormalInverseWishart
 from sa_agents.situation.stats import shrunk_covariance
 from sa_agents.situation.symbol import SymbolEncoder
-from sa_agents.situation.validation import as_vector
+from sa_agents.situation.validation import as_vector, check_metadata
 from sa_agents.util import load_npz_checked, save_npz_atomic
 
 FORMAT = "sa_agents.situation_identifier"
@@ -84,6 +85,10 @@ class SituationStep:
     changepoint_at: int | None
     run_length: int
     created: int | None
+    #: the filter's belief over situations (the dynamics identifier; empty otherwise)
+    posterior: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: posterior probability of ``id`` (0 where there is none)
+    probability: float = 0.0
 
     def as_info(self) -> dict:
         return {
@@ -94,7 +99,42 @@ class SituationStep:
             "changepoint_at": self.changepoint_at,
             "run_length": self.run_length,
             "created": self.created,
+            "posterior": np.array(self.posterior, dtype=np.float64),
+            "probability": self.probability,
         }
+
+
+def _check_settings(
+    hazard_lambda, tau, min_support, max_run_length, warmup, shrinkage, min_variance, confirm
+) -> None:
+    """``ValueError`` naming the first setting that cannot work (at construction, not at the
+    step where it would fail)."""
+
+    def number(name, v):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+            raise ValueError(f"{name} must be a number, got {v!r}")
+        if not math.isfinite(float(v)):
+            raise ValueError(f"{name} must be finite, got {v!r}")
+        return float(v)
+
+    def integer(name, v, low):
+        if number(name, v) != int(v) or int(v) < low:
+            raise ValueError(f"{name} must be an integer >= {low}, got {v!r}")
+
+    if number("hazard_lambda", hazard_lambda) <= 1.0:
+        raise ValueError(f"hazard_lambda must be > 1 (hazard 1/lambda), got {hazard_lambda!r}")
+    if number("tau", tau) <= 0.0:
+        raise ValueError(f"tau must be > 0, got {tau!r}")
+    integer("min_support", min_support, 2)
+    integer("confirm", confirm, 1)
+    if max_run_length is not None:
+        integer("max_run_length", max_run_length, 1)
+    if warmup is not None:
+        integer("warmup", warmup, 2)
+    if not 0.0 <= number("shrinkage", shrinkage) <= 1.0:
+        raise ValueError(f"shrinkage must be in [0, 1], got {shrinkage!r}")
+    if number("min_variance", min_variance) <= 0.0:
+        raise ValueError(f"min_variance must be > 0, got {min_variance!r}")
 
 
 class _Window:
@@ -120,8 +160,9 @@ class _Window:
         self.n += 1
         d = library.distances(x)
         self.dist_sum = self.dist_sum + d[0]
-        self.score_sum = self.score_sum + (d[0] if library.match == "mahalanobis"
-                                           else library.scores(x)[0])
+        self.score_sum = self.score_sum + (
+            d[0] if library.match == "mahalanobis" else library.scores(x)[0]
+        )
 
     def replace(self, X: np.ndarray, library: SituationLibrary) -> None:
         if len(X) > self._x.shape[0]:
@@ -180,8 +221,12 @@ class SituationIdentifier:
         library_floor: float = 0.0,
         symbol_source: str = "library",
         prior_kwargs: dict | None = None,
+        metadata: dict | None = None,
     ):
         self.dim = int(dim)
+        #: what the vectors are (``platform``, ``featurizer_dim``, ``state_layout`` names):
+        #: saved with the library and checked on load (:meth:`check_compatible`)
+        self.metadata = dict(metadata or {})
         sel = None if select is None else [int(i) for i in select]
         if sel is not None and (not sel or min(sel) < 0 or max(sel) >= self.dim):
             raise ValueError(f"select must be indices into the {self.dim} vector entries")
@@ -209,9 +254,7 @@ class SituationIdentifier:
             raise ValueError("a one-hot symbol needs library ids: use symbol_source='library'")
         if library_floor < 0:
             raise ValueError(f"library_floor must be >= 0, got {library_floor}")
-        floor_ok = library_model == "residual" or (
-            library_model == "joint" and detector == "joint"
-        )
+        floor_ok = library_model == "residual" or (library_model == "joint" and detector == "joint")
         if library_floor > 0 and not floor_ok:
             raise ValueError(
                 "library_floor scales the prior's noise covariance: it needs the joint library "
@@ -228,8 +271,11 @@ class SituationIdentifier:
             )
         if match_window is not None and int(match_window) < 1:
             raise ValueError(f"match_window must be >= 1 or None, got {match_window}")
-        if tau <= 0 or int(min_support) < 2:
-            raise ValueError("tau must be positive and min_support >= 2")
+        _check_settings(
+            hazard_lambda=hazard_lambda, tau=tau, min_support=min_support,
+            max_run_length=max_run_length, warmup=warmup, shrinkage=shrinkage,
+            min_variance=min_variance, confirm=confirm,
+        )  # fmt: skip
         self.config = {
             "hazard_lambda": float(hazard_lambda),
             "tau": float(tau),
@@ -333,7 +379,8 @@ class SituationIdentifier:
         sid, dist = self._window.closest(self.library, self.config["match_window"])
         return SituationStep(
             id=sid,
-            symbol=self.symbol_of(sid) if self.config["symbol_source"] == "library"
+            symbol=self.symbol_of(sid)
+            if self.config["symbol_source"] == "library"
             else self._run_symbol(),
             distance=dist,
             changepoint=changepoint,
@@ -389,6 +436,8 @@ class SituationIdentifier:
     def _step(self, x: np.ndarray) -> SituationStep:
         assert self.detector is not None
         det = self.detector.update(x)
+        if det.outlier:  # a gross outlier (see the detector): left out of the run
+            return self._result()
         self._window.append(self._to_library(x), self.library)
         if not det.changepoint:
             return self._result()
@@ -435,6 +484,7 @@ class SituationIdentifier:
             "dim": self.dim,
             "config": self.config,
             "symbol": self.encoder.config(),
+            "metadata": self.metadata,
         }
         meta, prior_arrays = self.prior.state()
         header["prior"] = meta
@@ -442,9 +492,16 @@ class SituationIdentifier:
         arrays.update({f"prior_{k}": v for k, v in prior_arrays.items()})
         return save_npz_atomic(path, header, arrays)
 
+    def check_compatible(self, **expected) -> None:
+        """``ValueError`` when the saved ``metadata`` (e.g. ``platform``, ``featurizer_dim``,
+        ``state_layout``) differs from the caller's; keys missing on either side are skipped."""
+        check_metadata(self.metadata, expected)
+
     @classmethod
-    def load(cls, path: str | Path, training: bool = False) -> SituationIdentifier:
-        """Load a saved identifier; by default frozen (test phase)."""
+    def load(cls, path: str | Path, training: bool = False, **expected) -> SituationIdentifier:
+        """Load a saved identifier; by default frozen (test phase). ``expected`` metadata
+        (``platform=``, ``featurizer_dim=``, ``state_layout=``) is checked against the file's:
+        a library learned on one platform does not load into another."""
         header, arrays = load_npz_checked(path, FORMAT, VERSION)
         try:
             dim = int(header["dim"])
@@ -467,6 +524,13 @@ class SituationIdentifier:
         except (KeyError, TypeError, ValueError) as e:
             raise ValueError(f"{path} is not a valid situation identifier file: {e}") from e
         ident.library = lib
+        ident.metadata = dict(header.get("metadata") or {})
         ident._window.replace(np.zeros((0, ident.library_dim)), lib)
         ident.set_training(training)
+        ident.check_compatible(**expected)
+        if ident.dim != expected.get("featurizer_dim", ident.dim):
+            raise ValueError(
+                f"{path} holds an identifier for {ident.dim}-D vectors, this env builds "
+                f"{expected['featurizer_dim']}-D ones"
+            )
         return ident

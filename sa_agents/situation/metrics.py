@@ -5,9 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 
-def changepoint_f1(
-    true_cps: np.ndarray, detected: np.ndarray, margin: int
-) -> dict[str, float]:
+def changepoint_f1(true_cps: np.ndarray, detected: np.ndarray, margin: int) -> dict[str, float]:
     """Precision, recall and F1 where a detection matches an unmatched true change within
     ``margin`` steps (each true change matched at most once, greedily by distance)."""
     true_cps = [int(c) for c in true_cps]
@@ -17,8 +15,10 @@ def changepoint_f1(
     for c in detected:
         best = None
         for i, t in enumerate(true_cps):
-            if i not in used and abs(c - t) <= margin and (
-                best is None or abs(c - t) < abs(c - true_cps[best])
+            if (
+                i not in used
+                and abs(c - t) <= margin
+                and (best is None or abs(c - t) < abs(c - true_cps[best]))
             ):
                 best = i
         if best is not None:

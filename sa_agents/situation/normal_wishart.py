@@ -171,7 +171,8 @@ class NormalWishart:
     def state(self) -> tuple[dict, dict[str, np.ndarray]]:
         """(JSON-able scalars, arrays) for saving; inverse of :meth:`from_state`."""
         return {"kind": "normal_wishart", "kappa": self.kappa, "nu": self.nu}, {
-            "mu": self.mu, "scale": self.scale
+            "mu": self.mu,
+            "scale": self.scale,
         }
 
     @classmethod

@@ -174,9 +174,7 @@ class MatrixNormalInverseWishart:
     def logpdf(self, x: np.ndarray) -> float:
         """log p(y | z) of one situation vector under the predictive."""
         df, loc, shape = self.predictive(x)
-        return float(
-            student_t_logpdf(x[self.n_inputs :], df, loc, np.linalg.cholesky(shape))
-        )
+        return float(student_t_logpdf(x[self.n_inputs :], df, loc, np.linalg.cholesky(shape)))
 
     def log_marginal_likelihood(self, X: np.ndarray) -> float:
         """log p(Y | Z) of rows ``X`` in closed form."""

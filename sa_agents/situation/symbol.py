@@ -82,4 +82,3 @@ class SymbolEncoder:
             return out
         T = self.directions
         return T @ situation.mean + 0.5 * np.einsum("ki,ij,kj->k", T, situation.covariance, T)
-

@@ -27,3 +27,18 @@ def as_matrix(x: object, cols: int | None, name: str) -> np.ndarray:
     if not np.all(np.isfinite(m)):
         raise ValueError(f"{name} has non-finite entries (NaN or inf)")
     return m
+
+
+def check_metadata(saved: dict, expected: dict) -> None:
+    """Compare saved metadata with the caller's; ``ValueError`` naming the first mismatch."""
+    for key, want in expected.items():
+        if want is None or key not in saved:
+            continue
+        have = saved[key]
+        if isinstance(want, (tuple, list)):
+            want, have = list(want), list(have)
+        if have != want:
+            raise ValueError(
+                f"the saved library was learned with {key}={have!r}, this env has {want!r}: "
+                "a library does not transfer across platforms"
+            )
