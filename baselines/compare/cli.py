@@ -175,9 +175,7 @@ def _run(args: argparse.Namespace) -> int:
     out = Path(args.out or f"results/{args.experiment}")
     jobs = [Job(args.experiment, m, e, s) for e in envs for m in methods for s in seeds]
     t0 = time.perf_counter()
-    status = run_jobs(
-        jobs, preset, out, args.workers, args.backend, not args.no_progress, imports
-    )
+    status = run_jobs(jobs, preset, out, args.workers, args.backend, not args.no_progress, imports)
     rows = collect_rows(out, jobs)
     meta = {
         "preset": preset.name, "preset_config": preset.to_dict(), "envs": envs, "seeds": seeds,
