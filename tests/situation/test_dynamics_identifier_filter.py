@@ -1,0 +1,159 @@
+"""The unsupervised dynamics identifier: recovery, persistence, settings, symbols."""
+
+import numpy as np
+import pytest
+
+from sa_agents.situation.dynamics_identifier import DynamicsIdentifier
+from sa_agents.situation.identifier import SituationIdentifier
+from sa_agents.situation.metrics import normalized_mutual_information
+from sa_agents.situation.switching_em import fit_switching_regression
+from sa_agents.situation.synthetic import switching_linear_system
+
+
+def _feed(ident, sysm):
+    ids, cps = np.zeros(len(sysm.X), dtype=int), []
+    for t, x in enumerate(sysm.X):
+        if t and sysm.episodes[t] != sysm.episodes[t - 1]:
+            ident.end_run()
+        out = ident.step(x)
+        ids[t] = out.id
+        if out.changepoint:
+            cps.append(t - out.run_length + 1)
+    ident.end_run()
+    return ids, cps
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    train = switching_linear_system(n=3000, seed=0)
+    ident = DynamicsIdentifier(
+        train.X.shape[1], train.n_inputs, hazard_lambda=60.0, warmup=100, refit_every=800,
+        refit_min=800, max_situations=6, seed=0,
+        metadata={"platform": "synthetic", "featurizer_dim": train.X.shape[1]},
+    )  # fmt: skip
+    ids, _ = _feed(ident, train)
+    path = ident.save(tmp_path_factory.mktemp("lib") / "lib.npz")
+    return ident, path, ids, train
+
+
+def test_unsupervised_identifier_recovers_the_regimes_on_held_out_data(trained):
+    ident, path, _, _ = trained
+    frozen = DynamicsIdentifier.load(path)
+    assert not frozen.training and 3 <= len(frozen) <= 6
+    test = switching_linear_system(n=1500, seed=1)
+    ids, cps = _feed(frozen, test)
+    assert normalized_mutual_information(ids, test.labels) >= 0.9
+    true = np.flatnonzero((test.labels[1:] != test.labels[:-1]) & (np.diff(test.episodes) == 0))
+    hits = sum(any(abs(c - (t + 1)) <= 10 for c in cps) for t in true)
+    assert hits >= 0.8 * len(true) and len(cps) <= 1.5 * len(true)
+    assert len(frozen) == len(DynamicsIdentifier.load(path))  # frozen: nothing grew
+
+
+def test_em_alone_recovers_the_regimes():
+    sysm = switching_linear_system(n=3000, seed=2)
+    fit = fit_switching_regression(sysm.X, sysm.n_inputs, 3, episodes=sysm.episodes)
+    assert normalized_mutual_information(fit.labels, sysm.labels) >= 0.9
+    assert fit.switch_prob == pytest.approx(1 / 60, rel=0.5)
+
+
+def test_save_load_round_trip_is_exact_and_bad_files_are_rejected(trained, tmp_path):
+    ident, path, _, train = trained
+    a, b = DynamicsIdentifier.load(path), DynamicsIdentifier.load(path)
+    for x in train.X[:200]:
+        ra, rb = a.step(x), b.step(x)
+        assert ra.id == rb.id and np.array_equal(ra.posterior, rb.posterior)
+    np.testing.assert_allclose(ra.posterior.sum(), 1.0)
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a zip file at all")
+    with pytest.raises(ValueError, match="corrupt"):
+        DynamicsIdentifier.load(bad)
+    old = SituationIdentifier(train.X.shape[1], warmup=60)
+    for x in train.X[:80]:
+        old.step(x)
+    with pytest.raises(ValueError, match="expected 'sa_agents.dynamics_identifier'"):
+        DynamicsIdentifier.load(old.save(tmp_path / "old.npz"))
+    with pytest.raises(ValueError, match="platform"):
+        DynamicsIdentifier.load(path, platform="quadx")
+    with pytest.raises(ValueError, match="featurizer_dim"):
+        DynamicsIdentifier.load(path, featurizer_dim=28)
+
+
+def test_symbols_have_a_fixed_size_and_reset_has_the_step_keys(trained):
+    _, path, _, train = trained
+    for symbol, size in (("posterior", 6), ("onehot", 6), ("bias", 2), ("logmgf", 1)):
+        ident = DynamicsIdentifier.load(path)
+        ident.config["symbol"] = symbol
+        assert ident.symbol_dim == size
+        start = ident.reset_step()
+        out = ident.step(train.X[0])
+        assert out.symbol.shape == (size,) == start.symbol.shape
+        assert start.as_info().keys() == out.as_info().keys()
+        assert out.posterior.shape == (7,) and out.posterior.sum() == pytest.approx(1.0)
+        if symbol == "posterior":
+            np.testing.assert_allclose(out.symbol, out.posterior[:-1])
+        assert np.array_equal(ident.symbol_of(-1), np.zeros(size))
+
+
+def test_a_huge_vector_does_not_poison_the_identifier(trained):
+    _, path, _, train = trained
+    ident = DynamicsIdentifier.load(path)
+    X = train.X[:300].copy()
+    X[150] = 1e10
+    for x in X:
+        out = ident.step(x)
+        assert np.all(np.isfinite(out.posterior))
+
+
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        ({"hazard_lambda": 0}, "hazard_lambda"),
+        ({"hazard_lambda": float("nan")}, "hazard_lambda"),
+        ({"max_run_length": 0}, "max_run_length"),
+        ({"confirm": 0}, "confirm"),
+        ({"warmup": 1}, "warmup"),
+        ({"max_situations": 0}, "max_situations"),
+        ({"n_situations": 9}, "n_situations"),
+        ({"symbol": "colour"}, "symbol"),
+        ({"select": [0, 0, 1]}, "select"),
+        ({"n_inputs": 6}, "n_inputs"),
+        ({"prune_mass": 0.5}, "prune_mass"),
+    ],
+)
+def test_bad_settings_fail_at_construction(kw, match):
+    args = {"dim": 6, "n_inputs": 4, **kw}
+    with pytest.raises(ValueError, match=match):
+        DynamicsIdentifier(**args)
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"hazard_lambda": 0},
+        {"max_run_length": 0},
+        {"confirm": 0},
+        {"warmup": 1},
+        {"tau": float("nan")},
+        {"shrinkage": -5},
+    ],
+)
+def test_paper_identifier_checks_its_settings_at_construction(kw):
+    name = next(iter(kw))
+    with pytest.raises(ValueError, match=name):
+        SituationIdentifier(26, **kw)
+
+
+def test_paper_library_refuses_another_platform(tmp_path):
+    rng = np.random.default_rng(0)
+    ident = SituationIdentifier(
+        4, warmup=20, metadata={"platform": "ugv", "featurizer_dim": 4,
+                                "state_layout": ["a", "b"]},
+    )  # fmt: skip
+    for x in rng.normal(size=(30, 4)):
+        ident.step(x)
+    path = ident.save(tmp_path / "lib.npz")
+    assert SituationIdentifier.load(path, platform="ugv").metadata["platform"] == "ugv"
+    with pytest.raises(ValueError, match="platform='ugv'.*'quadx'"):
+        SituationIdentifier.load(path, platform="quadx")
+    with pytest.raises(ValueError, match="state_layout"):
+        SituationIdentifier.load(path, state_layout=("x", "y"))
