@@ -75,7 +75,7 @@ from sa_envs.asv.scene import WaterSurface
 from sa_envs.asv.waves import SeaState, WaveField, draw_components
 from sa_envs.core.bullet import BulletSim
 from sa_envs.core.control import checked_action, yaw_frame_offset
-from sa_envs.core.display import has_display
+from sa_envs.core.display import gui_for
 from sa_envs.core.latent import Condition, ConditionSet, SwitchingSchedule
 
 SEA_STATES = ConditionSet(
@@ -121,11 +121,6 @@ class LakeWavesEnv(gym.Env):
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None")
-        if render_mode == "human" and not has_display():
-            raise RuntimeError(
-                'render_mode="human" needs a display (pybullet\'s GUI exits the process without '
-                'one); use render_mode="rgb_array" headless'
-            )
         if n_targets < 1:
             raise ValueError(f"n_targets must be >= 1, got {n_targets}")
         if not 0 < target_distance[0] <= target_distance[1]:
@@ -155,7 +150,7 @@ class LakeWavesEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(15,), dtype=np.float32)
 
-        self.sim = BulletSim(self.physics_dt, gui=render_mode == "human")
+        self.sim = BulletSim(self.physics_dt, gui=gui_for(render_mode, "ASV-LakeWaves"))
         self._body = -1
         self._marker = -1
         self.waves: WaveField | None = None

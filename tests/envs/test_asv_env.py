@@ -201,12 +201,20 @@ def test_asv_leaving_the_lake_terminates():
     env.close()
 
 
-def test_asv_human_render_without_display_fails_cleanly(monkeypatch):
+def test_asv_human_render_without_display_warns_and_runs_headless(monkeypatch):
+    """As the UGV and QuadX: pybullet's GUI would kill Python without a display."""
     monkeypatch.setattr("sys.platform", "linux")
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    with pytest.raises(RuntimeError, match="display"):
-        LakeWavesEnv(render_mode="human")
+    with pytest.warns(RuntimeWarning, match="needs a display"):
+        env = LakeWavesEnv(render_mode="human")
+    try:
+        assert env.sim.gui is False
+        env.reset(seed=0)
+        env.step(np.zeros(2, np.float32))
+        assert env.render() is None
+    finally:
+        env.close()
 
 
 def test_asv_rgb_array_render_headless_and_leaves_the_physics_alone():
