@@ -1,13 +1,22 @@
-"""Per-step cost of the multivariate BOCD against a plain batched-numpy O(R d^3) version.
+"""Per-step cost of the situation core, every comparison in one process (ratios meaningful
+on a noisy shared machine).
 
-The reference keeps each hypothesis' scale T and evaluates the Student-t predictive with a
-batched Cholesky factorisation every step (what a direct implementation does). Both run in
-the same process on the same stream, so the ratio is meaningful on a noisy shared machine.
+1. The multivariate BOCD against a plain batched-numpy O(R d^3) version (the reference
+   keeps each hypothesis' scale T and evaluates the Student-t predictive with a batched
+   Cholesky factorisation every step, what a direct implementation does).
+2. ``--identifiers``: one identifier step at d = 28 (the quadrotor's vectors): the paper's
+   :class:`SituationIdentifier` (joint BOCD, 300 run lengths) against the
+   :class:`DynamicsIdentifier` with 10 situations, frozen (test phase: the filter only) and
+   training (the pruned conditional BOCD as well; EM refits not included).
 
-    python examples/bench_situation.py [--steps 600] [--repeats 5]
+    python examples/bench_situation.py [--steps 600] [--repeats 5] [--identifiers]
 """
 
 from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # small matrices: threads only contend
 
 import argparse
 import platform
@@ -16,8 +25,9 @@ import time
 import numpy as np
 from scipy.special import gammaln
 
-from sa_agents.situation import MultivariateBOCD, NormalWishart
-from sa_agents.situation.synthetic import switching_stream
+from sa_agents.situation import MultivariateBOCD, NormalWishart, SituationIdentifier
+from sa_agents.situation.dynamics_identifier import DynamicsIdentifier
+from sa_agents.situation.synthetic import switching_linear_system, switching_stream
 
 
 class NaiveBOCD:
@@ -40,8 +50,13 @@ class NaiveBOCD:
         L = np.linalg.cholesky(shape)
         z = np.linalg.solve(L, (x - self.mu)[:, :, None])[:, :, 0]
         logdet = 2 * np.log(np.diagonal(L, axis1=1, axis2=2)).sum(1)
-        lp = (gammaln((df + d) / 2) - gammaln(df / 2) - 0.5 * d * np.log(df * np.pi)
-              - 0.5 * logdet - 0.5 * (df + d) * np.log1p((z * z).sum(1) / df))
+        lp = (
+            gammaln((df + d) / 2)
+            - gammaln(df / 2)
+            - 0.5 * d * np.log(df * np.pi)
+            - 0.5 * logdet
+            - 0.5 * (df + d) * np.log1p((z * z).sum(1) / df)
+        )
         j = self.logp + lp
         m = j.max()
         ev = m + np.log(np.exp(j - m).sum())
@@ -70,12 +85,57 @@ def time_per_step(det, X: np.ndarray, burn_in: int) -> float:
     return (time.perf_counter() - t0) / (len(X) - burn_in)
 
 
+def time_identifier(ident, X: np.ndarray) -> float:
+    t0 = time.perf_counter()
+    for x in X:
+        ident.step(x)
+    return (time.perf_counter() - t0) / len(X)
+
+
+def bench_identifiers(steps: int, repeats: int) -> None:
+    """Paper identifier vs dynamics identifier (10 situations), d = 28, same stream."""
+    sysm = switching_linear_system(n=4000 + steps, n_inputs=16, q=12, n_regimes=10, seed=0)
+    X = sysm.X
+    select = list(range(16)) + [25, 26, 27]  # the regressors and three targets
+    dyn = DynamicsIdentifier(
+        28, 16, select=select, n_situations=10, max_situations=10, refit_every=2000,
+        refit_min=2000, em_restarts=0,
+    )  # fmt: skip
+    for t, x in enumerate(X[:4000]):
+        if t and sysm.episodes[t] != sysm.episodes[t - 1]:
+            dyn.end_run()
+        dyn.step(x)
+    dyn.set_training(False)
+    paper = SituationIdentifier(28)
+    for x in X[:4000]:
+        paper.step(x)
+    rows = {"paper (SituationIdentifier)": [], "dynamics, frozen": [], "dynamics, training": []}
+    test = X[4000:]
+    for _ in range(repeats):
+        rows["paper (SituationIdentifier)"].append(time_identifier(paper, test))
+        dyn.set_training(False)
+        rows["dynamics, frozen"].append(time_identifier(dyn, test))
+        dyn.training = True  # timing only: no refit is triggered within the stream
+        dyn.library.unfreeze()
+        rows["dynamics, training"].append(time_identifier(dyn, test))
+        dyn.training = False
+    print(f"identifier step, d = 28, {len(dyn)} situations in the dynamics library:")
+    base = np.median(rows["paper (SituationIdentifier)"])
+    for name, v in rows.items():
+        m = np.median(v)
+        print(f"  {name:<30} {m * 1e3:7.3f} ms/step  ({m / base:.2f} x the paper's)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=600, help="timed steps per run")
     ap.add_argument("--repeats", type=int, default=5, help="runs per setting (median reported)")
+    ap.add_argument("--identifiers", action="store_true", help="only the identifier comparison")
     args = ap.parse_args()
     print(f"machine: {platform.processor() or platform.machine()}, numpy {np.__version__}")
+    if args.identifiers:
+        bench_identifiers(args.steps, args.repeats)
+        return
     print(f"{'d':>3} {'R':>4} {'ours ms/step':>13} {'naive ms/step':>14} {'ratio':>6}")
     for d in (26, 28):
         for R in (100, 300):

@@ -94,6 +94,7 @@ def evaluate(env_id: str, seed: int, args, overrides: dict) -> dict:
     )  # fmt: skip
     t0 = time.time()
     tr = run(ident, Xtr, train.episodes)
+    ident.set_training(False)  # the last refit, then frozen
     t_train = time.time() - t0
     with tempfile.TemporaryDirectory() as d:
         path = ident.save(Path(d) / "library.npz")

@@ -210,7 +210,19 @@ class DynamicsIdentifier:
         return 0 if self.library is None else len(self.library)
 
     def set_training(self, training: bool) -> None:
-        """Training grows and refits the library; test phase (False) freezes it."""
+        """Training grows and refits the library; test phase (False) freezes it, after a
+        last refit over what was buffered since the previous one (so the frozen entries are
+        fitted on all the training data, not left as grown from single runs)."""
+        c = self.config
+        if (
+            self.training
+            and not training
+            and self.library is not None
+            and c["refit_every"] > 0
+            and self._since_refit > 0
+            and len(self._buffer) >= c["refit_min"]
+        ):
+            self.refit()
         self.training = bool(training)
         if self.library is not None:
             (self.library.unfreeze if self.training else self.library.freeze)()
@@ -325,10 +337,8 @@ class DynamicsIdentifier:
         """Fold ``x`` into the belief over [entries..., unknown]; (posterior, MAP loglik)."""
         lib = self.library
         K = len(lib)
-        L = np.append(
-            lib.loglik(x)[0] if K else np.zeros(0),
-            lib.prior_loglik(x)[0] - self.config["unknown_penalty"],
-        )
+        L = lib.loglik_row(x)
+        L[-1] -= self.config["unknown_penalty"]
         n = K + 1
         if self._log_belief is None or len(self._log_belief) != n:
             prior = np.full(n, 1.0 / n)
@@ -346,6 +356,8 @@ class DynamicsIdentifier:
         return post, (float(L[k]) if k >= 0 else float("nan"))
 
     def _step(self, x: np.ndarray) -> SituationStep:
+        if not self.training and self.config["changepoint_source"] == "filter":
+            return self._filter_only(x)
         det = self.detector.update(x)
         if det.outlier:  # a gross outlier: nothing learned, the belief kept
             return self._answer(self._current_post(), False, None, None)
@@ -370,6 +382,19 @@ class DynamicsIdentifier:
             self._last_change = at
         self._map = int(np.argmax(post[:-1])) if len(post) > 1 else -1
         return self._answer(post, changepoint, at, created, ll)
+
+    def _filter_only(self, x: np.ndarray) -> SituationStep:
+        """The frozen step with filter changepoints: no detector needed (the fast path)."""
+        if self.detector._prior_distance(x) > self.detector.gross_sigmas**2:
+            return self._answer(self._current_post(), False, None, None)
+        t = self._t_ep
+        self._t_ep += 1
+        post, ll = self._filter(x)
+        changepoint, at = self._filter_change(post, t)
+        if changepoint:
+            self._last_change = at
+        self._map = int(np.argmax(post[:-1])) if len(post) > 1 else -1
+        return self._answer(post, changepoint, at, None, ll)
 
     def _filter_change(self, post: np.ndarray, t: int) -> tuple[bool, int | None]:
         """A change: a new MAP entry held ``confirm`` steps; located where it took over."""

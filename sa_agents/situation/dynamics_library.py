@@ -37,6 +37,7 @@ class DynamicsLibrary:
         self.frozen = False
         self._cache: tuple | None = None
         self._prior_cache: tuple | None = None
+        self._row_cache: tuple | None = None
 
     # ------------------------------------------------------------------ basics
     @property
@@ -73,7 +74,7 @@ class DynamicsLibrary:
         X = as_matrix(X, self.dim, "run")
         self.entries.append(self.prior.update_batch(X))
         self.supports.append(float(len(X)))
-        self._cache = None
+        self._cache = self._row_cache = None
         return len(self.entries) - 1
 
     def merge_run(self, k: int, X: np.ndarray) -> None:
@@ -82,7 +83,7 @@ class DynamicsLibrary:
         X = as_matrix(X, self.dim, "run")
         self.entries[k] = self.entries[k].update_batch(X)
         self.supports[k] += float(len(X))
-        self._cache = None
+        self._cache = self._row_cache = None
 
     def set_entries(self, entries: list[MatrixNormalInverseWishart], supports: list[float]) -> None:
         """Replace every entry (an EM refit); ids are the new list's order."""
@@ -94,7 +95,7 @@ class DynamicsLibrary:
                 raise ValueError("entry shapes do not match the library's prior")
         self.entries = list(entries)
         self.supports = [float(s) for s in supports]
-        self._cache = None
+        self._cache = self._row_cache = None
 
     # ------------------------------------------------------------------ scores
     def _tables(self) -> tuple:
@@ -120,22 +121,43 @@ class DynamicsLibrary:
         Ms, Vs, W, df, const = self._tables()
         return _student_t_scores(X, self.n_inputs, Ms, Vs, W, df, const)
 
+    def loglik_row(self, x: np.ndarray) -> np.ndarray:
+        """Log densities of one row under every entry and, last, under the prior alone:
+        (K + 1,). The per-step path of a filter, without the batch machinery."""
+        if self._row_cache is None:
+            self.prior_loglik(x[None])  # fills the prior's tables
+            tabs = self._tables() if len(self) else None
+            pri = self._prior_cache
+            if tabs is None:
+                stacked = pri
+            else:
+                stacked = tuple(np.concatenate([a, b]) for a, b in zip(tabs, pri, strict=True))
+            Ms, Vs, W, df, const = stacked
+            self._row_cache = (Ms.transpose(0, 2, 1).copy(), Vs, W, df, const)
+        MT, Vs, W, df, const = self._row_cache
+        ni = self.n_inputs
+        z = np.append(x[:ni], 1.0)
+        e = x[ni:] - MT @ z  # (K + 1, q)
+        s = 1.0 + (Vs @ z) @ z
+        u = np.matmul(W, e[:, :, None])[:, :, 0]
+        g = np.einsum("kq,kq->k", u, u)
+        q = e.shape[1]
+        return const - 0.5 * q * np.log(s) - 0.5 * (df + q) * np.log1p(g / s)
+
     def prior_loglik(self, X: np.ndarray) -> np.ndarray:
         """Log density of every row under the prior alone (the "new situation" hypothesis)."""
         X = np.atleast_2d(np.asarray(X, dtype=np.float64))
-        p = self.prior
-        q = p.n_outputs
-        L = np.linalg.cholesky(p.Psi)
-        df = np.array([p.nu - q + 1.0])
-        const = (
-            gammaln((df + q) / 2.0)
-            - gammaln(df / 2.0)
-            - 0.5 * q * LOG_PI
-            - np.log(np.diag(L)).sum()
-        )
-        return _student_t_scores(
-            X, p.n_inputs, p.M[None], p.V[None], np.linalg.inv(L)[None], df, const
-        )[:, 0]
+        if self._prior_cache is None:
+            p = self.prior
+            q = p.n_outputs
+            L = np.linalg.cholesky(p.Psi)
+            df = np.array([p.nu - q + 1.0])
+            const = (
+                gammaln((df + q) / 2.0) - gammaln(df / 2.0) - 0.5 * q * LOG_PI
+                - np.log(np.diag(L)).sum()
+            )  # fmt: skip
+            self._prior_cache = (p.M[None], p.V[None], np.linalg.inv(L)[None], df, const)
+        return _student_t_scores(X, self.prior.n_inputs, *self._prior_cache)[:, 0]
 
     def predict_mean(self, X: np.ndarray) -> np.ndarray:
         """Every entry's predicted targets for the regressors of ``X``: (n, K, q)."""

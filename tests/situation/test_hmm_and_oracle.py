@@ -146,3 +146,13 @@ def test_oracle_recovers_regimes_of_a_switching_linear_system():
     assert rep["mse_true"] <= rep["mse_filtered"] < 0.5 * rep["mse_pooled"]
     with pytest.raises(ValueError, match="labels"):
         fit_oracle(train.X, train.labels[:-1], train.n_inputs)
+
+
+def test_row_path_equals_batch_scores():
+    sysm = switching_linear_system(n=300, seed=5)
+    lib = DynamicsLibrary(MNIW.from_data(sysm.X, sysm.n_inputs))
+    for k in range(3):
+        lib.add_run(sysm.X[sysm.labels == k])
+    want = np.hstack([lib.loglik(sysm.X[:5]), lib.prior_loglik(sysm.X[:5])[:, None]])
+    got = np.array([lib.loglik_row(x) for x in sysm.X[:5]])
+    np.testing.assert_allclose(got, want, atol=1e-10)
