@@ -9,9 +9,12 @@ the platform), so any difference is the symbol's.
   with ``vec="subproc"``); SB3 rejects gymnasium's ``VectorEnv``. Sub-env ``i`` is seeded
   ``seed + i`` (env reset and action space), and the algorithm gets ``seed`` too, so two runs
   with the same arguments give the same policy on one machine.
-- With ``situation=True`` every sub-env owns its own identifier: with several sub-envs the
-  libraries (and so the symbol ids) grow independently. :func:`save_situation_library` saves
-  one of them so a test env can be built with it frozen (``make_env_fn(..., library=path)``).
+- With ``situation=True`` the training VecEnv is wrapped by
+  :class:`~sa_agents.vec_wrapper.SituationVecEnvWrapper`: one identifier in the main process,
+  one run state per sub-env, one library, so a situation id (and its symbol) means the same
+  in every sub-env. :func:`save_situation_library` saves it so a test env can be built with
+  it frozen (``make_env_fn(..., library=path)``, a single env with
+  :class:`~sa_agents.wrappers.SituationObservationWrapper`).
 - Save / load: SB3's own ``.zip`` (``model.save(path)``; :func:`load_sb3` or
   ``ALGOS[algo].load(path)``). The zip holds the policy and the optimizer, not the env and not
   the situation library; save that separately with :func:`save_situation_library`.
@@ -31,7 +34,9 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.noise import NormalActionNoise
-from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecEnvWrapper
+
+from sa_agents.vec_wrapper import SituationVecEnvWrapper
 
 ALGOS: dict[str, type[BaseAlgorithm]] = {"PPO": PPO, "SAC": SAC, "TD3": TD3}
 VEC_KINDS = ("dummy", "subproc")
@@ -57,7 +62,9 @@ def make_env_fn(
 
     ``situation=True`` wraps the env in ``SituationObservationWrapper`` through
     ``make_situation_env``: paper defaults for the platform overridden by
-    ``identifier_kwargs``, or the saved ``library`` (frozen unless ``training=True``).
+    ``identifier_kwargs``, or the saved ``library`` (frozen unless ``training=True``). That
+    env has its own identifier: for a test env; train with :func:`make_vec_env`, whose
+    sub-envs share one library.
     The thunk seeds the action space with ``seed`` and makes the first ``reset()`` without a
     seed use ``seed``, so the harness's own episode loop is reproducible too.
     """
@@ -110,17 +117,20 @@ def make_vec_env(
     identifier_kwargs: dict | None = None,
     env_kwargs: dict | None = None,
 ) -> VecEnv:
-    """``n_envs`` copies of the env in an SB3 VecEnv, sub-env ``i`` seeded ``seed + i``."""
+    """``n_envs`` copies of the env in an SB3 VecEnv, sub-env ``i`` seeded ``seed + i``;
+    with ``situation=True`` wrapped by one :class:`SituationVecEnvWrapper` (platform paper
+    settings overridden by ``identifier_kwargs``; one library for all sub-envs)."""
     if int(n_envs) < 1:
         raise ValueError(f"n_envs must be >= 1, got {n_envs}")
     if vec not in VEC_KINDS:
         raise ValueError(f"vec must be one of {VEC_KINDS}, got {vec!r}")
-    fns = [
-        make_env_fn(env_id, situation, seed + i, identifier_kwargs, env_kwargs)
-        for i in range(int(n_envs))
-    ]
+    if not situation and identifier_kwargs:
+        raise ValueError("identifier_kwargs only apply with situation=True")
+    fns = [make_env_fn(env_id, False, seed + i, None, env_kwargs) for i in range(int(n_envs))]
     venv: VecEnv = DummyVecEnv(fns) if vec == "dummy" else SubprocVecEnv(fns)
     venv.seed(seed)  # SB3 passes seed + i to sub-env i at the next reset
+    if situation:
+        venv = SituationVecEnvWrapper(venv, env_id=env_id, **(identifier_kwargs or {}))
     return venv
 
 
@@ -238,14 +248,21 @@ def load_sb3(path: str | Path, algo: str, device: str = "cpu") -> BaseAlgorithm:
 def save_situation_library(
     model_or_env: BaseAlgorithm | VecEnv, path: str | Path, index: int = 0
 ) -> Path:
-    """Save sub-env ``index``'s situation library so test envs can load it frozen.
+    """Save the training env's situation library so test envs can load it frozen.
 
     The harness must test a ``situation=True`` policy with the library it was trained with
     (``make_env_fn(..., situation=True, library=path)``): a fresh library gives other ids.
+    A :class:`SituationVecEnvWrapper` has one library; for a VecEnv of individually wrapped
+    sub-envs, sub-env ``index``'s is saved.
     """
     venv = model_or_env.get_env() if isinstance(model_or_env, BaseAlgorithm) else model_or_env
     if venv is None:
         raise ValueError("the model has no env attached (loaded models do not keep one)")
+    layer = venv
+    while isinstance(layer, VecEnvWrapper):
+        if isinstance(layer, SituationVecEnvWrapper):
+            return layer.identifier.save(path)
+        layer = layer.venv
     try:
         (ident,) = venv.get_attr("identifier", indices=[index])
     except AttributeError:

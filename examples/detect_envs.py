@@ -1,10 +1,13 @@
 """How well the situation identifier finds each env's hidden condition, against info["latent"].
 
-Drives each env with an exploratory policy (piecewise-constant random commands; hover thrust
-plus noise for the quadrotor), feeds the situation vectors through the identifier with the
-paper's settings (training mode, library growing) and scores, over the whole stream:
-changepoint F1 within +-10 steps of the true switches, median detection lag, and the
-normalized mutual information between situation ids and the true condition.
+Drives each env with its platform's exploratory policy (``sa_envs.exploration.explorer_for``:
+piecewise-constant commands for the ground robot and the boat, attitude and altitude hold
+around the platform's hover thrust for the quadrotor), feeds the situation vectors through
+the identifier (training mode, library growing) in the one episode loop, and scores, over
+the whole stream: changepoint F1 within +-10 steps of the true switches, median detection
+lag, and the normalized mutual information between situation ids and the true condition.
+The same run as ``sa-compare detect`` (:func:`baselines.compare.experiments.detection_scores`:
+episode ``e`` reset with seed ``1000 seed + e``), at any length and for every ID.
 
     python examples/detect_envs.py [--steps 3000] [--ids sa_envs/QuadX-GatesWind-E3-v0,...]
         [--detectors joint,conditional,dynamics]
@@ -19,62 +22,21 @@ from __future__ import annotations
 import argparse
 import json
 
-import gymnasium as gym
-import numpy as np
-from tqdm import tqdm
-
 import sa_envs
-from sa_agents import SituationObservationWrapper
-from sa_agents.situation.evaluation import DetectionLog
-from sa_agents.wrappers import identifier_defaults
-
-
-def exploratory_policy(env: gym.Env, rng: np.random.Generator, hold: int = 10):
-    """Piecewise-constant random actions; hover thrust plus small rate noise for the drone."""
-    space = env.action_space
-    is_quad = "QuadX" in env.spec.id
-    current = {"a": None, "left": 0}
-
-    def act() -> np.ndarray:
-        if is_quad:
-            a = np.array([0.0, 0.0, 0.0, 0.31]) + rng.normal(scale=[0.3, 0.3, 0.3, 0.02])
-            return np.clip(a, space.low, space.high).astype(np.float32)
-        if current["left"] <= 0:
-            current["a"] = rng.uniform(space.low, space.high).astype(np.float32)
-            if "UGV" in env.spec.id:  # mostly forward driving
-                current["a"][0] = abs(current["a"][0])
-            current["left"] = hold
-        current["left"] -= 1
-        return current["a"]
-
-    return act
+from baselines.compare.experiments import DETECTORS, detection_scores
 
 
 def measure(env_id: str, steps: int, seed: int, detector: str = "joint") -> dict:
-    if detector == "dynamics":
-        cfg = identifier_defaults(env_id, "dynamics")
-    else:
-        cfg = {**identifier_defaults(env_id), "detector": detector}
-    env = SituationObservationWrapper(gym.make(env_id), **cfg)
-    rng = np.random.default_rng(seed)
-    act = exploratory_policy(env, rng)
-    env.reset(seed=seed)
-    log = DetectionLog()
-    for _ in tqdm(range(steps), desc=env_id, leave=False):
-        _, _, term, trunc, info = env.step(act())
-        log.step(info["latent"], info["situation"])
-        if term or trunc:
-            env.reset()
-            log.reset()  # a reset is not a hidden switch
-    env.close()
-    sc = log.scores(margin=10)
+    """One detector on one env's exploratory stream: the table's row."""
+    if detector not in DETECTORS:
+        raise ValueError(f"detector must be one of {DETECTORS}, got {detector!r}")
+    sc = detection_scores(env_id, detector, steps, seed)
     return {
         "env": env_id,
         "detector": detector,
         "steps": steps,
         **{k: v for k, v in sc.items() if k != "detections"},
         "detected": sc["detections"],
-        "situations": len(env.identifier.library),
     }
 
 

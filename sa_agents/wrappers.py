@@ -1,13 +1,19 @@
 """Append the current situation symbol to any Gymnasium observation.
 
-``SituationObservationWrapper`` builds ``x_t = [f(s_{t-1}); a_{t-1}; f(s_t)]`` from the state
-each ``sa_envs`` env reports in ``info["state"]`` (described by ``env.unwrapped.state_layout``),
-runs a :class:`~sa_agents.situation.SituationIdentifier` on it, and appends the symbol to the
-flat observation. Any agent (SB3, your own) then sees the situation without knowing about it.
+``SituationObservationWrapper`` feeds every transition of the env through a
+:class:`~sa_agents.situation.tracker.SituationTracker`: it builds
+``x_t = [f(s_{t-1}); a_{t-1}; f(s_t)]`` from the state each ``sa_envs`` env reports in
+``info["state"]`` (described by ``env.unwrapped.state_layout``), runs a
+:class:`~sa_agents.situation.SituationIdentifier` on it, and appends the symbol to the flat
+observation. Any agent (SB3, your own) then sees the situation without knowing about it.
 
 The situation library persists across episodes; a reset closes the current run (during
 training that run may become a new situation) and starts a fresh one. Until the first step of
 an episode, and whenever no situation exists yet, the symbol is all zeros and the id is -1.
+
+For SB3's vector envs use :class:`~sa_agents.vec_wrapper.SituationVecEnvWrapper` instead: one
+identifier and one library for all sub-envs (with this wrapper inside each sub-env, every
+worker would grow its own library, and "situation 0" would mean something else in each).
 """
 
 from __future__ import annotations
@@ -20,13 +26,15 @@ import gymnasium as gym
 import numpy as np
 
 from sa_agents.situation import SituationIdentifier, TransitionFeaturizer
-from sa_envs.core.control import checked_action
+from sa_agents.situation.tracker import Featurizer, SituationTracker
 from sa_envs.core.platform import Platform, platform_of
+from sa_envs.core.state import StateLayout
 
 StateFn = Callable[[Any, dict], np.ndarray]
-Featurizer = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
-def _state_from_info(obs: Any, info: dict) -> np.ndarray:
+
+def state_from_info(obs: Any, info: dict) -> np.ndarray:
+    """The ``sa_envs`` contract: the proprioceptive state is ``info["state"]``."""
     if "state" not in info:
         raise KeyError(
             "the environment does not report info['state']; pass state_fn=(obs, info) -> state "
@@ -35,18 +43,27 @@ def _state_from_info(obs: Any, info: dict) -> np.ndarray:
     return np.asarray(info["state"], dtype=np.float64)
 
 
-class SituationObservationWrapper(gym.Wrapper):
+class SituationObservationWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Observation = env observation + situation symbol; ``info["situation"]`` says more.
 
     Args:
         env: an env with a flat ``Box`` observation space.
         identifier: a :class:`SituationIdentifier`; default: a new one sized for the featurizer,
-            built with ``identifier_kwargs``.
+            built with the platform's ``preset`` and ``identifier_kwargs``.
         featurizer: ``(s_prev, a, s) -> x``; default: :class:`TransitionFeaturizer` on
-            ``env.unwrapped.state_layout``.
+            ``env.unwrapped.state_layout``. A plain function needs ``dim=`` or gets its
+            identifier at the first step, sized from the first vector.
         state_fn: ``(obs, info) -> state``; default: ``info["state"]``.
         preset: the platform's identifier preset (``env.unwrapped.platform``) a new
             identifier starts from; ``identifier_kwargs`` override single settings.
+        dim: the situation vector length, for a featurizer without a ``.dim``.
+        library: a file saved by ``SituationIdentifier.save``: its identifier is loaded,
+            frozen unless ``training=True`` (test phase).
+        training: without ``library``, the new identifier's mode (default: training).
+
+    The constructor arguments are recorded (``gymnasium.utils.RecordConstructorArgs``), so
+    ``env.spec``, ``env.spec.make()`` and ``gym.make(env.spec)`` re-create the wrapped env;
+    an ``identifier`` object is recorded as a copy of its state at construction.
     """
 
     def __init__(
@@ -56,87 +73,120 @@ class SituationObservationWrapper(gym.Wrapper):
         featurizer: Featurizer | None = None,
         state_fn: StateFn | None = None,
         preset: str = "paper",
+        dim: int | None = None,
+        library: str | Path | None = None,
+        training: bool | None = None,
         **identifier_kwargs: Any,
     ):
-        super().__init__(env)
+        gym.utils.RecordConstructorArgs.__init__(
+            self, identifier=identifier, featurizer=featurizer, state_fn=state_fn,
+            preset=preset, dim=dim, library=library, training=training, **identifier_kwargs,
+        )  # fmt: skip
+        gym.Wrapper.__init__(self, env)
         space = env.observation_space
         if not isinstance(space, gym.spaces.Box) or len(space.shape) != 1:
             raise TypeError(f"needs a flat Box observation space, got {space}")
-        act = env.action_space
-        if isinstance(act, gym.spaces.Box):
-            action_dim = int(np.prod(act.shape))
-        elif isinstance(act, gym.spaces.Discrete):
-            action_dim = 1
-        else:
-            raise TypeError(f"unsupported action space {act}")
-        if featurizer is None:
-            layout = getattr(env.unwrapped, "state_layout", None)
-            if layout is None:
-                raise ValueError(
-                    "env.unwrapped has no state_layout: pass featurizer=(s_prev, a, s) -> x"
-                )
-            featurizer = TransitionFeaturizer(layout, action_dim)
-        self.featurizer = featurizer
-        self.state_fn = state_fn or _state_from_info
-        if identifier is None:
-            if getattr(env.unwrapped, "platform", None) is not None:
-                identifier_kwargs = {**identifier_defaults(env, preset), **identifier_kwargs}
-            dim = getattr(featurizer, "dim", None)
-            if dim is None:
-                raise ValueError("pass an identifier, or a featurizer with a .dim attribute")
-            if identifier_kwargs.get("detector") == "conditional":
-                identifier_kwargs.setdefault("n_inputs", getattr(featurizer, "input_dim", None))
-            identifier = SituationIdentifier(int(dim), **identifier_kwargs)
-        elif identifier_kwargs:
-            raise TypeError(f"identifier given, so these are not used: {sorted(identifier_kwargs)}")
-        self.identifier = identifier
-        k = identifier.symbol_dim
+        u = env.unwrapped
+        self.tracker = build_tracker(
+            env.action_space, getattr(u, "state_layout", None), getattr(u, "platform", None),
+            identifier, featurizer, preset, dim, library, training, **identifier_kwargs,
+        )  # fmt: skip
+        self.state_fn = state_fn or state_from_info
+        k = self.tracker.symbol_dim
         low = np.concatenate([space.low, np.full(k, -np.inf)]).astype(np.float32)
         high = np.concatenate([space.high, np.full(k, np.inf)]).astype(np.float32)
         self.observation_space = gym.spaces.Box(low, high, dtype=np.float32)
-        self._prev_state: np.ndarray | None = None
-        self._no_situation = self.identifier.symbol_of(-1)
+
+    @property
+    def identifier(self) -> SituationIdentifier | None:
+        """The tracker's identifier (``None`` until the first step for a featurizer of unknown
+        size); assign a loaded one of the same sizes to use its library."""
+        return self.tracker.identifier
+
+    @identifier.setter
+    def identifier(self, identifier: SituationIdentifier) -> None:
+        self.tracker.identifier = identifier
+
+    @property
+    def featurizer(self) -> Featurizer:
+        return self.tracker.featurizer
 
     def _augment(self, obs: Any, symbol: np.ndarray) -> np.ndarray:
         flat = np.asarray(obs, dtype=np.float32).ravel()
         return np.concatenate([flat, symbol.astype(np.float32)])
 
-    def _action_vector(self, action: Any) -> np.ndarray:
-        """The action as the env applied it (sa_envs clip to the box, see checked_action)."""
-        space = self.env.action_space
-        if isinstance(space, gym.spaces.Box):
-            return checked_action(action, space)
-        return np.asarray(action, dtype=np.float64).reshape(-1)
-
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         obs, info = self.env.reset(seed=seed, options=options)
-        created = self.identifier.end_run()
-        self._prev_state = self.state_fn(obs, info)
+        result = self.tracker.reset(self.state_fn(obs, info))
         info = dict(info)
-        info["situation"] = {
-            "id": -1,
-            "symbol": self._no_situation.copy(),
-            "changepoint": False,
-            "changepoint_at": None,
-            "run_length": 0,
-            "created": created,
-        }
-        return self._augment(obs, self._no_situation), info
+        info["situation"] = result.as_info()
+        return self._augment(obs, result.symbol), info
 
     def step(self, action: Any):
-        if self._prev_state is None:
+        if self.tracker.prev_state is None:
             raise RuntimeError("call reset() before step()")
         obs, reward, terminated, truncated, info = self.env.step(action)
-        state = self.state_fn(obs, info)
-        x = self.featurizer(self._prev_state, self._action_vector(action), state)
-        result = self.identifier.step(x)
-        self._prev_state = state
+        result = self.tracker.step(action, self.state_fn(obs, info))
         info = dict(info)
         info["situation"] = result.as_info()
         return self._augment(obs, result.symbol), reward, terminated, truncated, info
 
 
-def identifier_defaults(env: gym.Env | str, preset: str = "paper") -> dict[str, Any]:
+def build_tracker(
+    action_space: gym.Space,
+    layout: StateLayout | None = None,
+    platform: Platform | None = None,
+    identifier: SituationIdentifier | None = None,
+    featurizer: Featurizer | None = None,
+    preset: str = "paper",
+    dim: int | None = None,
+    library: str | Path | None = None,
+    training: bool | None = None,
+    **identifier_kwargs: Any,
+) -> SituationTracker:
+    """The :class:`SituationTracker` of an env with this action space, state layout and
+    platform (what both situation wrappers build; arguments as theirs).
+
+    Without a featurizer, a :class:`TransitionFeaturizer` on ``layout`` (``ValueError`` if
+    there is none). Without an identifier or a ``library``, a new one: the platform's
+    ``preset`` settings overridden by ``identifier_kwargs`` (for the conditional detector,
+    ``n_inputs`` defaults to the featurizer's regressors).
+    """
+    if isinstance(action_space, gym.spaces.Box):
+        action_dim = int(np.prod(action_space.shape))
+    elif isinstance(action_space, gym.spaces.Discrete):
+        action_dim = 1
+    else:
+        raise TypeError(f"unsupported action space {action_space}")
+    if featurizer is None:
+        if layout is None:
+            raise ValueError(
+                "env.unwrapped has no state_layout: pass featurizer=(s_prev, a, s) -> x"
+            )
+        featurizer = TransitionFeaturizer(layout, action_dim)
+    if library is not None:
+        if identifier is not None or identifier_kwargs:
+            raise TypeError("identifier settings come from the saved library; drop the kwargs")
+        identifier = SituationIdentifier.load(library, training=bool(training))
+    elif identifier is not None:
+        if identifier_kwargs or training is not None:
+            extra = sorted([*identifier_kwargs, *(["training"] if training is not None else [])])
+            raise TypeError(f"identifier given, so these are not used: {extra}")
+    else:
+        if platform is not None:
+            identifier_kwargs = {**identifier_defaults(platform, preset), **identifier_kwargs}
+        elif preset != "paper":
+            raise ValueError(f"preset={preset!r} needs an env with a platform descriptor")
+        if training is not None:
+            identifier_kwargs["training"] = training
+        if identifier_kwargs.get("detector") == "conditional":
+            identifier_kwargs.setdefault("n_inputs", getattr(featurizer, "input_dim", None))
+    return SituationTracker(
+        featurizer, identifier, action_space=action_space, dim=dim, **identifier_kwargs
+    )
+
+
+def identifier_defaults(env: gym.Env | str | Platform, preset: str = "paper") -> dict[str, Any]:
     """``SituationIdentifier`` settings for an env (or registered env ID) from its platform
     descriptor (``env.unwrapped.platform.identifier``): ``preset="paper"`` (the paper's) or
     ``"dynamics"`` (segment on the entries the hidden condition acts on). A preset naming
@@ -170,7 +220,9 @@ def _feature_columns(feat: TransitionFeaturizer, entries) -> list[int]:
     return sorted(cols)
 
 
-def _platform(env: gym.Env | str) -> Platform:
+def _platform(env: gym.Env | str | Platform) -> Platform:
+    if isinstance(env, Platform):
+        return env
     if isinstance(env, str):
         import sa_envs
 
@@ -191,17 +243,11 @@ def make_situation_env(
     With ``library`` (a file saved by ``SituationIdentifier.save``) the saved identifier is
     loaded, frozen unless ``training=True`` (test phase). Without it a new identifier is built
     with the platform's ``preset`` settings (:func:`identifier_defaults`), overridden by
-    ``identifier_kwargs``.
+    ``identifier_kwargs``. The result re-creates itself from ``env.spec``.
     """
     import sa_envs  # noqa: F401  (registers the IDs)
 
     env = gym.make(env_id, **(env_kwargs or {}))
-    if library is not None:
-        if identifier_kwargs:
-            raise TypeError("identifier settings come from the saved library; drop the kwargs")
-        ident = SituationIdentifier.load(library, training=bool(training))
-        return SituationObservationWrapper(env, identifier=ident)
-    cfg = dict(identifier_kwargs)
-    if training is not None:
-        cfg["training"] = training
-    return SituationObservationWrapper(env, preset=preset, **cfg)
+    return SituationObservationWrapper(
+        env, preset=preset, library=library, training=training, **identifier_kwargs
+    )

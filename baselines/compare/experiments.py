@@ -21,9 +21,9 @@ import numpy as np
 
 import sa_envs  # noqa: F401  (registers the IDs)
 from baselines.compare.presets import Preset
-from baselines.compare.rollout import Episode, run_episode
 from baselines.dubins import control_dt
 from baselines.methods import METHODS, PlanningMethod, build_method
+from sa_agents.rollout import Episode, ExplorerPolicy, run_episode, run_steps
 
 PAIR_SEED = 100_000
 QUAD_EVAL_SEED = 200_000
@@ -287,41 +287,56 @@ def detect(job: Job, preset: Preset) -> list[dict]:
 
     ``job.method``: "joint" or "conditional" (the paper's identifier settings with that
     detector) or "dynamics" (``identifier_defaults(env, "dynamics")``); the stream is
-    exploratory driving / flying (:mod:`sa_agents.pets.exploration`), episodes reset on
-    termination (a reset is not a hidden switch).
+    exploratory driving / flying (:mod:`sa_envs.exploration`), episodes reset on termination
+    (a reset is not a hidden switch).
     """
-    from sa_agents.situation.evaluation import DetectionLog
-    from sa_agents.wrappers import SituationObservationWrapper
-    from sa_envs.exploration import explorer_for
-
     if job.method not in DETECTORS:
         raise ValueError(f"detect runs the detectors {DETECTORS}, not {job.method!r}")
-    if job.method == "dynamics":
-        env = SituationObservationWrapper(gym.make(job.env), preset="dynamics")
-    else:
-        env = SituationObservationWrapper(gym.make(job.env), detector=job.method)
-    policy = explorer_for(job.env)
-    rng = np.random.default_rng(job.seed)
-    ep_seed = 1000 * job.seed
-    obs, info = env.reset(seed=ep_seed)
-    policy.reset()
-    log = DetectionLog()
-    for _ in range(preset.detect_steps):
-        obs, _, term, trunc, info = env.step(np.asarray(policy(obs, info, rng), np.float32))
-        log.step(info["latent"], info["situation"])
-        if term or trunc:
-            ep_seed += 1
-            obs, info = env.reset(seed=ep_seed)
-            policy.reset()
-            log.reset()
-    env.close()
-    sc = log.scores(margin=10)
-    metrics = ("true_switches", "detections", "precision", "recall", "f1", "median_lag")
-    return [
-        *(_row(job, k, sc[k]) for k in metrics),
-        _row(job, "situations", len(env.identifier.library)),
-        _row(job, "nmi", sc["nmi"]),
-    ]
+    sc = detection_scores(job.env, job.method, preset.detect_steps, job.seed)
+    metrics = ("true_switches", "detections", "precision", "recall", "f1", "median_lag",
+               "situations", "nmi")  # fmt: skip
+    return [_row(job, k, sc[k]) for k in metrics]
+
+
+def _detector_env(env_id: str, detector: str) -> gym.Env:
+    """The env wrapped with the identifier of one of :data:`DETECTORS`."""
+    from sa_agents.wrappers import SituationObservationWrapper
+
+    if detector == "dynamics":
+        return SituationObservationWrapper(gym.make(env_id), preset="dynamics")
+    return SituationObservationWrapper(gym.make(env_id), detector=detector)
+
+
+class _Detection(ExplorerPolicy):
+    """The platform's explorer, scoring ``info["situation"]`` against ``info["latent"]``."""
+
+    def __init__(self, env_id: str, rng: np.random.Generator):
+        from sa_agents.situation.evaluation import DetectionLog
+        from sa_envs.exploration import explorer_for
+
+        super().__init__(explorer_for(env_id), rng)
+        self.log = DetectionLog()
+
+    def start_episode(self, train: bool) -> None:
+        super().start_episode(train)
+        self.log.reset()  # a reset is not a hidden switch
+
+    def observe(self, s: np.ndarray, a: np.ndarray, s2: np.ndarray, info: dict) -> None:
+        self.log.step(info["latent"], info["situation"])
+
+
+def detection_scores(env_id: str, detector: str, steps: int, seed: int) -> dict:
+    """One of :data:`DETECTORS` on ``steps`` steps of the platform's exploratory stream
+    (episode ``e`` reset with ``1000 seed + e``, explorer RNG seeded ``seed``): the
+    :class:`~sa_agents.situation.evaluation.DetectionLog` scores within 10 steps, and the
+    number of situations the library grew."""
+    env = _detector_env(env_id, detector)
+    policy = _Detection(env_id, np.random.default_rng(seed))
+    try:
+        run_steps(env, policy, steps, 1000 * seed)
+    finally:
+        env.close()
+    return {**policy.log.scores(margin=10), "situations": len(env.identifier.library)}
 
 
 @dataclass(frozen=True)

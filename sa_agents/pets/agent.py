@@ -13,19 +13,20 @@ through the identifier (:func:`~sa_agents.pets.buffer.annotate_situations`) to l
 transition with its situation, added to the buffer, and the model is trained. Passive then
 active (hybrid) works: the first active episode then already plans.
 
-Situations: with a plain env the agent runs its own :class:`SituationIdentifier` on
-:class:`TransitionFeaturizer` vectors of ``info["state"]``; with an env wrapped by
-:class:`~sa_agents.SituationObservationWrapper` it uses the wrapper's identifier and reads
-``info["situation"]`` (so the identifier is stepped exactly once per env step either way).
-The symbol recorded with a transition is the one the agent *had when it acted*, as in
-:mod:`sa_agents.pets.buffer`.
+Situations: with a plain env the agent runs its own
+:class:`~sa_agents.situation.tracker.SituationTracker` (a :class:`SituationIdentifier` on
+:class:`TransitionFeaturizer` vectors of ``info["state"]``); with an env wrapped by
+:class:`~sa_agents.SituationObservationWrapper` it reads the wrapper's tracker (so the
+identifier is stepped exactly once per env step either way). The symbol recorded with a
+transition is the one the agent *had when it acted*, as in :mod:`sa_agents.pets.buffer`.
+Episodes run in the one episode loop, :func:`sa_agents.rollout.run_episode`, driven through
+:class:`AgentPolicy`.
 """
 
 from __future__ import annotations
 
 import csv
 import tempfile
-import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -38,7 +39,9 @@ from sa_agents.pets.costs import task_cost
 from sa_agents.pets.dynamics import EnsembleDynamics
 from sa_agents.pets.model import DynamicsModel, ModelSpec
 from sa_agents.pets.mppi import MPPI, MPPIConfig, preset
+from sa_agents.rollout import run_episode
 from sa_agents.situation import SituationIdentifier, TransitionFeaturizer
+from sa_agents.situation.tracker import SituationTracker
 from sa_agents.util import load_npz_checked, save_npz_atomic
 from sa_agents.wrappers import SituationObservationWrapper, identifier_defaults
 from sa_envs.core.platform import platform_of
@@ -87,31 +90,6 @@ class AgentConfig:
     seed: int = 0
 
 
-class _Situation:
-    """The current situation: own identifier stepped here, or the wrapper's ``info``."""
-
-    def __init__(self, identifier: SituationIdentifier, featurizer, external: bool):
-        self.identifier = identifier
-        self.featurizer = featurizer
-        self.external = external
-        self.none = identifier.symbol_of(-1)
-        self.symbol, self.id = self.none.copy(), -1
-
-    def reset(self) -> None:
-        """Episode start. The wrapper closes its run in its own ``reset``."""
-        if not self.external:
-            self.identifier.end_run()
-        self.symbol, self.id = self.none.copy(), -1
-
-    def update(self, s: np.ndarray, a: np.ndarray, s2: np.ndarray, info: dict) -> None:
-        if self.external:
-            sit = info["situation"]
-            self.symbol, self.id = np.asarray(sit["symbol"], dtype=np.float64), int(sit["id"])
-        else:
-            res = self.identifier.step(self.featurizer(s, a, s2))
-            self.symbol, self.id = res.symbol, res.id
-
-
 class SAPETSAgent:
     """Situationally-aware PETS for any ``sa_envs`` env (optionally already wrapped).
 
@@ -151,21 +129,26 @@ class SAPETSAgent:
         self.action_dim = self.action_low.size
         self.platform = platform_of(env)
 
-        featurizer = TransitionFeaturizer(self.layout, self.action_dim)
         wrapped = _find_wrapper(env)
+        #: stepped by the wrapper's own step when the env is wrapped, here otherwise
+        self._own_tracker = wrapped is None
         if wrapped is not None:
+            if wrapped.identifier is None:
+                raise ValueError("the wrapper's identifier does not exist yet: give it dim=")
             if identifier is not None and identifier is not wrapped.identifier:
                 raise ValueError("the env's wrapper has its own identifier; do not pass another")
-            identifier = wrapped.identifier
-        elif identifier is None:
-            kwargs = cfg.identifier
-            if kwargs is None:
-                kwargs = identifier_defaults(env)
-            identifier = SituationIdentifier(featurizer.dim, **kwargs)
-        if identifier.dim != featurizer.dim:
-            raise ValueError(f"identifier has dim {identifier.dim}, env needs {featurizer.dim}")
-        self.identifier = identifier
-        self.situation = _Situation(identifier, featurizer, external=wrapped is not None)
+            self.tracker = wrapped.tracker
+        else:
+            featurizer = TransitionFeaturizer(self.layout, self.action_dim)
+            if identifier is None:
+                kwargs = cfg.identifier
+                if kwargs is None:
+                    kwargs = identifier_defaults(env)
+                identifier = SituationIdentifier(featurizer.dim, **kwargs)
+            if identifier.dim != featurizer.dim:
+                raise ValueError(f"identifier has dim {identifier.dim}, env needs {featurizer.dim}")
+            self.tracker = SituationTracker(featurizer, identifier, action_space=space)
+        identifier = self.identifier
 
         if cfg.model is None:
             cfg.model = default_spec(env)
@@ -190,9 +173,14 @@ class SAPETSAgent:
 
     # ------------------------------------------------------------------ acting
     @property
+    def identifier(self) -> SituationIdentifier:
+        """The situation identifier (the wrapper's, when the env is wrapped)."""
+        return self.tracker.identifier
+
+    @property
     def symbol(self) -> np.ndarray:
         """The current situation symbol (zeros before any situation exists)."""
-        return self.situation.symbol
+        return self.tracker.current.symbol
 
     def act(self, state: np.ndarray, info: dict) -> np.ndarray:
         """One MPPI plan from ``state`` toward the task in ``info``; random before any fit."""
@@ -226,8 +214,10 @@ class SAPETSAgent:
 
     def start_episode(self, train: bool) -> None:
         """After ``env.reset``: close the previous run under the previous mode (it may become a
-        situation if that was training), then switch (test phase = frozen library)."""
-        self.situation.reset()
+        situation if that was training), then switch (test phase = frozen library). A
+        wrapper closes the run in its own ``reset``."""
+        if self._own_tracker:
+            self.tracker.reset()  # the first transition brings its previous state (observe)
         self.identifier.set_training(train)
         self.planner.reset()
         self._recording = bool(train)
@@ -237,10 +227,11 @@ class SAPETSAgent:
         the agent had when it acted), then update the situation."""
         if self._recording:
             self.buffer.add(
-                s, a, s2, self.symbol, self.situation.id,
+                s, a, s2, self.symbol, self.tracker.current.id,
                 int(info.get("latent", -1)), self.episode,
             )  # fmt: skip
-        self.situation.update(s, a, s2, info)
+        if self._own_tracker:
+            self.tracker.step(a, s2, prev_state=s)
 
     # ---------------------------------------------------------------- training
     def train_model(self) -> dict:
@@ -261,40 +252,22 @@ class SAPETSAgent:
         self, train: bool = True, seed: int | None = None, max_steps: int | None = None
     ) -> dict:
         """One episode; ``train``: retrain first, grow the library, record transitions."""
-        t0 = time.perf_counter()
-        fit: dict = {}
-        if train and len(self.buffer) >= 2:
-            fit = self.train_model()
-        obs, info = self.env.reset(seed=seed)
-        self.start_episode(train)
-        ret, steps, plan_s, success = 0.0, 0, 0.0, False
-        while max_steps is None or steps < max_steps:
-            s = np.asarray(info["state"], dtype=np.float64)
-            tp = time.perf_counter()
-            a = np.clip(self.act(s, info), self.action_low, self.action_high)
-            plan_s += time.perf_counter() - tp
-            obs, r, terminated, truncated, info = self.env.step(a.astype(np.float32))
-            s2 = np.asarray(info["state"], dtype=np.float64)
-            self.observe(s, a, s2, info)
-            ret += float(r)
-            steps += 1
-            success = bool(info["success"])
-            if terminated or truncated:
-                break
+        episode = self.episode
+        ep = run_episode(self.env, AgentPolicy(self), train, seed, max_steps, predict=False)
+        fit = ep.fit
         row = {
-            "episode": self.episode,
+            "episode": episode,
             "phase": "train" if train else "test",
-            "return": ret,
-            "success": int(success),
-            "steps": steps,
+            "return": ep.ret,
+            "success": int(ep.success),
+            "steps": ep.steps,
             "situations": len(self.identifier.library),
             "train_loss": fit["train_loss"][-1] if fit else float("nan"),
             "val_loss": fit.get("best_val_loss", float("nan")),
             "fit_epochs": fit.get("epochs", 0),
-            "plan_ms": 1e3 * plan_s / max(steps, 1),
-            "wall_s": time.perf_counter() - t0,
+            "plan_ms": ep.plan_ms,
+            "wall_s": ep.wall_s,
         }
-        self.episode += 1
         self._log(row)
         return row
 
@@ -381,7 +354,7 @@ class SAPETSAgent:
         arrays["planner/mean"] = self.planner.mean.cpu().numpy()
         arrays["planner/past_action"] = self.planner.past_action.cpu().numpy()
         arrays["planner/generator"] = self.planner.generator.get_state().numpy()
-        arrays["situation/symbol"] = np.asarray(self.situation.symbol)
+        arrays["situation/symbol"] = np.asarray(self.symbol)
         ident = self.identifier
         has_library = ident.prior is not None
         if has_library:
@@ -408,7 +381,7 @@ class SAPETSAgent:
                 "symbol": ident.encoder.config(),
                 "training": ident.training,
             },
-            "situation_id": self.situation.id,
+            "situation_id": self.tracker.current.id,
             "episode": self.episode,
             "rng": self.rng.bit_generator.state,
             "env_id": self.env.spec.id if self.env.spec is not None else None,
@@ -465,13 +438,41 @@ class SAPETSAgent:
                 arrays["planner/past_action"], device=p.device, dtype=p.dtype
             )
             p.generator.set_state(torch.from_numpy(arrays["planner/generator"].copy()))
-            agent.situation.symbol = np.asarray(arrays["situation/symbol"], dtype=np.float64)
-            agent.situation.id = int(header["situation_id"])
+            agent.tracker.restore(int(header["situation_id"]), arrays["situation/symbol"])
             agent.episode = int(header["episode"])
             agent.rng.bit_generator.state = header["rng"]
         except (KeyError, TypeError, RuntimeError) as e:
             raise ValueError(f"{path} is not a valid SA-PETS agent file: {e!r}") from e
         return agent
+
+
+class AgentPolicy:
+    """An :class:`SAPETSAgent` (or subclass) as the episode loop's policy
+    (:class:`sa_agents.rollout.EpisodePolicy`): retrain before a training episode (once the
+    buffer holds two transitions), plan from ``info["state"]``, record, count episodes."""
+
+    def __init__(self, agent: SAPETSAgent):
+        self.agent = agent
+
+    def begin_episode(self, train: bool) -> dict:
+        if train and len(self.agent.buffer) >= 2:
+            return self.agent.train_model() or {}
+        return {}
+
+    def start_episode(self, train: bool) -> None:
+        self.agent.start_episode(train)
+
+    def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
+        return self.agent.act(np.asarray(info["state"], dtype=np.float64), info)
+
+    def observe(self, s: np.ndarray, a: np.ndarray, s2: np.ndarray, info: dict) -> None:
+        self.agent.observe(s, a, s2, info)
+
+    def end_episode(self) -> None:
+        self.agent.episode += 1
+
+    def predict_next(self, s: np.ndarray, a: np.ndarray) -> np.ndarray | None:
+        return self.agent.predict_next(s, a)
 
 
 def mean_next_state(

@@ -24,7 +24,9 @@ from typing import Any
 
 import numpy as np
 
+from sa_agents.rollout import ExplorerPolicy, run_steps
 from sa_agents.situation import SituationIdentifier, TransitionFeaturizer
+from sa_agents.situation.tracker import SituationTracker
 from sa_agents.util import load_npz_checked, save_npz_atomic
 
 FORMAT = "sa_agents.transition_dataset"
@@ -248,29 +250,25 @@ def annotate_situations(
 
     Row t gets the symbol and id the identifier had *before* seeing transition t (what an
     agent acting at t would have had), exactly as :func:`collect` records them with the
-    wrapper on. An episode change calls ``identifier.end_run()``. Returns the annotated copy
-    and the identifier (its library grown if it was in training mode).
+    wrapper on. Each episode starts with ``identifier.end_run()`` (closing whatever run was
+    open), and the last one is closed at the end. Returns the annotated copy and the
+    identifier (its library grown if it was in training mode).
     """
     feat = TransitionFeaturizer(layout, ds.action_dim)
-    ident = (
-        identifier if identifier is not None else SituationIdentifier(feat.dim, **identifier_kwargs)
-    )
+    tracker = SituationTracker(feat, identifier, **identifier_kwargs)
     n = len(ds)
-    symbols = np.zeros((n, ident.symbol_dim))
+    symbols = np.zeros((n, tracker.symbol_dim))
     ids = np.full(n, -1, dtype=np.int64)
-    none = ident.symbol_of(-1)
-    sym, sid, prev_ep = none, -1, None
+    prev_ep = None
     for t in range(n):
         ep = ds.episodes[t]
-        if prev_ep is not None and ep != prev_ep:
-            ident.end_run()
-            sym, sid = none, -1
-        prev_ep = ep
-        symbols[t], ids[t] = sym, sid
-        res = ident.step(feat(ds.states[t], ds.actions[t], ds.next_states[t]))
-        sym, sid = res.symbol, res.id
-    ident.end_run()
-    return ds.with_symbols(symbols, ids), ident
+        if ep != prev_ep:
+            tracker.reset()  # rows bring their own previous state
+            prev_ep = ep
+        symbols[t], ids[t] = tracker.current.symbol, tracker.current.id
+        tracker.step(ds.actions[t], ds.next_states[t], prev_state=ds.states[t])
+    tracker.reset()
+    return ds.with_symbols(symbols, ids), tracker.identifier
 
 
 # ---------------------------------------------------------------------------- collection
@@ -279,6 +277,30 @@ def _random_policy(space) -> Policy:
         return rng.uniform(space.low, space.high).astype(space.dtype)
 
     return act
+
+
+class _Recorder(ExplorerPolicy):
+    """The collection policy: records every transition with the situation the agent had
+    when it acted (``info["situation"]`` of the step before, when the env is wrapped)."""
+
+    def __init__(self, policy: Policy, rng: np.random.Generator, ds: TransitionDataset, bar=None):
+        super().__init__(policy, rng)
+        self.ds, self.bar, self.episode = ds, bar, 0
+        self._situation: dict = {}
+
+    def act(self, obs: Any, info: dict) -> np.ndarray:
+        self._situation = info.get("situation", {})
+        return super().act(obs, info)
+
+    def observe(self, s: np.ndarray, a: np.ndarray, s2: np.ndarray, info: dict) -> None:
+        sit = self._situation
+        self.ds.add(s, a, s2, sit.get("symbol"), int(sit.get("id", -1)),
+                    int(info.get("latent", -1)), self.episode)  # fmt: skip
+        if self.bar is not None:
+            self.bar.update(1)
+
+    def end_episode(self) -> None:
+        self.episode += 1
 
 
 def collect(
@@ -296,11 +318,12 @@ def collect(
 
     ``policy``: ``"random"`` (uniform in the action box) or ``policy(obs, info, rng) ->
     action``; if it has a ``reset()`` method it is called at every episode start. Episodes
-    end on termination, truncation or ``max_episode_steps``; episode ``e`` is reset with seed
-    ``seed + e``. With ``situation=True`` the env is wrapped by
-    :func:`~sa_agents.make_situation_env` (``identifier_kwargs`` for it) and the symbol and
-    id the agent had when acting are stored; ``meta["library"]`` is not saved here (use the
-    wrapper's identifier yourself if you need it).
+    (:func:`sa_agents.rollout.run_steps`) end on termination, truncation or
+    ``max_episode_steps``; episode ``e`` is reset with seed ``seed + e``. With
+    ``situation=True`` the env is wrapped by :func:`~sa_agents.make_situation_env`
+    (``identifier_kwargs`` for it) and the symbol and id the agent had when acting are
+    stored; ``meta["library"]`` is not saved here (use the wrapper's identifier yourself if
+    you need it).
     """
     import gymnasium as gym
 
@@ -309,7 +332,7 @@ def collect(
 
     if situation:
         env = make_situation_env(env_id, env_kwargs=env_kwargs, **(identifier_kwargs or {}))
-        k = env.identifier.symbol_dim
+        k = env.tracker.symbol_dim
     else:
         env = gym.make(env_id, **(env_kwargs or {}))
         k = 0
@@ -328,30 +351,8 @@ def collect(
         from tqdm.auto import tqdm
 
         bar = tqdm(total=steps, desc=f"collect {env_id}", leave=False)
-    episode, t_ep = 0, 0
-    obs, info = env.reset(seed=seed)
-    if hasattr(act, "reset"):
-        act.reset()
     try:
-        while len(ds) < steps:
-            state = np.asarray(info["state"], dtype=np.float64)
-            sit = info.get("situation", {})
-            sym, sid = sit.get("symbol"), int(sit.get("id", -1))
-            a = np.clip(
-                np.asarray(act(obs, info, rng), dtype=np.float64).reshape(space.shape),
-                space.low,
-                space.high,
-            )
-            obs, _, terminated, truncated, info = env.step(a.astype(space.dtype))
-            ds.add(state, a, info["state"], sym, sid, int(info.get("latent", -1)), episode)
-            t_ep += 1
-            if bar is not None:
-                bar.update(1)
-            if terminated or truncated or (max_episode_steps and t_ep >= max_episode_steps):
-                episode, t_ep = episode + 1, 0
-                obs, info = env.reset(seed=seed + episode)
-                if hasattr(act, "reset"):
-                    act.reset()
+        run_steps(env, _Recorder(act, rng, ds, bar), steps, seed, max_episode_steps or None)
     finally:
         env.close()
         if bar is not None:

@@ -20,6 +20,8 @@ from baselines.sb3 import (
     save_situation_library,
     train_sb3,
 )
+from sa_agents.situation import SituationIdentifier
+from sa_agents.vec_wrapper import SituationVecEnvWrapper
 
 UGV = "sa_envs/UGV-Terrain-D1-v0"
 QUADX = "sa_envs/QuadX-GatesWind-E1-v0"
@@ -145,8 +147,13 @@ def test_bad_arguments_raise(kwargs, match):
 
 def test_subproc_save_load_and_frozen_library(tmp_path):
     model = train_sb3("PPO", UGV, situation=True, timesteps=128, seed=0, n_envs=2, vec="subproc")
-    assert isinstance(model.get_env(), SubprocVecEnv)
+    venv = model.get_env()  # one identifier, in this process, for both workers
+    assert isinstance(venv, SituationVecEnvWrapper) and isinstance(venv.venv, SubprocVecEnv)
+    assert venv.identifier.prior is not None  # 128 steps: past the warm-up
     lib = save_situation_library(model, tmp_path / "lib.npz")
+    saved = SituationIdentifier.load(lib)
+    np.testing.assert_array_equal(saved.prior.mu, venv.identifier.prior.mu)
+    assert len(saved.library) == len(venv.identifier.library)
     model.save(tmp_path / "ppo.zip")
     model.get_env().close()
     loaded = load_sb3(tmp_path / "ppo.zip", "ppo")

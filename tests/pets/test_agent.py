@@ -14,7 +14,7 @@ from sa_agents.pets.agent import AgentConfig, SAPETSAgent
 from sa_agents.pets.buffer import TransitionDataset
 from sa_agents.pets.model import ModelSpec
 from sa_agents.pets.mppi import MPPIConfig
-from sa_envs.core.state import GROUND_STATE_LAYOUT
+from sa_envs.core.state import GROUND_STATE_LAYOUT, UGV_STATE_LAYOUT
 
 UGV = "sa_envs/UGV-Terrain-D1-v0"
 
@@ -56,10 +56,11 @@ def test_active_loop_two_short_episodes(env, tmp_path):
 def _switching_dataset(n_per: int = 150, segments: int = 4, seed: int = 0) -> TransitionDataset:
     """Random commands; the hidden traction switches between 1.0 and 0.3 every ``n_per``
     steps (speed and yaw rate scaled, a side slip appears). Heading held near 0 so that the
-    only change the detector sees is the traction."""
+    only change the detector sees is the traction; the UGV's motor readings (entries 12-15)
+    are noise."""
     rng = np.random.default_rng(seed)
-    ds = TransitionDataset(12, 2, 0)
-    s = np.zeros(12)
+    ds = TransitionDataset(UGV_STATE_LAYOUT.size, 2, 0)
+    s = np.zeros(UGV_STATE_LAYOUT.size)
     for k in range(segments):
         grip = 1.0 if k % 2 == 0 else 0.3
         for _ in range(n_per):
@@ -69,7 +70,8 @@ def _switching_dataset(n_per: int = 150, segments: int = 4, seed: int = 0) -> Tr
             s2[0] += v * 0.1
             s2[2:6] = rng.normal(0, 0.02, 4)
             s2[6], s2[7], s2[11] = v, (1 - grip) * 0.5, grip * a[1]
-            s2[6:] += rng.normal(0, 0.02, 6)
+            s2[6:12] += rng.normal(0, 0.02, 6)
+            s2[12:] = rng.normal(0, 0.02, 4)
             ds.add(s, a, s2, latent=int(grip < 1), episode=0)
             s = s2
     return ds
@@ -170,6 +172,24 @@ def test_uses_the_wrappers_identifier(tmp_path):
     np.testing.assert_array_equal(clone.identifier.prior.mu, agent.identifier.prior.mu)
     wrapped.close()
     other.close()
+
+
+def test_own_tracker_sees_each_reset_state_and_the_executed_action(env):
+    agent = SAPETSAgent(env, tiny_config())
+    inner, calls = agent.tracker.featurizer, []
+
+    def recording(s_prev, a, s):
+        calls.append((np.array(s_prev), np.array(a)))
+        return inner(s_prev, a, s)
+
+    agent.tracker.featurizer = recording
+    agent.run_episode(train=True, seed=7, max_steps=3)
+    agent.run_episode(train=True, seed=8, max_steps=3)
+    b = agent.buffer
+    np.testing.assert_array_equal(np.array([c[0] for c in calls]), b.states)
+    np.testing.assert_array_equal(np.array([c[1] for c in calls]), b.actions)
+    _, info = env.reset(seed=8)
+    np.testing.assert_array_equal(calls[3][0], info["state"])  # not episode 7's last state
 
 
 def test_rejects_envs_without_state_layout():

@@ -1,0 +1,210 @@
+"""The per-step situation logic, written once: featurizer + identifier + previous state.
+
+Every consumer of the situation (the observation wrapper, the vector-env wrapper, SA-PETS,
+the dataset annotator) feeds transitions through a :class:`SituationTracker`, so they all
+build the same vector ``x_t = f(s_{t-1}, a_{t-1}, s_t)`` from the same previous state and the
+same action (as the env applied it: finite values clipped to the action box), and all
+report the same result, including before any situation exists.
+
+The tracker's :attr:`~SituationTracker.current` result is the situation the agent has *now*:
+after :meth:`~SituationTracker.reset` the "no situation yet" result (id -1, zero symbol, the
+same keys as a step's), after :meth:`~SituationTracker.step` the identifier's answer.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import replace
+from typing import Any, Protocol
+
+import gymnasium as gym
+import numpy as np
+
+from sa_agents.situation.identifier import SituationIdentifier, SituationStep
+from sa_agents.situation.symbol import SymbolEncoder
+from sa_envs.core.control import checked_action
+
+Featurizer = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+
+
+class Identifier(Protocol):
+    """What a tracker needs of an identifier (:class:`SituationIdentifier` has it)."""
+
+    dim: int
+
+    @property
+    def symbol_dim(self) -> int: ...
+
+    def step(self, x: np.ndarray) -> SituationStep: ...
+
+    def end_run(self) -> int | None: ...
+
+    def symbol_of(self, situation_id: int) -> np.ndarray: ...
+
+
+def no_situation(symbol: np.ndarray, created: int | None = None) -> SituationStep:
+    """The result before any situation exists: id -1, ``symbol`` (zeros), no run yet."""
+    return SituationStep(
+        id=-1,
+        symbol=np.array(symbol, dtype=np.float64),
+        distance=float("inf"),
+        changepoint=False,
+        changepoint_at=None,
+        run_length=0,
+        created=created,
+    )
+
+
+def symbol_dim_of(identifier_kwargs: dict[str, Any]) -> int:
+    """The symbol length a :class:`SituationIdentifier` built with these settings will have,
+    before its vector length is known; ``ValueError`` where it depends on that length."""
+    encoding = identifier_kwargs.get("symbol", "logmgf")
+    if encoding == "mean":
+        raise ValueError(
+            "the 'mean' symbol is as long as the situation vector: pass dim= (or a featurizer "
+            "with a .dim attribute)"
+        )
+    return SymbolEncoder(1, encoding, **(identifier_kwargs.get("symbol_kwargs") or {})).dim
+
+
+def action_vector(action: Any, space: gym.Space | None) -> np.ndarray:
+    """The action as the env applied it: clipped to a ``Box`` (``ValueError`` on a wrong
+    shape or NaN, as the env would raise), as float64; a discrete action as a 1-vector."""
+    if isinstance(space, gym.spaces.Box):
+        return checked_action(action, space)
+    return np.asarray(action, dtype=np.float64).reshape(-1)
+
+
+class SituationTracker:
+    """Turns a stream of ``(action, state)`` into situations, one transition at a time.
+
+    Args:
+        featurizer: ``(s_prev, a, s) -> x``: a :class:`~sa_agents.situation.TransitionFeaturizer`
+            or any function.
+        identifier: the identifier the vectors go to; default: a new
+            :class:`SituationIdentifier` built with ``identifier_kwargs`` for vectors of
+            length ``dim`` (default ``featurizer.dim``; a plain function without one gets its
+            identifier at the first step, sized from the first vector).
+        action_space: actions are recorded as the env applied them (clipped to this ``Box``).
+        dim: the vector length, for a featurizer without a ``.dim``.
+    """
+
+    def __init__(
+        self,
+        featurizer: Featurizer,
+        identifier: Identifier | None = None,
+        *,
+        action_space: gym.Space | None = None,
+        dim: int | None = None,
+        **identifier_kwargs: Any,
+    ):
+        if not callable(featurizer):
+            raise TypeError(f"featurizer must be callable (s_prev, a, s) -> x, got {featurizer!r}")
+        self.featurizer = featurizer
+        self.action_space = action_space
+        feat_dim = getattr(featurizer, "dim", None)
+        if dim is not None and (isinstance(dim, bool) or int(dim) < 1):
+            raise ValueError(f"dim must be a positive integer, got {dim!r}")
+        if dim is not None and feat_dim is not None and int(dim) != int(feat_dim):
+            raise ValueError(f"dim={dim} but the featurizer builds {feat_dim}-D vectors")
+        self._dim = int(dim) if dim is not None else feat_dim
+        self._identifier: Identifier | None = None
+        self._identifier_kwargs = dict(identifier_kwargs)
+        if identifier is not None:
+            if identifier_kwargs:
+                raise TypeError(
+                    f"identifier given, so these are not used: {sorted(identifier_kwargs)}"
+                )
+            self.identifier = identifier
+        elif self._dim is not None:
+            self.identifier = SituationIdentifier(int(self._dim), **identifier_kwargs)
+        else:
+            self._symbol_dim = symbol_dim_of(identifier_kwargs)
+        self._prev: np.ndarray | None = None
+        self.current: SituationStep = no_situation(self._none_symbol())
+
+    # ----------------------------------------------------------------- identifier
+    @property
+    def identifier(self) -> Identifier | None:
+        """The identifier (``None`` until the first step for a featurizer of unknown size)."""
+        return self._identifier
+
+    @identifier.setter
+    def identifier(self, identifier: Identifier) -> None:
+        """Swap in another identifier (e.g. a saved library) of the same sizes."""
+        dim = int(identifier.dim)
+        if self._dim is not None and dim != int(self._dim):
+            raise ValueError(f"identifier takes {dim}-D vectors, the featurizer builds {self._dim}")
+        if self._identifier is not None and identifier.symbol_dim != self.symbol_dim:
+            raise ValueError(
+                f"identifier has {identifier.symbol_dim}-D symbols, this tracker "
+                f"{self.symbol_dim}-D (observation spaces are built on it)"
+            )
+        self._identifier, self._dim = identifier, dim
+        self._symbol_dim = int(identifier.symbol_dim)
+
+    @property
+    def dim(self) -> int | None:
+        """Length of the situation vectors (``None`` until known)."""
+        return self._dim
+
+    @property
+    def symbol_dim(self) -> int:
+        return self._symbol_dim
+
+    def _none_symbol(self) -> np.ndarray:
+        if self._identifier is None:
+            return np.zeros(self._symbol_dim)
+        return np.asarray(self._identifier.symbol_of(-1), dtype=np.float64)
+
+    def no_situation(self, created: int | None = None) -> SituationStep:
+        """The "no situation yet" result of this tracker's identifier."""
+        return no_situation(self._none_symbol(), created)
+
+    # ---------------------------------------------------------------- the stream
+    @property
+    def prev_state(self) -> np.ndarray | None:
+        """The state the next transition starts from (``None`` before :meth:`reset`)."""
+        return self._prev
+
+    def reset(self, state: np.ndarray | None = None) -> SituationStep:
+        """Episode start: close the identifier's run (it may become a situation) and start
+        from ``state`` (the reset state; ``None`` if every step will pass ``prev_state``)."""
+        created = self._identifier.end_run() if self._identifier is not None else None
+        self._prev = None if state is None else np.array(state, dtype=np.float64)
+        self.current = self.no_situation(created)
+        return self.current
+
+    def step(
+        self, action: Any, state: np.ndarray, prev_state: np.ndarray | None = None
+    ) -> SituationStep:
+        """One transition: ``action`` taken from the previous state (``prev_state``, default
+        the last state this tracker saw) led to ``state``. Returns (and keeps as
+        :attr:`current`) the identifier's result."""
+        s_prev = self._prev if prev_state is None else np.asarray(prev_state, dtype=np.float64)
+        if s_prev is None:
+            raise RuntimeError("call reset(state) before step(), or pass prev_state")
+        s = np.array(state, dtype=np.float64)
+        x = self.featurizer(s_prev, action_vector(action, self.action_space), s)
+        if self._identifier is None:
+            self._build_identifier(x)
+        assert self._identifier is not None
+        self.current = self._identifier.step(x)
+        self._prev = s
+        return self.current
+
+    def _build_identifier(self, x: np.ndarray) -> None:
+        """First vector of a featurizer of unknown size: now the identifier can be built."""
+        x = np.asarray(x)
+        if x.ndim != 1 or x.size < 1:
+            raise ValueError(f"the featurizer must return a 1-D vector, got shape {x.shape}")
+        ident = SituationIdentifier(x.size, **self._identifier_kwargs)
+        if ident.symbol_dim != self._symbol_dim:  # pragma: no cover (symbol_dim_of's promise)
+            raise RuntimeError("symbol size changed when the identifier was built")
+        self.identifier = ident
+
+    def restore(self, situation_id: int, symbol: np.ndarray) -> None:
+        """Set the current situation (an agent loaded from a file resumes with its own)."""
+        self.current = replace(
+            self.no_situation(), id=int(situation_id), symbol=np.array(symbol, dtype=np.float64)
+        )
