@@ -1,7 +1,7 @@
 """Every method ``sa-compare`` can run, behind one controller interface.
 
 A method is built for one env and seed from a :class:`~baselines.compare.presets.Preset`
-and then driven by the harness's own episode loop (:mod:`baselines.compare.rollout`):
+and then driven by the one episode loop (:func:`sa_agents.rollout.run_episode`):
 
 - ``begin_episode(train) -> dict``: before ``env.reset``; a model-based method retrains its
   model on the replay buffer here when training (the paper's Algorithm 1);
@@ -26,43 +26,24 @@ import gymnasium as gym
 import numpy as np
 
 from baselines.compare.presets import Preset
-from sa_agents.pets.agent import AgentConfig, SAPETSAgent
+from sa_agents.pets.agent import AgentConfig, AgentPolicy, SAPETSAgent
 from sa_agents.pets.model import ModelSpec
 from sa_agents.pets.mppi import preset as mppi_preset
 from sa_envs.core.platform import platform_of
 
 
-class PlanningMethod:
-    """An :class:`SAPETSAgent` (or subclass) as a harness method."""
+class PlanningMethod(AgentPolicy):
+    """An :class:`SAPETSAgent` (or subclass) as a harness method: the agent's own episode
+    policy (:class:`~sa_agents.pets.agent.AgentPolicy`) and what the harness reports."""
 
     trains_by = "episodes"
 
     def __init__(self, agent: SAPETSAgent):
-        self.agent = agent
+        super().__init__(agent)
 
     @property
     def env(self) -> gym.Env:
         return self.agent.env
-
-    def begin_episode(self, train: bool) -> dict:
-        if train and len(self.agent.buffer) >= 2:
-            return self.agent.train_model() or {}
-        return {}
-
-    def start_episode(self, train: bool) -> None:
-        self.agent.start_episode(train)
-
-    def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
-        return self.agent.act(np.asarray(info["state"], dtype=np.float64), info)
-
-    def observe(self, s: np.ndarray, a: np.ndarray, s2: np.ndarray, info: dict) -> None:
-        self.agent.observe(s, a, s2, info)
-
-    def end_episode(self) -> None:
-        self.agent.episode += 1
-
-    def predict_next(self, s: np.ndarray, a: np.ndarray) -> np.ndarray | None:
-        return self.agent.predict_next(s, a)
 
     @property
     def transitions(self) -> int:
@@ -97,19 +78,18 @@ class SB3Method:
         self.controller = SB3Controller(self.model)
         self.env = make_env_fn(self.env_id, self.situation, self.seed + 50_000, None,
                                self.env_kwargs)()  # fmt: skip
-        train_env = self.model.get_env().envs[0]
+        train_venv = self.model.get_env()
         if self.situation:  # test phase: the library learned in training, frozen
+            from sa_agents.vec_wrapper import SituationVecEnvWrapper
             from sa_agents.wrappers import SituationObservationWrapper
 
-            src, dst = (
-                _find(train_env, SituationObservationWrapper),
-                _find(self.env, SituationObservationWrapper),
-            )
+            src = _find_vec(train_venv, SituationVecEnvWrapper)
+            dst = _find(self.env, SituationObservationWrapper)
             dst.identifier = src.identifier
             dst.identifier.set_training(False)
         from stable_baselines3.common.monitor import Monitor
 
-        mon = _find(train_env, Monitor)
+        mon = _find(train_venv.unwrapped.envs[0], Monitor)
         curve = [
             {"return": float(r), "steps": int(n)}
             for r, n in zip(mon.get_episode_rewards(), mon.get_episode_lengths(), strict=True)
@@ -147,6 +127,17 @@ class SB3Method:
 
         w = _find(self.env, SituationObservationWrapper) if self.env is not None else None
         return len(w.identifier.library) if w is not None else 0
+
+
+def _find_vec(venv: Any, cls: type) -> Any:
+    """The ``cls`` layer of an SB3 VecEnv wrapper chain (``None`` if there is none)."""
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    while not isinstance(venv, cls):
+        if not isinstance(venv, VecEnvWrapper):
+            return None
+        venv = venv.venv
+    return venv
 
 
 def _find(env: gym.Env, cls: type) -> Any:
