@@ -3,7 +3,7 @@
 Student-t (1.5 dof, infinite variance) noise in 2-D, with a level shift every 5,000 steps
 and, at 0.2 % of the steps, a gross outlier of magnitude 1e4-1e12. The detector must never
 produce a non-finite run-length posterior; gross outliers are reported (``outlier=True``)
-and left out. ``tests/situation/test_bocd_robust_segment.py`` runs a 20,000-step version.
+and left out. ``tests/situation/test_bocd_robust_segment.py`` runs an 8,000-step version.
 
     python examples/soak_bocd.py              # 10^6 steps, a few minutes on one core
     python examples/soak_bocd.py --steps 100000

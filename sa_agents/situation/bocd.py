@@ -319,15 +319,19 @@ class RunLengthDetector:
             outlier=True,
         )
 
-    def segment(self, X: np.ndarray) -> list[int]:
+    def segment(self, X: np.ndarray, min_length: int = 1) -> list[int]:
         """MAP segmentation of a whole series: the rows where a new segment starts (not 0).
 
         The most probable sequence of run lengths given all of ``X`` (Viterbi on the
         run-length lattice, decoded backwards; Adams & MacKay's model, the "bocpd" of
         benchmark tables), under this detector's prior and hazard, with no run-length cap.
         Rows with NaN are missing: skipped, as are gross outliers (the class docstring).
-        Does not touch this detector's online state.
+        Does not touch this detector's online state. ``min_length > 1`` then removes the
+        segments of fewer observations: an interior one (a burst of spikes) merges with both
+        neighbours, one at either end with its neighbour.
         """
+        if isinstance(min_length, bool) or int(min_length) < 1:
+            raise ValueError(f"min_length must be an integer >= 1, got {min_length!r}")
         X = np.asarray(X, dtype=np.float64)
         if X.ndim != 2 or X.shape[1] != self.dim:
             raise ValueError(f"X must have shape (n, {self.dim}), got {X.shape}")
@@ -360,7 +364,7 @@ class RunLengthDetector:
         while j > 0:
             starts.append(j)
             j = j - 1 - det._vit_back[j - 1]
-        return sorted(rows[s] for s in starts)
+        return [rows[s] for s in _drop_short(sorted(starts), len(rows), int(min_length))]
 
     def _criterion(self, map_r: int) -> tuple[bool, int | None]:
         start = self.t - map_r  # index of the first observation of the MAP run
@@ -410,6 +414,21 @@ class RunLengthDetector:
         """P(r_t = k | x_1:t) for k = 0 .. number of hypotheses - 1."""
         logp = self._logp[self._slots()]
         return np.exp(logp - _logsumexp(logp))
+
+
+def _drop_short(starts: list[int], n: int, min_length: int) -> list[int]:
+    """Remove segments shorter than ``min_length`` (in absorbed observations), shortest
+    first: an interior one loses both boundaries, one at an end its inner boundary."""
+    starts = list(starts)
+    while starts and min_length > 1:
+        b = [0, *starts, n]
+        lengths = np.diff(b)
+        i = int(np.argmin(lengths))
+        if lengths[i] >= min_length:
+            break
+        drop = {b[i], b[i + 1]} - {0, n}
+        starts = [s for s in starts if s not in drop]
+    return starts
 
 
 def _logsumexp(a: np.ndarray) -> float:

@@ -316,7 +316,7 @@ class DynamicsIdentifier:
         )
         self.detector = RegressionBOCD(
             self.prior, hazard_lambda=c["hazard_lambda"], max_run_length=c["max_run_length"],
-            confirm=c["confirm"] + 2, prune_mass=c["prune_mass"],
+            confirm=5, prune_mass=c["prune_mass"],
         )  # fmt: skip
         self.library = DynamicsLibrary(self.prior)
         self.set_training(self.training)
@@ -548,7 +548,7 @@ class DynamicsIdentifier:
         ident.prior, ident.library = prior, lib
         ident.detector = RegressionBOCD(
             prior, hazard_lambda=cfg["hazard_lambda"], max_run_length=cfg["max_run_length"],
-            confirm=cfg["confirm"] + 2, prune_mass=cfg["prune_mass"],
+            confirm=5, prune_mass=cfg["prune_mass"],
         )  # fmt: skip
         ident.set_training(training)
         ident.check_compatible(**expected)

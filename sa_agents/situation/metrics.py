@@ -64,3 +64,23 @@ def normalized_mutual_information(a: np.ndarray, b: np.ndarray) -> float:
     if ha == 0.0 and hb == 0.0:
         return 1.0
     return 2.0 * mi / (ha + hb) if ha + hb > 0 else 0.0
+
+
+def covering(true_starts: list[int], found_starts: list[int], n: int) -> float:
+    """Segmentation covering (Arbelaez et al. 2011; the TCPDBench metric): the length-weighted
+    mean, over true segments, of the best Jaccard overlap with a found segment. 1 is perfect."""
+
+    def segments(starts):
+        b = sorted({0, *[int(s) for s in starts if 0 < s < n], n})
+        return [(b[i], b[i + 1]) for i in range(len(b) - 1)]
+
+    found = segments(found_starts)
+    total = 0.0
+    for a0, a1 in segments(true_starts):
+        best = 0.0
+        for b0, b1 in found:
+            inter = max(0, min(a1, b1) - max(a0, b0))
+            if inter:
+                best = max(best, inter / (max(a1, b1) - min(a0, b0)))
+        total += (a1 - a0) * best
+    return total / n

@@ -166,3 +166,57 @@ def switching_linear_system(
     Y = np.einsum("ni,niq->nq", Z, B[None] + D[labels]) + c[labels]
     Y += scales[labels][:, None] * rng.normal(size=(n, q))
     return SwitchingLinearSystem(np.hstack([Z, Y]), labels, episodes, int(n_inputs))
+
+
+@dataclass(frozen=True)
+class Series:
+    """A 1-D series shaped like a logged sensor record, with its true segment starts."""
+
+    name: str
+    y: np.ndarray  # (n,) with NaN where a value is missing
+    changepoints: list[int]
+
+
+def realistic_series(kind: str, seed: int = 0) -> Series:
+    """Series with the defects of real logs, generated (no dataset is vendored):
+
+    - ``"levels"``: piecewise-constant levels with Student-t (3 dof) noise, 1 % gross spikes
+      (10-30 sd, a sensor glitch) and 3 % missing values in short gaps; like a well log.
+    - ``"nile"``: 100 annual values, mean 1100 then 850 from year 28 on, sd 125, one missing
+      year: the shape of the Nile flow record (Cobb 1978), not its data.
+    - ``"trend"``: a piecewise-linear trend (slope changes) with AR(1) noise, 2 % missing.
+    """
+    rng = np.random.default_rng(seed)
+    if kind == "levels":
+        cps = [150, 320, 400, 610, 780]
+        levels = [0.0, 3.0, -1.0, 2.0, -2.5, 0.5]
+        y = np.concatenate(
+            [np.full(b - a, lv) for a, b, lv in zip([0, *cps], [*cps, 1000], levels, strict=True)]
+        )
+        y = y + 0.5 * rng.standard_t(3, size=len(y))
+        spikes = rng.random(len(y)) < 0.01
+        y[spikes] += rng.choice([-1, 1], spikes.sum()) * rng.uniform(5, 15, spikes.sum())
+        gaps = rng.choice(len(y) - 5, 6, replace=False)
+        for g in gaps:
+            y[g : g + 5] = np.nan
+        return Series(kind, y, cps)
+    if kind == "nile":
+        y = np.where(np.arange(100) < 28, 1100.0, 850.0) + 125.0 * rng.normal(size=100)
+        y[int(rng.integers(40, 90))] = np.nan
+        return Series(kind, y, [28])
+    if kind == "trend":
+        cps = [120, 260, 390]
+        slopes = [0.02, -0.03, 0.0, 0.04]
+        n = 500
+        y = np.zeros(n)
+        level, k = 0.0, 0
+        e = 0.0
+        for t in range(n):
+            if k < len(cps) and t == cps[k]:
+                k += 1
+            level += slopes[k]
+            e = 0.5 * e + 0.15 * rng.normal()
+            y[t] = level + e
+        y[rng.random(n) < 0.02] = np.nan
+        return Series(kind, y, cps)
+    raise ValueError(f"unknown series kind {kind!r}; choose levels, nile or trend")
