@@ -272,10 +272,19 @@ class GateController:
             if remaining == len(gates):  # not clearing a passed gate: remember this one
                 along = -(frame.T @ (pos - gate))[1]
                 self._last = (remaining, gate, frame, 1.0 if along >= 0 else -1.0)
-        v_world = body_to_world(state, state[[_I["vx"], _I["vy"], _I["vz"]]])
         nxt = gates[len(gates) - remaining + 1] if remaining >= 2 else None
         v_d = self.velocity_setpoint(pos, gate, frame, remaining, direction, nxt)
-        v_err = v_d - v_world
+        return self.track_velocity(state, v_d)
+
+    def track_velocity(self, state: np.ndarray, v_d: np.ndarray) -> np.ndarray:
+        """Loops 2 and 3: the action that flies world-frame velocity ``v_d`` from ``state``
+        (also the entry point for exploratory set-points, :mod:`baselines.gate_flight`)."""
+        g = self.gains
+        state = np.asarray(state, dtype=np.float64).reshape(-1)
+        if self._yaw is None:
+            self._yaw = float(state[_I["yaw"]])
+        v_d = np.asarray(v_d, dtype=np.float64).reshape(3)
+        v_err = v_d - body_to_world(state, state[[_I["vx"], _I["vy"], _I["vz"]]])
         self.integral = np.clip(self.integral + v_err * self.dt, -g.int_limit, g.int_limit)
         k = np.array([g.k_vel, g.k_vel, g.k_vel_z])
         accel = k * v_err + g.k_int * k * self.integral + self.drag_feedforward(state, v_d)

@@ -175,10 +175,10 @@ def curves(job: Job, preset: Preset) -> list[dict]:
 def quadx(job: Job, preset: Preset) -> list[dict]:
     """Train on ``preset.quad_budget`` transitions, then the task reward over test episodes.
 
-    Model-based methods learn passively, as in the paper: one exploratory dataset (the same
-    for every method of a seed, :class:`~sa_envs.quadx.explorer.QuadExplorer`) is fed in
-    order through the identifier, then the model is trained. SB3 methods get the same number
-    of environment steps in their own loop.
+    Model-based methods learn passively, as in the paper: one dataset (the same for every
+    method of a seed, :func:`_quad_data`) is fed in order through the identifier, then the
+    model is trained. SB3 methods get the same number of environment steps in their own loop;
+    PID trains on nothing.
     """
     env = gym.make(job.env)
     dt = control_dt(env)
@@ -187,9 +187,9 @@ def quadx(job: Job, preset: Preset) -> list[dict]:
     if method.trains_by == "timesteps":
         env, rows = _train(job, preset, env, method, dt, budget=preset.quad_budget)
     else:  # the paper's quadrotor protocol: passive, from a dataset of transitions
-        data = _stream(job.env, preset.quad_budget, 1000 * job.seed + 1, preset)
+        data = _quad_data(job.env, preset.quad_budget, 1000 * job.seed + 1, preset)
         method.agent.train_passive(data)
-        _log(job, f"trained passively on {len(data)} transitions")
+        _log(job, f"trained passively on {len(data)} {preset.quad_data} transitions")
         rows = []
     rewards, gates, done, steps = [], [], [], []
     for i in range(preset.quad_eval_episodes):
@@ -210,6 +210,19 @@ def quadx(job: Job, preset: Preset) -> list[dict]:
         _row(job, "situations", method.situations),
     ]
     return rows
+
+
+def _quad_data(env_id: str, steps: int, seed: int, preset: Preset):
+    """The quadrotor's passive training data, by ``preset.quad_data``: ``"explore"`` (the
+    platform's exploratory stream, :func:`_stream`) or ``"gates"`` (the noisy PID flying the
+    course with exploratory segments, :func:`baselines.gate_flight.collect_gate_flight`)."""
+    if preset.quad_data == "explore":
+        return _stream(env_id, steps, seed, preset)
+    if preset.quad_data == "gates":
+        from baselines.gate_flight import collect_gate_flight
+
+        return collect_gate_flight(env_id, steps, seed=seed)
+    raise ValueError(f"quad_data must be 'explore' or 'gates', got {preset.quad_data!r}")
 
 
 # ------------------------------------------------------------------------ prediction

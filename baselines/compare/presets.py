@@ -10,6 +10,9 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
 
+#: The quadrotor's passive training data sources (``Preset.quad_data``).
+QUAD_DATA = ("explore", "gates")
+
 
 @dataclass(frozen=True)
 class Preset:
@@ -25,6 +28,9 @@ class Preset:
     ``quad_budget`` transitions, then ``quad_eval_episodes`` test episodes. SB3 methods get
     ``sb3_timesteps`` (navigation, curves) or ``quad_budget`` transitions. Prediction:
     ``predict_train_steps`` / ``predict_test_steps`` transitions of exploratory driving.
+    ``quad_data``: the quadrotor's passive training data, ``"explore"`` (the platform's
+    exploratory stream) or ``"gates"`` (gate flight by a noisy PID,
+    :mod:`baselines.gate_flight`).
     Detection: ``detect_steps``. ``explore``: explorer arguments per platform name for the
     training data (quadrotor attitude set-points up to 0.6 rad). ``cost``: task-cost
     arguments per platform name (the quadrotor's :class:`~sa_agents.pets.costs.GatesCost`).
@@ -47,6 +53,7 @@ class Preset:
     curve_max_steps: int = 600
     quad_budget: int = 2000
     quad_eval_episodes: int = 10
+    quad_data: str = "explore"
     sb3_timesteps: int = 20_000
     predict_train_steps: int = 3000
     predict_test_steps: int = 1000
@@ -54,6 +61,10 @@ class Preset:
     seeds: int = 3
     explore: dict = field(default_factory=lambda: {"quadx": {"max_tilt": 0.6}})
     cost: dict = field(default_factory=lambda: {"quadx": {"tilt_limit": 0.6}})
+
+    def __post_init__(self) -> None:
+        if self.quad_data not in QUAD_DATA:
+            raise ValueError(f"quad_data must be one of {QUAD_DATA}, got {self.quad_data!r}")
 
     def to_dict(self) -> dict:
         return asdict(self)
