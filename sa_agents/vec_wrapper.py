@@ -24,17 +24,15 @@ own warm-up run). A situation any sub-env discovers is the same id and symbol fo
 from __future__ import annotations
 
 from dataclasses import replace
-from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
 from sa_agents.situation.identifier import SituationIdentifier, SituationStep
-from sa_agents.situation.tracker import Featurizer, SituationTracker, no_situation
-from sa_agents.wrappers import build_tracker, state_from_info
+from sa_agents.situation.tracker import SituationTracker, no_situation
+from sa_agents.wrappers import build_tracker, state_from_info, with_symbol_space
 from sa_envs.core.platform import Platform
 from sa_envs.core.state import StateLayout
 
@@ -108,41 +106,24 @@ class SituationVecEnvWrapper(VecEnvWrapper):
             ``info["state"]`` (``sa_envs`` envs, or any with a ``featurizer``).
         env_id: the sub-envs' registered ID (default: read from the first sub-env's spec), for
             its platform's identifier settings and state layout.
-        identifier, featurizer, preset, dim, library, training, identifier_kwargs: as for
-            :class:`~sa_agents.SituationObservationWrapper` (the vector length must be known
-            here: a plain featurizer needs ``dim=``).
+        settings: ``identifier``, ``featurizer``, ``preset``, ``dim``, ``library``,
+            ``training`` and identifier settings, as for
+            :class:`~sa_agents.SituationObservationWrapper` (:func:`~sa_agents.wrappers.
+            build_tracker`); the vector length must be known here: a plain featurizer needs
+            ``dim=``.
 
     ``info["situation"]`` of every sub-env holds the same keys as the single-env wrapper's.
     At an episode end, the sub-env's ``terminal_observation`` carries the symbol of its last
     step, and the new episode's first observation the "no situation" symbol.
     """
 
-    def __init__(
-        self,
-        venv: VecEnv,
-        env_id: str | None = None,
-        identifier: SituationIdentifier | None = None,
-        featurizer: Featurizer | None = None,
-        preset: str = "paper",
-        dim: int | None = None,
-        library: str | Path | None = None,
-        training: bool | None = None,
-        **identifier_kwargs: Any,
-    ):
-        space = venv.observation_space
-        if not isinstance(space, gym.spaces.Box) or len(space.shape) != 1:
-            raise TypeError(f"needs a flat Box observation space, got {space}")
+    def __init__(self, venv: VecEnv, env_id: str | None = None, **settings: Any):
         layout, platform = _layout_and_platform(venv, env_id)
-        first = build_tracker(
-            venv.action_space, layout, platform,
-            identifier, featurizer, preset, dim, library, training, **identifier_kwargs,
-        )  # fmt: skip
+        first = build_tracker(venv.action_space, layout, platform, **settings)
         if first.identifier is None:
             raise ValueError("a vector env needs the situation vector length: pass dim=")
-        k = first.symbol_dim
-        low = np.concatenate([space.low, np.full(k, -np.inf)]).astype(np.float32)
-        high = np.concatenate([space.high, np.full(k, np.inf)]).astype(np.float32)
-        super().__init__(venv, observation_space=gym.spaces.Box(low, high, dtype=np.float32))
+        space = with_symbol_space(venv.observation_space, first.symbol_dim)
+        super().__init__(venv, observation_space=space)
         self.trackers = [first]
         self._share(first.identifier)
         self._actions: np.ndarray | None = None

@@ -84,18 +84,14 @@ class SituationObservationWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         )  # fmt: skip
         gym.Wrapper.__init__(self, env)
         space = env.observation_space
-        if not isinstance(space, gym.spaces.Box) or len(space.shape) != 1:
-            raise TypeError(f"needs a flat Box observation space, got {space}")
         u = env.unwrapped
         self.tracker = build_tracker(
             env.action_space, getattr(u, "state_layout", None), getattr(u, "platform", None),
-            identifier, featurizer, preset, dim, library, training, **identifier_kwargs,
+            identifier=identifier, featurizer=featurizer, preset=preset, dim=dim,
+            library=library, training=training, **identifier_kwargs,
         )  # fmt: skip
         self.state_fn = state_fn or state_from_info
-        k = self.tracker.symbol_dim
-        low = np.concatenate([space.low, np.full(k, -np.inf)]).astype(np.float32)
-        high = np.concatenate([space.high, np.full(k, np.inf)]).astype(np.float32)
-        self.observation_space = gym.spaces.Box(low, high, dtype=np.float32)
+        self.observation_space = with_symbol_space(space, self.tracker.symbol_dim)
 
     @property
     def identifier(self) -> SituationIdentifier | None:
@@ -130,6 +126,16 @@ class SituationObservationWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         info = dict(info)
         info["situation"] = result.as_info()
         return self._augment(obs, result.symbol), reward, terminated, truncated, info
+
+
+def with_symbol_space(space: gym.Space, symbol_dim: int) -> gym.spaces.Box:
+    """A flat ``Box`` observation space with ``symbol_dim`` unbounded entries appended
+    (``TypeError`` for any other space)."""
+    if not isinstance(space, gym.spaces.Box) or len(space.shape) != 1:
+        raise TypeError(f"needs a flat Box observation space, got {space}")
+    low = np.concatenate([space.low, np.full(symbol_dim, -np.inf)]).astype(np.float32)
+    high = np.concatenate([space.high, np.full(symbol_dim, np.inf)]).astype(np.float32)
+    return gym.spaces.Box(low, high, dtype=np.float32)
 
 
 def build_tracker(
