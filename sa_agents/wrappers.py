@@ -26,6 +26,7 @@ import gymnasium as gym
 import numpy as np
 
 from sa_agents.situation import SituationIdentifier, TransitionFeaturizer
+from sa_agents.situation.factory import load_identifier
 from sa_agents.situation.tracker import Featurizer, SituationTracker
 from sa_envs.core.platform import Platform, platform_of
 from sa_envs.core.state import StateLayout
@@ -173,7 +174,12 @@ def build_tracker(
     if library is not None:
         if identifier is not None or identifier_kwargs:
             raise TypeError("identifier settings come from the saved library; drop the kwargs")
-        identifier = SituationIdentifier.load(library, training=bool(training))
+        identifier = load_identifier(
+            library,
+            training=bool(training),
+            platform=getattr(platform, "name", None),
+            featurizer_dim=getattr(featurizer, "dim", None),
+        )
     elif identifier is not None:
         if identifier_kwargs or training is not None:
             extra = sorted([*identifier_kwargs, *(["training"] if training is not None else [])])
@@ -185,8 +191,19 @@ def build_tracker(
             raise ValueError(f"preset={preset!r} needs an env with a platform descriptor")
         if training is not None:
             identifier_kwargs["training"] = training
-        if identifier_kwargs.get("detector") == "conditional":
+        if identifier_kwargs.get("detector") == "conditional" or (
+            identifier_kwargs.get("kind") == "filter"
+        ):
             identifier_kwargs.setdefault("n_inputs", getattr(featurizer, "input_dim", None))
+        if platform is not None:  # saved with the library, checked when it is loaded
+            identifier_kwargs.setdefault(
+                "metadata",
+                {
+                    "platform": platform.name,
+                    "featurizer_dim": getattr(featurizer, "dim", None),
+                    "state_layout": list(platform.state_layout.names),
+                },
+            )
     return SituationTracker(
         featurizer, identifier, action_space=action_space, dim=dim, **identifier_kwargs
     )

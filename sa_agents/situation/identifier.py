@@ -528,7 +528,7 @@ class SituationIdentifier:
         ident._window.replace(np.zeros((0, ident.library_dim)), lib)
         ident.set_training(training)
         ident.check_compatible(**expected)
-        if ident.dim != expected.get("featurizer_dim", ident.dim):
+        if expected.get("featurizer_dim") not in (None, ident.dim):
             raise ValueError(
                 f"{path} holds an identifier for {ident.dim}-D vectors, this env builds "
                 f"{expected['featurizer_dim']}-D ones"

@@ -20,8 +20,8 @@ from typing import Any, Protocol
 import gymnasium as gym
 import numpy as np
 
-from sa_agents.situation.identifier import SituationIdentifier, SituationStep
-from sa_agents.situation.symbol import SymbolEncoder
+from sa_agents.situation.factory import make_identifier, symbol_dim_of
+from sa_agents.situation.identifier import SituationStep
 from sa_envs.core.control import checked_action
 
 Featurizer = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
@@ -53,18 +53,6 @@ def no_situation(symbol: np.ndarray, created: int | None = None) -> SituationSte
         run_length=0,
         created=created,
     )
-
-
-def symbol_dim_of(identifier_kwargs: dict[str, Any]) -> int:
-    """The symbol length a :class:`SituationIdentifier` built with these settings will have,
-    before its vector length is known; ``ValueError`` where it depends on that length."""
-    encoding = identifier_kwargs.get("symbol", "logmgf")
-    if encoding == "mean":
-        raise ValueError(
-            "the 'mean' symbol is as long as the situation vector: pass dim= (or a featurizer "
-            "with a .dim attribute)"
-        )
-    return SymbolEncoder(1, encoding, **(identifier_kwargs.get("symbol_kwargs") or {})).dim
 
 
 def action_vector(action: Any, space: gym.Space | None) -> np.ndarray:
@@ -117,7 +105,7 @@ class SituationTracker:
                 )
             self.identifier = identifier
         elif self._dim is not None:
-            self.identifier = SituationIdentifier(int(self._dim), **identifier_kwargs)
+            self.identifier = make_identifier(int(self._dim), **identifier_kwargs)
         else:
             self._symbol_dim = symbol_dim_of(identifier_kwargs)
         self._prev: np.ndarray | None = None
@@ -198,7 +186,7 @@ class SituationTracker:
         x = np.asarray(x)
         if x.ndim != 1 or x.size < 1:
             raise ValueError(f"the featurizer must return a 1-D vector, got shape {x.shape}")
-        ident = SituationIdentifier(x.size, **self._identifier_kwargs)
+        ident = make_identifier(x.size, **self._identifier_kwargs)
         if ident.symbol_dim != self._symbol_dim:  # pragma: no cover (symbol_dim_of's promise)
             raise RuntimeError("symbol size changed when the identifier was built")
         self.identifier = ident

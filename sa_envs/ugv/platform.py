@@ -25,6 +25,11 @@ UGV = Platform(
             "min_support": 60,
             "state_entries": GROUND_STATE_LAYOUT.names,
         },
+        "filter": {
+            "kind": "filter", "targets": ("vx", "wz"),
+            "state_entries": GROUND_STATE_LAYOUT.names, "hazard_lambda": 60.0,
+            "n_situations": 3,
+        },  # fmt: skip
         "dynamics": dynamics_preset(
             ("vx", "wz", "torque_left", "torque_right"),
             hazard_lambda=60.0,

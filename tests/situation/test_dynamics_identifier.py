@@ -161,9 +161,9 @@ def test_dynamics_preset_selects_the_velocities_of_the_quadrotor():
     assert cfg["select"][: cfg["n_inputs"]] == list(range(feat.input_dim))
     ident = SituationIdentifier(feat.dim, **cfg)
     assert ident.model_dim == feat.input_dim + 3 and ident.symbol_dim == 3
-    assert identifier_defaults("sa_envs/UGV-Terrain-D4-v0") == {
-        "hazard_lambda": 60.0, "tau": 80.0, "min_support": 60
-    }  # the paper's hyperparameter table
+    ugv = identifier_defaults("sa_envs/UGV-Terrain-D4-v0")
+    assert len(ugv.pop("select")) == 26  # the paper's 26-D vector of the 12 state entries
+    assert ugv == {"hazard_lambda": 60.0, "tau": 80.0, "min_support": 60}  # the paper's table
     assert identifier_defaults("sa_envs/QuadX-GatesWind-E1-v0") == {
         "hazard_lambda": 60.0, "tau": 200.0, "min_support": 40
     }
@@ -180,8 +180,9 @@ def test_dynamics_preset_runs_in_the_wrapper():
     env = make_situation_env(env_id, **identifier_defaults(env_id, "dynamics"))
     try:
         obs, _ = env.reset(seed=0)
-        assert env.identifier.symbol_dim == 2  # residuals of vx and wz
-        assert obs.shape == (env.env.observation_space.shape[0] + 2,)
+        # residuals of vx, wz and the two wheel torques (the platform's dynamics targets)
+        assert env.identifier.symbol_dim == 4
+        assert obs.shape == (env.env.observation_space.shape[0] + 4,)
         for _ in range(20):
             obs, *_, info = env.step(env.action_space.sample())
         assert info["situation"]["run_length"] == 20

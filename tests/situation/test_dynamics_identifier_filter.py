@@ -157,3 +157,32 @@ def test_paper_library_refuses_another_platform(tmp_path):
         SituationIdentifier.load(path, platform="quadx")
     with pytest.raises(ValueError, match="state_layout"):
         SituationIdentifier.load(path, state_layout=("x", "y"))
+
+
+def test_filter_preset_in_the_wrapper_round_trips_and_refuses_another_platform(tmp_path):
+    from sa_agents import make_situation_env
+
+    env = make_situation_env(
+        "sa_envs/QuadX-GatesWind-E3-v0", preset="filter", warmup=40, refit_min=60,
+        refit_every=60,
+    )  # fmt: skip
+    try:
+        obs, info = env.reset(seed=0)
+        keys = info["situation"].keys()
+        assert obs.shape == env.observation_space.shape
+        assert env.observation_space.shape[0] == env.env.observation_space.shape[0] + 8
+        for t in range(120):
+            obs, *_, term, trunc, info = env.step(env.action_space.sample())
+            assert info["situation"].keys() == keys and obs.shape == env.observation_space.shape
+            if term or trunc:
+                env.reset(seed=t + 1)
+        env.reset(seed=7)
+        assert isinstance(env.identifier, DynamicsIdentifier) and len(env.identifier) >= 1
+        path = env.identifier.save(tmp_path / "quad.npz")
+    finally:
+        env.close()
+    again = make_situation_env("sa_envs/QuadX-GatesWind-E2-v0", library=path)
+    assert isinstance(again.identifier, DynamicsIdentifier) and not again.identifier.training
+    again.close()
+    with pytest.raises(ValueError, match="platform='quadx'"):
+        make_situation_env("sa_envs/ASV-LakeWaves-v0", library=path)
