@@ -22,7 +22,10 @@ ASV = Platform(
             ("vz", "wx", "wy"), hazard_lambda=100.0, tau=2.0, min_support=30
         ),  # fmt: skip
         "filter": {
-            "kind": "filter", "hazard_lambda": 100.0, "n_situations": 3, "confirm": 10,
+            "kind": "filter",
+            "hazard_lambda": 100.0,
+            "n_situations": 3,
+            "confirm": 10,
         },  # fmt: skip
     },
     planner=planner_presets(1500),

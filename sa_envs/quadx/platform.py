@@ -33,8 +33,11 @@ QUADX = Platform(
             ("vx", "vy", "vz"), hazard_lambda=30.0, tau=2.0, min_support=15
         ),  # fmt: skip
         "filter": {
-            "kind": "filter", "targets": ("vx", "vy", "vz"), "hazard_lambda": 30.0,
-            "n_situations": 4, "confirm": 5,
+            "kind": "filter",
+            "targets": ("vx", "vy", "vz"),
+            "hazard_lambda": 30.0,
+            "n_situations": 4,
+            "confirm": 5,
         },  # fmt: skip
     },
     planner=planner_presets(1024),

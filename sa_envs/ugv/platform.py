@@ -26,8 +26,10 @@ UGV = Platform(
             "state_entries": GROUND_STATE_LAYOUT.names,
         },
         "filter": {
-            "kind": "filter", "targets": ("vx", "wz"),
-            "state_entries": GROUND_STATE_LAYOUT.names, "hazard_lambda": 60.0,
+            "kind": "filter",
+            "targets": ("vx", "wz"),
+            "state_entries": GROUND_STATE_LAYOUT.names,
+            "hazard_lambda": 60.0,
             "n_situations": 3,
         },  # fmt: skip
         "dynamics": dynamics_preset(

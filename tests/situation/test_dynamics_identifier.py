@@ -165,7 +165,9 @@ def test_dynamics_preset_selects_the_velocities_of_the_quadrotor():
     assert len(ugv.pop("select")) == 26  # the paper's 26-D vector of the 12 state entries
     assert ugv == {"hazard_lambda": 60.0, "tau": 80.0, "min_support": 60}  # the paper's table
     assert identifier_defaults("sa_envs/QuadX-GatesWind-E1-v0") == {
-        "hazard_lambda": 60.0, "tau": 200.0, "min_support": 40
+        "hazard_lambda": 60.0,
+        "tau": 200.0,
+        "min_support": 40,
     }
     with pytest.raises(TypeError, match="platform descriptor"):
         identifier_defaults(gym.make("CartPole-v1"))
