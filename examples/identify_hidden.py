@@ -10,8 +10,11 @@ switches). Beside it, the oracle (the same entries fitted on the training labels
 filter; :func:`~sa_agents.situation.oracle.ceiling_report`) and the pooled / filtered / true
 one-step MSE.
 
-Settings come from :data:`sa_agents.situation.presets.DYNAMICS_PRESETS` (chosen on the tuning
-seed 9, never on the evaluation seeds 0-2); ``--set`` overrides them.
+Settings: the platform's ``filter`` identifier preset (``env.unwrapped.platform``), chosen on
+the tuning seed 9, never on the evaluation seeds 0-2: 3 vs 4 situations (quadrotor E3 / E2
+NMI 0.55 / 0.56 at 3, 0.60 / 0.61 at 4; boat 0.37 at 3, 0.33 at 4) and the filter's
+``confirm`` (5 on the quadrotor, the longest with a median lag <= 5: F1 0.73 / 0.77, lag 4;
+10 on the boat, whose switches cross-fade over ~20 steps). ``--set`` overrides them.
 
     python examples/identify_hidden.py --env sa_envs/QuadX-GatesWind-E3-v0 --seeds 0 1 2 \\
         --out results/identification
@@ -44,7 +47,7 @@ from sa_agents.situation.metrics import (  # noqa: E402
     normalized_mutual_information,
 )
 from sa_agents.situation.oracle import ceiling_report  # noqa: E402
-from sa_agents.situation.presets import dynamics_settings, platform_of  # noqa: E402
+from sa_agents.wrappers import identifier_defaults  # noqa: E402
 
 DEFAULT_ENVS = (
     "sa_envs/QuadX-GatesWind-E3-v0",
@@ -80,25 +83,31 @@ def true_switches(latents: np.ndarray, episodes: np.ndarray) -> np.ndarray:
 
 
 def evaluate(env_id: str, seed: int, args, overrides: dict) -> dict:
+    import sa_envs
+
     train, test = train_test(env_id, seed, args.train_steps, args.test_steps)
-    layout, settings, targets = dynamics_settings(env_id)
-    settings.update(overrides)
-    feat = TransitionFeaturizer(layout, train.action_dim)
+    platform = sa_envs.platform_for(env_id)
+    settings = {**identifier_defaults(env_id, "filter"), **overrides}
+    settings.pop("kind", None)
+    feat = TransitionFeaturizer(platform.state_layout, train.action_dim)
     Xtr, Xte = vectors(train, feat), vectors(test, feat)
-    sel = feat.dynamics_selection(targets)
+    sel = settings.pop("select", None) or list(range(feat.dim))
+    ni = settings.pop("n_inputs", None) or feat.input_dim
     ident = DynamicsIdentifier(
-        feat.dim, feat.input_dim, select=sel, seed=seed,
-        metadata={"platform": platform_of(env_id), "featurizer_dim": feat.dim,
-                  "state_layout": list(layout.names)},
+        feat.dim, ni, select=sel, seed=seed,
+        metadata={"platform": platform.name, "featurizer_dim": feat.dim,
+                  "state_layout": list(platform.state_layout.names)},
         **settings,
     )  # fmt: skip
+    # for each target, its previous value among the selected regressors (MSE of the change)
+    prev = [sel.index(c - feat.input_dim) for c in sel[ni:]]
     t0 = time.time()
     tr = run(ident, Xtr, train.episodes)
     ident.set_training(False)  # the last refit, then frozen
     t_train = time.time() - t0
     with tempfile.TemporaryDirectory() as d:
         path = ident.save(Path(d) / "library.npz")
-        frozen = DynamicsIdentifier.load(path, training=False, platform=platform_of(env_id))
+        frozen = DynamicsIdentifier.load(path, training=False, platform=platform.name)
     t0 = time.time()
     te = run(frozen, Xte, test.episodes)
     t_test = time.time() - t0
@@ -106,9 +115,8 @@ def evaluate(env_id: str, seed: int, args, overrides: dict) -> dict:
     f1 = changepoint_f1(cps, te["located"], margin=10)
     lags = detection_lags(cps, te["declared"], te["located"], margin=10)
     oracle = ceiling_report(
-        Xtr[:, sel], train.latents, Xte[:, sel], test.latents, feat.input_dim,
-        train_episodes=train.episodes, test_episodes=test.episodes,
-        target_previous=feat.previous_columns(targets),
+        Xtr[:, sel], train.latents, Xte[:, sel], test.latents, ni,
+        train_episodes=train.episodes, test_episodes=test.episodes, target_previous=prev,
     )  # fmt: skip
     return {
         "env": env_id,
@@ -131,7 +139,7 @@ def evaluate(env_id: str, seed: int, args, overrides: dict) -> dict:
         "train_ms_per_step": 1000 * t_train / len(Xtr),
         "test_ms_per_step": 1000 * t_test / len(Xte),
         "settings": settings,
-        "targets": list(targets) if targets else None,
+        "targets": [feat.names[c] for c in sel[ni:]],
     }
 
 
