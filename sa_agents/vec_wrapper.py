@@ -37,9 +37,18 @@ from sa_envs.core.platform import Platform
 from sa_envs.core.state import StateLayout
 
 
+def can_fork(identifier: Any) -> bool:
+    """Whether :func:`fork_identifier` can share this identifier's library."""
+    own_fork = callable(getattr(identifier, "fork", None))
+    return isinstance(identifier, SituationIdentifier) or own_fork
+
+
 def fork_identifier(identifier: SituationIdentifier) -> SituationIdentifier:
     """A new run state (detector, window) with ``identifier``'s settings, prior and library
-    (the same objects: what either adds, both see). Needs the prior."""
+    (the same objects: what either adds, both see). Needs the prior. An identifier of another
+    class shares its library through its own ``fork()``."""
+    if not isinstance(identifier, SituationIdentifier):
+        return identifier.fork()
     if identifier.prior is None:
         raise RuntimeError("the identifier has no prior yet (still warming up): nothing to share")
     sym = identifier.encoder.config()
@@ -130,6 +139,11 @@ class SituationVecEnvWrapper(VecEnvWrapper):
 
     def _share(self, identifier: SituationIdentifier) -> None:
         """Sub-env 0 steps ``identifier``; every other sub-env a run state sharing it."""
+        if self.num_envs > 1 and not can_fork(identifier):
+            raise TypeError(
+                f"{type(identifier).__name__} has no fork() for one run state per sub-env: "
+                "use the paper's SituationIdentifier (kind='paper') with several sub-envs"
+            )
         first = self.trackers[0]
         first.identifier = identifier
         self.trackers = [first] + [

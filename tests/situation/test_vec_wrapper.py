@@ -127,3 +127,12 @@ def test_vec_wrapper_on_a_registered_env_and_its_errors():
         SituationVecEnvWrapper(
             DummyVecEnv([EpisodeSeededDrag]), featurizer=lambda s0, a, s: np.zeros(3)
         )
+
+    class NoFork:  # an identifier that cannot give one run state per sub-env
+        dim, symbol_dim = 26, 1
+
+        def symbol_of(self, situation_id):
+            return np.zeros(1)
+
+    with pytest.raises(TypeError, match="fork"):
+        SituationVecEnvWrapper(DummyVecEnv([EpisodeSeededDrag] * 2), identifier=NoFork())
