@@ -28,9 +28,11 @@ from sa_agents.rollout import Episode, ExplorerPolicy, run_episode, run_steps
 PAIR_SEED = 100_000
 QUAD_EVAL_SEED = 200_000
 POSE = slice(0, 6)  # x, y, z, roll, pitch, yaw in the ground layout
-#: detect's "methods": the paper's joint detector, the conditional (dynamics-only) one, and
-#: the "dynamics" identifier preset (conditional on the entries a condition acts on).
-DETECTORS = ("joint", "conditional", "dynamics")
+#: detect's "methods": the paper's joint detector, the conditional (dynamics-only) one, the
+#: "dynamics" identifier preset (conditional on the entries a condition acts on), the
+#: "filter" preset (dynamics models + sticky-HMM filter, learned online) and its "oracle"
+#: (the same entries fitted on info["latent"] of another stream, the same filter).
+DETECTORS = ("joint", "conditional", "dynamics", "filter", "oracle")
 
 
 @dataclass(frozen=True)
@@ -305,19 +307,51 @@ def detect(job: Job, preset: Preset) -> list[dict]:
     """
     if job.method not in DETECTORS:
         raise ValueError(f"detect runs the detectors {DETECTORS}, not {job.method!r}")
-    sc = detection_scores(job.env, job.method, preset.detect_steps, job.seed)
+    sc = detection_scores(job.env, job.method, preset.detect_steps, job.seed, preset)
     metrics = ("true_switches", "detections", "precision", "recall", "f1", "median_lag",
                "situations", "nmi")  # fmt: skip
     return [_row(job, k, sc[k]) for k in metrics]
 
 
-def _detector_env(env_id: str, detector: str) -> gym.Env:
+def _detector_env(
+    env_id: str, detector: str, steps: int = 0, seed: int = 0, preset: Preset | None = None
+) -> gym.Env:
     """The env wrapped with the identifier of one of :data:`DETECTORS`."""
     from sa_agents.wrappers import SituationObservationWrapper
 
-    if detector == "dynamics":
-        return SituationObservationWrapper(gym.make(env_id), preset="dynamics")
+    if detector in ("dynamics", "filter"):
+        return SituationObservationWrapper(gym.make(env_id), preset=detector)
+    if detector == "oracle":
+        ident = _oracle(env_id, steps, seed, preset)
+        return SituationObservationWrapper(gym.make(env_id), identifier=ident)
     return SituationObservationWrapper(gym.make(env_id), detector=detector)
+
+
+def _oracle(env_id: str, steps: int, seed: int, preset: Preset | None):
+    """The "filter" preset's identifier with entries fitted on the true labels of a separate
+    exploratory stream (env seeds from ``1000 seed + 700``), frozen."""
+    import sa_envs
+    from sa_agents.situation import TransitionFeaturizer
+    from sa_agents.situation.oracle import oracle_identifier
+    from sa_agents.wrappers import identifier_defaults
+
+    if preset is None:
+        from baselines.compare.presets import PRESETS
+
+        preset = PRESETS["smoke"]
+    platform = sa_envs.platform_for(env_id)
+    data = _stream(env_id, max(int(steps), 500), 1000 * seed + 700, preset)
+    feat = TransitionFeaturizer(platform.state_layout, platform.action_dim)
+    rows = zip(data.states, data.actions, data.next_states, strict=True)
+    X = np.array([feat(s, a, s2) for s, a, s2 in rows])
+    cfg = identifier_defaults(env_id, "filter")
+    cfg.pop("kind", None)
+    sel = cfg.pop("select", None)
+    ni = cfg.pop("n_inputs", None) or feat.input_dim
+    return oracle_identifier(
+        X, data.latents, feat.dim, ni, select=sel, episodes=data.episodes,
+        metadata={"platform": platform.name, "featurizer_dim": feat.dim}, **cfg,
+    )  # fmt: skip
 
 
 class _Detection(ExplorerPolicy):
@@ -338,12 +372,14 @@ class _Detection(ExplorerPolicy):
         self.log.step(info["latent"], info["situation"])
 
 
-def detection_scores(env_id: str, detector: str, steps: int, seed: int) -> dict:
+def detection_scores(
+    env_id: str, detector: str, steps: int, seed: int, preset: Preset | None = None
+) -> dict:
     """One of :data:`DETECTORS` on ``steps`` steps of the platform's exploratory stream
     (episode ``e`` reset with ``1000 seed + e``, explorer RNG seeded ``seed``): the
     :class:`~sa_agents.situation.evaluation.DetectionLog` scores within 10 steps, and the
-    number of situations the library grew."""
-    env = _detector_env(env_id, detector)
+    number of situations the library grew (the oracle's: the conditions of its stream)."""
+    env = _detector_env(env_id, detector, steps, seed, preset)
     policy = _Detection(env_id, np.random.default_rng(seed))
     try:
         run_steps(env, policy, steps, 1000 * seed)

@@ -172,7 +172,8 @@ class DynamicsIdentifier:
         self.metadata = dict(metadata or {})
         self._sel = np.array(sel, dtype=np.int64)
         self.prior: MatrixNormalInverseWishart | None = None
-        self.library: DynamicsLibrary | None = None
+        #: the entries; an empty tuple until the prior exists (``len`` works either way)
+        self.library: DynamicsLibrary | tuple = ()
         self.detector: RegressionBOCD | None = None
         self._warm: list[np.ndarray] = []
         self._buffer: list[np.ndarray] = []
@@ -207,7 +208,7 @@ class DynamicsIdentifier:
         return self.max_situations + 1
 
     def __len__(self) -> int:
-        return 0 if self.library is None else len(self.library)
+        return len(self.library)
 
     def set_training(self, training: bool) -> None:
         """Training grows and refits the library; test phase (False) freezes it, after a
@@ -217,21 +218,21 @@ class DynamicsIdentifier:
         if (
             self.training
             and not training
-            and self.library is not None
+            and isinstance(self.library, DynamicsLibrary)
             and c["refit_every"] > 0
             and self._since_refit > 0
             and len(self._buffer) >= c["refit_min"]
         ):
             self.refit()
         self.training = bool(training)
-        if self.library is not None:
+        if isinstance(self.library, DynamicsLibrary):
             (self.library.unfreeze if self.training else self.library.freeze)()
 
     # ------------------------------------------------------------------ symbols
     def _entry_summaries(self) -> tuple[np.ndarray, np.ndarray]:
         """(K, q) intercept offsets and (K,) log-MGF scalars of the entries."""
         lib = self.library
-        if lib is None or len(lib) == 0:
+        if len(lib) == 0:
             return np.zeros((0, self.n_outputs)), np.zeros(0)
         b = lib.biases()
         q = self.n_outputs
@@ -314,10 +315,7 @@ class DynamicsIdentifier:
         self.prior = MatrixNormalInverseWishart.from_data(
             warm, self.n_inputs, strength=c["prior_strength"]
         )
-        self.detector = RegressionBOCD(
-            self.prior, hazard_lambda=c["hazard_lambda"], max_run_length=c["max_run_length"],
-            confirm=5, prune_mass=c["prune_mass"],
-        )  # fmt: skip
+        self.detector = self._make_detector(self.prior)
         self.library = DynamicsLibrary(self.prior)
         self.set_training(self.training)
         if self.training:
@@ -325,6 +323,15 @@ class DynamicsIdentifier:
                 self._remember(v)
         self._t_ep = 0
         self._warm = []
+
+    def _make_detector(self, prior: MatrixNormalInverseWishart) -> RegressionBOCD:
+        """The conditional BOCD that closes runs (and, with ``changepoint_source="bocd"``,
+        declares changes)."""
+        c = self.config
+        return RegressionBOCD(
+            prior, hazard_lambda=c["hazard_lambda"], max_run_length=c["max_run_length"],
+            confirm=5, prune_mass=c["prune_mass"],
+        )  # fmt: skip
 
     def _remember(self, x: np.ndarray) -> None:
         self._buffer.append(x)
@@ -450,7 +457,7 @@ class DynamicsIdentifier:
     def _close(self, run: np.ndarray) -> int | None:
         """Grow or refine the library with a closed run (training only)."""
         c = self.config
-        if len(run) < c["min_support"] or self.library is None:
+        if len(run) < c["min_support"] or not isinstance(self.library, DynamicsLibrary):
             return None
         lib = self.library
         fresh = self.prior.log_marginal_likelihood(run) + c["novelty"]
@@ -465,7 +472,7 @@ class DynamicsIdentifier:
         """Close the current run (an episode ended); refit when due. Returns the id of an
         entry created from the closed run, if any."""
         created = None
-        if self.training and self.library is not None:
+        if self.training and isinstance(self.library, DynamicsLibrary):
             created = self._close(np.array(self._run)) if self._run else None
             c = self.config
             if (
@@ -546,10 +553,7 @@ class DynamicsIdentifier:
         except (KeyError, TypeError, ValueError) as e:
             raise ValueError(f"{path} is not a valid dynamics identifier file: {e}") from e
         ident.prior, ident.library = prior, lib
-        ident.detector = RegressionBOCD(
-            prior, hazard_lambda=cfg["hazard_lambda"], max_run_length=cfg["max_run_length"],
-            confirm=5, prune_mass=cfg["prune_mass"],
-        )  # fmt: skip
+        ident.detector = ident._make_detector(prior)
         ident.set_training(training)
         ident.check_compatible(**expected)
         return ident

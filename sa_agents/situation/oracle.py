@@ -213,3 +213,35 @@ def ceiling_report(
         "switch_prob": oracle.switch_prob,
         "conditions": int(len(oracle.labels)),
     }
+
+
+def oracle_identifier(
+    X: np.ndarray,
+    labels: np.ndarray,
+    dim: int,
+    n_inputs: int,
+    select: list[int] | None = None,
+    episodes: np.ndarray | None = None,
+    **settings,
+):
+    """A frozen :class:`~.dynamics_identifier.DynamicsIdentifier` whose entries are fitted on
+    the true labels: the oracle with the identifier's own filter, changepoint rule, symbol
+    and API (a drop-in for an env wrapper). ``X``: full situation vectors (n, dim); ``select``
+    and ``n_inputs`` as the identifier's; entry ``k`` models ``np.unique(labels)[k]``."""
+    from sa_agents.situation.dynamics_identifier import DynamicsIdentifier
+    from sa_agents.situation.regression import MatrixNormalInverseWishart as MNIW
+
+    X = as_matrix(X, dim, "X")
+    sel = list(range(dim)) if select is None else list(select)
+    Xs = X[:, sel]
+    values = np.unique(labels)
+    settings = {"max_situations": max(len(values), 1), **settings}
+    ident = DynamicsIdentifier(dim, n_inputs, select=sel, training=False, **settings)
+    ident.prior = MNIW.from_data(Xs, n_inputs, strength=ident.config["prior_strength"])
+    lib = DynamicsLibrary(ident.prior)
+    for v in values:
+        lib.add_run(Xs[np.asarray(labels) == v])
+    ident.library = lib
+    ident.detector = ident._make_detector(ident.prior)
+    ident.set_training(False)
+    return ident

@@ -156,3 +156,22 @@ def test_row_path_equals_batch_scores():
     want = np.hstack([lib.loglik(sysm.X[:5]), lib.prior_loglik(sysm.X[:5])[:, None]])
     got = np.array([lib.loglik_row(x) for x in sysm.X[:5]])
     np.testing.assert_allclose(got, want, atol=1e-10)
+
+
+def test_oracle_identifier_filters_like_the_batch_oracle():
+    from sa_agents.situation.oracle import oracle_identifier
+
+    train = switching_linear_system(n=2000, seed=0)
+    test = switching_linear_system(n=600, seed=1)
+    ident = oracle_identifier(
+        train.X, train.labels, train.X.shape[1], train.n_inputs, hazard_lambda=60.0
+    )
+    batch = fit_oracle(train.X, train.labels, train.n_inputs, switch_prob=1 / 60.0, strength=20.0)
+    res = batch.filter(test.X, test.episodes)
+    ids = []
+    for t, x in enumerate(test.X):
+        if t and test.episodes[t] != test.episodes[t - 1]:
+            ident.end_run()
+        ids.append(ident.step(x).id)
+    assert len(ident) == 3 and not ident.training
+    assert np.mean(np.array(ids) == res.ids) > 0.99
