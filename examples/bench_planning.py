@@ -1,15 +1,28 @@
-"""Milliseconds per MPPI plan step, per planner preset and model architecture.
+"""Milliseconds per MPPI plan step, against a plain batched-torch MPPI timed in the same run.
 
 One plan step = ``iterations`` x (sample ``population`` sequences, roll them ``horizon`` steps
 through the ensemble with trajectory sampling, score them with the task cost). The models are
-untrained (random weights): the cost of a forward pass does not depend on the weights.
+untrained (random weights, random normalizers): the cost of a forward pass does not depend on
+the weights.
 
 - ``mlp``: the paper's ground-robot model (3 x 200, LeakyReLU), UGV state and goal cost.
 - ``resmlp``: the paper's quadrotor model (1024 wide, residual), QuadX state and gates cost.
 - ``mlp-quadx``: the 3 x 200 MLP on the quadrotor's full state (the CPU option there).
 
-Usage: ``python examples/bench_planning.py [--repeats 7] [--device cpu]``. Prints a table of
-median (and min) ms per plan step; run on an idle machine, timings are noisy when shared.
+The reference, :func:`reference_plan`, is MPPI written the straightforward way in batched
+torch: per step, the candidates are grouped by ensemble member into a padded batch, run
+through ``model.net``, ungrouped, sampled and advanced (what ``DynamicsModel.step`` does),
+and the states stacked. It draws the same random numbers in the same order as the library's
+planner, so both must return the same plan (checked, printed as ``same``). The library's plan
+step (:class:`~sa_agents.pets.mppi.MPPI` with the fused
+:meth:`~sa_agents.pets.dynamics.EnsembleDynamics.rollout`) and the reference alternate within
+every repeat, one torch thread; the ratio is library / reference of the medians. ``bf16``:
+the library with ``EnsembleDynamics(matmul_dtype=torch.bfloat16)`` on the "mlp" networks, and
+``bf16 dev`` the largest difference of its first action from the float32 plan, in normalized
+action units (the action box mapped to [-1, 1]).
+
+Usage: ``python examples/bench_planning.py [--repeats 7] [--device cpu|cuda]``. Timings are
+noisy on a shared machine: compare the ratio, not the absolute numbers, across runs.
 """
 
 from __future__ import annotations
@@ -26,6 +39,7 @@ from sa_agents.pets.dynamics import EnsembleDynamics
 from sa_agents.pets.model import DynamicsModel
 from sa_agents.pets.mppi import MPPI, preset
 from sa_agents.pets.spec import ModelSpec
+from sa_agents.util import single_thread
 from sa_envs.core.state import GROUND_STATE_LAYOUT, QUADX_STATE_LAYOUT
 from sa_envs.quadx.platform import QUADX
 from sa_envs.ugv.platform import UGV
@@ -51,34 +65,122 @@ ARCHS = {
 }
 
 
-def bench(arch: str, preset_name: str, repeats: int, device: str) -> list[float]:
-    """Wall-clock seconds of ``repeats`` plan steps (after one warm-up step)."""
+def _setup(arch: str, preset_name: str, device: str):
     make_spec, layout, low, high, platform = ARCHS[arch]
     spec = make_spec()
     model = DynamicsModel(spec, layout, len(low), symbol_dim=1, seed=0, device=device)
+    g = torch.Generator().manual_seed(1)  # non-trivial normalizers, as after a fit
+    n_in, n_out = model.features.dim, len(spec.targets)
+    model.in_mean = torch.randn(n_in, generator=g).to(device)
+    model.in_std = (torch.rand(n_in, generator=g) + 0.5).to(device)
+    model.out_std = (torch.rand(n_out, generator=g) * 0.1 + 0.01).to(device)
     cfg = preset(preset_name, platform)
-    planner = MPPI(np.array(low), np.array(high), cfg, seed=0, device=device)
+    state = np.zeros(layout.size)
     if platform is UGV:  # start, goal, one obstacle in between
-        state = np.zeros(12)
         cost = GoalCost([5.0, 3.0], obstacles=np.array([[2.0, 1.0, 0.5]]))
     else:
-        state = np.zeros(12)
-        state[11] = 1.0
+        state[layout.index("z")] = 1.0
         cost = GatesCost(np.array([[1.0, 0.0, 1.5], [2.5, 1.0, 1.5], [4.0, 0.0, 2.0]]))
-    times = []
+    return spec, model, cfg, np.array(low), np.array(high), state, cost
+
+
+def _sync(device: str) -> None:
+    if device.startswith("cuda"):
+        torch.cuda.synchronize()
+
+
+# ------------------------------------------------------------------ the reference MPPI
+def _reference_step(model, s, a, sym, members, generator):
+    """One trajectory-sampling step, the straightforward way (DynamicsModel.step's math)."""
+    x = (model.features(s, a, sym) - model.in_mean) / model.in_std
+    b, m = x.shape[0], model.spec.members
+    perm = torch.argsort(members, stable=True)
+    sorted_m = members[perm]
+    counts = torch.bincount(members, minlength=m)
+    pos = torch.arange(b, device=x.device) - (torch.cumsum(counts, 0) - counts)[sorted_m]
+    xp = x.new_zeros(m, int(counts.max()), x.shape[1])
+    xp[sorted_m, pos] = x[perm]
+    mean, logvar = model.net(xp)
+    mean, logvar = mean[sorted_m, pos], logvar[sorted_m, pos]
+    noise = torch.randn(mean.shape, generator=generator, device=x.device)
+    delta_sorted = (mean + torch.exp(0.5 * logvar) * noise) * model.out_std + model.out_mean
+    delta = torch.empty_like(delta_sorted)
+    delta[perm] = delta_sorted
+    out = s.clone()
+    out[:, model.deltas.index] = model.deltas.advance(s, delta)
+    return out
+
+
+@torch.no_grad()
+def reference_plan(model, cfg, low, high, state, cost, generator, symbol, device) -> np.ndarray:
+    """One MPPI plan step from a cold start (zero mean, zero last action), plain torch."""
+    dev = torch.device(device)
+    centre = torch.as_tensor((high + low) / 2, dtype=torch.float32, device=dev)
+    half = torch.as_tensor((high - low) / 2, dtype=torch.float32, device=dev)
+    a_dim, n, h = low.size, cfg.population, cfg.horizon
+    mean = torch.zeros(h, a_dim, device=dev)
+    s0 = torch.as_tensor(state, dtype=torch.float32, device=dev).reshape(1, -1)
+    sym = torch.as_tensor(symbol, dtype=torch.float32, device=dev).reshape(1, -1).expand(n, -1)
+    with single_thread():
+        for _ in range(cfg.iterations):
+            eps = torch.randn(n, h, a_dim, generator=generator, device=dev)
+            raw = (mean + cfg.sigma * eps).clamp(-1.0, 1.0)
+            u = torch.empty_like(raw)
+            prev = torch.zeros(n, a_dim, device=dev)
+            for t in range(h):
+                prev = cfg.beta * raw[:, t] + (1.0 - cfg.beta) * prev
+                u[:, t] = prev
+            u = u.clamp(-1.0, 1.0)
+            actions = centre + half * u
+            members = torch.randint(model.spec.members, (n,), generator=generator, device=dev)
+            s, states = s0.expand(n, -1), [s0.expand(n, -1)]
+            for t in range(h):
+                s = _reference_step(model, s, actions[:, t], sym, members, generator)
+                states.append(s)
+            c = cost(torch.stack(states, dim=1), actions)
+            reward = torch.where(torch.isfinite(c), -c, torch.full_like(c, -torch.inf))
+            w = torch.exp(cfg.gamma * (reward - reward.max()))
+            mean = torch.einsum("n,nha->ha", w / w.sum(), u)
+    return (centre + half * mean[0]).cpu().numpy().astype(np.float64)
+
+
+def _library_plan(model, spec, cfg, low, high, state, cost, seed, device, dtype) -> np.ndarray:
+    planner = MPPI(low, high, cfg, seed=seed, device=device)  # cold start, like the reference
+    gen = planner.generator
+    dyn = EnsembleDynamics(
+        model, spec.members, np.array([0.3]), generator=gen, device=device, matmul_dtype=dtype
+    )
+    return planner.plan(state, dyn, cost)
+
+
+def bench(arch: str, preset_name: str, repeats: int, device: str) -> dict:
+    """Seconds per plan step: the library (float32, and its bf16 option on the "mlp"
+    networks) and the reference, alternating within each repeat (after one warm-up)."""
+    spec, model, cfg, low, high, state, cost = _setup(arch, preset_name, device)
+    half = (high - low) / 2
+    kinds = ["lib", "ref"] + (["bf16"] if spec.arch == "mlp" else [])
+    times: dict[str, list[float]] = {k: [] for k in kinds}
+    same, bf16_dev = True, 0.0
     for i in range(repeats + 1):
-        dyn = EnsembleDynamics(
-            model, spec.members, symbol=np.array([0.3]), generator=planner.generator, device=device
-        )
-        if device.startswith("cuda"):
-            torch.cuda.synchronize()
-        t0 = time.perf_counter()
-        planner.plan(state, dyn, cost)
-        if device.startswith("cuda"):
-            torch.cuda.synchronize()
-        if i > 0:  # the first call pays one-off allocation costs
-            times.append(time.perf_counter() - t0)
-    return times
+        plans = {}
+        for kind in kinds:
+            _sync(device)
+            t0 = time.perf_counter()
+            if kind == "ref":
+                gen = torch.Generator(device=device).manual_seed(i)
+                plans[kind] = reference_plan(model, cfg, low, high, state, cost, gen,
+                                             np.array([0.3]), device)  # fmt: skip
+            else:
+                dtype = torch.bfloat16 if kind == "bf16" else torch.float32
+                plans[kind] = _library_plan(model, spec, cfg, low, high, state, cost, i,
+                                            device, dtype)  # fmt: skip
+            _sync(device)
+            if i > 0:  # the first call pays one-off allocation costs
+                times[kind].append(time.perf_counter() - t0)
+        same &= bool(np.array_equal(plans["lib"], plans["ref"]))
+        if "bf16" in plans:  # normalized action units ([-1, 1] per entry)
+            bf16_dev = max(bf16_dev, float(np.max(np.abs(plans["bf16"] - plans["lib"]) / half)))
+    return {**times, "same": same, "bf16_dev": bf16_dev, "cfg": cfg}
 
 
 def main() -> None:
@@ -88,16 +190,24 @@ def main() -> None:
     ap.add_argument("--archs", nargs="+", default=list(ARCHS), choices=list(ARCHS))
     ap.add_argument("--presets", nargs="+", default=["paper", "cpu"])
     args = ap.parse_args()
-    print(f"device {args.device}, torch threads in the hot loop: 1, {args.repeats} repeats")
-    print(f"{'arch':8} {'preset':7} {'H':>3} {'N':>5} {'it':>3} {'median ms':>10} {'min ms':>8}")
+    if args.repeats < 1:
+        ap.error("--repeats must be >= 1")
+    torch.set_num_threads(1)
+    print(f"device {args.device}, 1 torch thread, {args.repeats} repeats (medians, ms)")
+    print(f"{'arch':9} {'preset':6} {'H':>3} {'N':>5} {'it':>3} {'library':>8} {'reference':>9} "
+          f"{'ratio':>6} {'same':>5} {'bf16':>7} {'ratio':>6} {'bf16 dev':>8}")  # fmt: skip
     for arch in args.archs:
         for name in args.presets:
-            cfg = preset(name, ARCHS[arch][4])
-            t = bench(arch, name, args.repeats, args.device)
-            print(
-                f"{arch:8} {name:7} {cfg.horizon:>3} {cfg.population:>5} {cfg.iterations:>3} "
-                f"{1e3 * statistics.median(t):>10.1f} {1e3 * min(t):>8.1f}"
+            r = bench(arch, name, args.repeats, args.device)
+            cfg, lib, ref = r["cfg"], statistics.median(r["lib"]), statistics.median(r["ref"])
+            line = (
+                f"{arch:9} {name:6} {cfg.horizon:>3} {cfg.population:>5} {cfg.iterations:>3} "
+                f"{1e3 * lib:>8.1f} {1e3 * ref:>9.1f} {lib / ref:>6.2f} {r['same']!s:>5}"
             )
+            if r.get("bf16"):
+                bf = statistics.median(r["bf16"])
+                line += f" {1e3 * bf:>7.1f} {bf / ref:>6.2f} {r['bf16_dev']:>8.3f}"
+            print(line, flush=True)
 
 
 if __name__ == "__main__":

@@ -168,7 +168,15 @@ class MPPI:
     def rollout(
         self, state: torch.Tensor, actions: torch.Tensor, dynamics: DynamicsFn
     ) -> torch.Tensor:
-        """States ``[B, H+1, S]`` from ``state [S]`` under env-unit ``actions [B, H, a]``."""
+        """States ``[B, H+1, S]`` from ``state [S]`` under env-unit ``actions [B, H, a]``.
+
+        A dynamics object with its own ``rollout(state, actions)`` (the ensemble's fused
+        one, :meth:`~sa_agents.pets.dynamics.EnsembleDynamics.rollout`) rolls the whole
+        horizon itself; any other is called once per step.
+        """
+        fused = getattr(dynamics, "rollout", None)
+        if fused is not None:
+            return fused(state, actions)
         b, h = actions.shape[:2]
         s = state.reshape(1, -1).expand(b, -1)
         states = [s]
