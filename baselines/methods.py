@@ -229,6 +229,9 @@ METHODS: dict[str, MethodInfo] = {
         MethodInfo("SA-PETS-dyn", _spec_method("sa", "dynamics"), "model-based",
                    "SA-PETS with the identifier segmenting on the dynamics "
                    "(identifier_defaults(env, 'dynamics'))"),
+        MethodInfo("SA-PETS-filter", _spec_method("sa", "filter"), "model-based",
+                   "SA-PETS with the dynamics-filter identifier (dynamics models + sticky "
+                   "HMM filter; posterior-weighted one-hot symbol)"),
         MethodInfo("PETS", _spec_method("pets"), "model-based",
                    "same ensemble without the symbol (PE-RPY inputs on the ground robot)"),
         MethodInfo("PE-Y", _spec_method("pe_y"), "model-based",

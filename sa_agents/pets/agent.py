@@ -41,6 +41,8 @@ from sa_agents.pets.model import DynamicsModel, ModelSpec
 from sa_agents.pets.mppi import MPPI, MPPIConfig, preset
 from sa_agents.rollout import run_episode
 from sa_agents.situation import SituationIdentifier, TransitionFeaturizer
+from sa_agents.situation.dynamics_identifier import DynamicsIdentifier
+from sa_agents.situation.factory import make_identifier
 from sa_agents.situation.tracker import SituationTracker
 from sa_agents.util import load_npz_checked, save_npz_atomic
 from sa_agents.wrappers import SituationObservationWrapper, identifier_defaults
@@ -144,7 +146,9 @@ class SAPETSAgent:
                 kwargs = cfg.identifier
                 if kwargs is None:
                     kwargs = identifier_defaults(env)
-                identifier = SituationIdentifier(featurizer.dim, **kwargs)
+                if kwargs.get("kind") == "filter":  # the dynamics filter: regressors first
+                    kwargs = {"n_inputs": featurizer.input_dim, **kwargs}
+                identifier = make_identifier(featurizer.dim, **kwargs)
             if identifier.dim != featurizer.dim:
                 raise ValueError(f"identifier has dim {identifier.dim}, env needs {featurizer.dim}")
             self.tracker = SituationTracker(featurizer, identifier, action_space=space)
@@ -312,6 +316,13 @@ class SAPETSAgent:
             )
         self.identifier.set_training(True)
         annotated, _ = annotate_situations(ds, self.layout, identifier=self.identifier)
+        if isinstance(self.identifier, DynamicsIdentifier):
+            # the whole dataset is here: label it again with the library it produced (its EM
+            # refits renumber the situations while it learns), so a symbol means at training
+            # what it will mean at test time
+            self.identifier.set_training(False)
+            annotated, _ = annotate_situations(ds, self.layout, identifier=self.identifier)
+            self.identifier.set_training(True)
         arrays = dict(annotated.arrays())
         arrays["episodes"] = arrays["episodes"] + self.episode  # keep episodes distinct
         self.buffer.extend(TransitionDataset.from_arrays(arrays))
