@@ -4,7 +4,7 @@ One ``.npz`` per env and budget (a ``TransitionDataset``: versioned JSON header,
 ``states``, ``actions``, ``next_states``, ``symbols`` (0-D), ``situation_ids``, ``latents``,
 ``episodes``; read it with ``sa_agents.pets.buffer.read_dataset``), plus ``summary.json``
 with the generation time, episodes, gates per episode, crashes and the state coverage
-(speed and tilt percentiles) next to the exploratory stream's for comparison.
+(speed and tilt percentiles).
 
     python examples/gate_dataset.py --envs E1 --steps 20000 100000 --out results/gate-data
     sa-compare quadx --set quad_data=gates --set quad_budget=100000 ...   # the same data
