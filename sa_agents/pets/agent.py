@@ -42,7 +42,7 @@ from sa_agents.pets.mppi import MPPI, MPPIConfig, preset
 from sa_agents.rollout import run_episode
 from sa_agents.situation import SituationIdentifier, TransitionFeaturizer
 from sa_agents.situation.dynamics_identifier import DynamicsIdentifier
-from sa_agents.situation.factory import make_identifier
+from sa_agents.situation.factory import load_identifier, make_identifier
 from sa_agents.situation.tracker import SituationTracker
 from sa_agents.util import load_npz_checked, save_npz_atomic
 from sa_agents.wrappers import SituationObservationWrapper, identifier_defaults
@@ -389,7 +389,8 @@ class SAPETSAgent:
                 "saved": has_library,
                 "dim": ident.dim,
                 "config": ident.config,
-                "symbol": ident.encoder.config(),
+                "symbol": ident.encoder.config() if hasattr(ident, "encoder") else None,
+                "kind": "filter" if isinstance(ident, DynamicsIdentifier) else "paper",
                 "training": ident.training,
             },
             "situation_id": self.tracker.current.id,
@@ -529,7 +530,11 @@ def _load_identifier(meta: dict, arrays: dict[str, np.ndarray]) -> SituationIden
         with tempfile.TemporaryDirectory() as tmp:
             p = Path(tmp) / "identifier.npz"
             p.write_bytes(arrays["identifier"].tobytes())
-            return SituationIdentifier.load(p, training=bool(meta["training"]))
+            return load_identifier(p, training=bool(meta["training"]))
+    if meta.get("kind") == "filter":
+        return DynamicsIdentifier(
+            int(meta["dim"]), training=bool(meta["training"]), **meta["config"]
+        )
     sym = dict(meta["symbol"])
     encoding = sym.pop("encoding")
     return SituationIdentifier(

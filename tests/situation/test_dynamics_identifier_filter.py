@@ -186,3 +186,26 @@ def test_filter_preset_in_the_wrapper_round_trips_and_refuses_another_platform(t
     again.close()
     with pytest.raises(ValueError, match="platform='quadx'"):
         make_situation_env("sa_envs/ASV-LakeWaves-v0", library=path)
+
+
+def test_sapets_agent_saves_and_loads_a_filter_identifier(tmp_path):
+    import gymnasium as gym
+
+    from sa_agents.pets import AgentConfig, SAPETSAgent
+    from sa_agents.pets.model import ModelSpec
+    from sa_agents.wrappers import identifier_defaults
+
+    env = gym.make("sa_envs/QuadX-GatesWind-E3-v0")
+    try:
+        ident = {**identifier_defaults(env, "filter"), "warmup": 50}
+        agent = SAPETSAgent(env, AgentConfig(model=ModelSpec.preset("quadx_sa"), identifier=ident))
+        assert isinstance(agent.identifier, DynamicsIdentifier)
+        fresh = SAPETSAgent.load(agent.save(tmp_path / "warm.npz"), env)  # before warm-up
+        assert isinstance(fresh.identifier, DynamicsIdentifier) and fresh.identifier.prior is None
+        rng = np.random.default_rng(0)
+        for _ in range(80):
+            agent.identifier.step(rng.normal(size=agent.identifier.dim))
+        back = SAPETSAgent.load(agent.save(tmp_path / "agent.npz"), env)
+        assert back.identifier.symbol_dim == 8 and back.identifier.prior is not None
+    finally:
+        env.close()
