@@ -462,6 +462,8 @@ class DynamicsIdentifier:
         lib = self.library
         fresh = self.prior.log_marginal_likelihood(run) + c["novelty"]
         scores = [e.log_marginal_likelihood(run) for e in lib.entries]
+        # growth may exceed n_situations between refits (capping it there lowered the tuning
+        # seed's NMI on E3 from 0.60 to 0.57): the refit brings the library back to it
         if (not scores or fresh > max(scores)) and len(lib) < self.max_situations:
             return lib.add_run(run)
         if scores:

@@ -146,7 +146,11 @@ class SituationTracker:
         return np.asarray(self._identifier.symbol_of(-1), dtype=np.float64)
 
     def no_situation(self, created: int | None = None) -> SituationStep:
-        """The "no situation yet" result of this tracker's identifier."""
+        """The "no situation yet" result of this tracker's identifier (its own, with a
+        fixed-length posterior, where it has one)."""
+        reset_step = getattr(self._identifier, "reset_step", None)
+        if reset_step is not None:
+            return reset_step(created)
         return no_situation(self._none_symbol(), created)
 
     # ---------------------------------------------------------------- the stream
