@@ -8,12 +8,13 @@ FROM (see :mod:`sa_envs.quadx.wind`).
 Departure from the paper: E1's thermal has strength 3.0 (the paper's 1.0 is kept by name in
 :data:`PAPER_E1_THERMAL_STRENGTH`). At 1.0 the updraft (0.85 m/s at the exploratory policy's
 mean height of 1.35 m) pushes the drone with 4 % of its weight, which its altitude hold
-absorbs: under exploratory flight the segment-level permutation test gave p = 0.33-0.86
-(``examples/validity_report.py``); at 2.0 and 2.5 p = 0.03-0.15; at 3.0 p = 0.002 on each of
-three seeds. 3.0 is the smallest strength tried that makes the condition detectable; it is
-E3's thermal (2.6 m/s at 1.35 m), a moderate convective updraft (thermals of 1-5 m/s:
-M. J. Allen, "Updraft model for development of autonomous soaring uninhabited air
-vehicles", AIAA 2006-1510).
+absorbs: the segment-level permutation test of ``examples/validity_report.py`` gave
+p = 0.03 / 0.22 / 0.54 on seeds 0-2 under exploratory flight, and p = 0.42 under a hover
+policy at 1 m (four episodes, ``tests/envs/test_quadx_wind.py``). Exploratory flight passes
+from 2.0 (p = 0.001 on each seed), the hover policy only from 2.5 (2.0: p = 0.01; 2.5: 0.005);
+3.0 passes both with a margin. It is E3's thermal (2.6 m/s at 1.35 m), a moderate
+convective updraft (thermals of 1-5 m/s: M. J. Allen, "Updraft model for development of
+autonomous soaring uninhabited air vehicles", AIAA 2006-1510).
 """
 
 from __future__ import annotations
