@@ -30,8 +30,14 @@ def perlin(
         y = iy / scale
         out[iy] = [
             noise.pnoise2(
-                ix / scale, y, octaves=octaves, persistence=persistence,
-                lacunarity=lacunarity, repeatx=rep, repeaty=rep, base=base,
+                ix / scale,
+                y,
+                octaves=octaves,
+                persistence=persistence,
+                lacunarity=lacunarity,
+                repeatx=rep,
+                repeaty=rep,
+                base=base,
             )
             for ix in range(nx)
         ]

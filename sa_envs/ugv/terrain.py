@@ -123,7 +123,11 @@ class Terrain:
         z = (float(self.heights.max()) + float(self.heights.min())) / 2
         body = client.createMultiBody(0, shape, basePosition=[0.0, 0.0, z])
         client.changeDynamics(
-            body, -1, lateralFriction=1.0, rollingFriction=0.0, spinningFriction=0.0,
+            body,
+            -1,
+            lateralFriction=1.0,
+            rollingFriction=0.0,
+            spinningFriction=0.0,
             restitution=0.0,
         )
         client.changeVisualShape(body, -1, rgbaColor=[0.45, 0.6, 0.35, 1.0])
