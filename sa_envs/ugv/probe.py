@@ -1,6 +1,7 @@
-"""Probes of the UGV physics and worlds: synthetic test terrains, open-loop drives, and a
-straight-line pursuit driver. Used by the tests and by ``examples/probe_ugv.py``, which
-prints the physics-sanity table and the pursuit baseline's success on D1-D4.
+"""Probes of the UGV physics and worlds: open-loop drives on synthetic planes
+(:func:`sa_envs.ugv.measure.plane`) and a straight-line pursuit driver. Used by the tests
+and by ``examples/probe_ugv.py``, which prints the physics-sanity table and the pursuit
+baseline's success on D1-D4.
 """
 
 from __future__ import annotations
@@ -11,19 +12,11 @@ import gymnasium as gym
 import numpy as np
 
 import sa_envs  # noqa: F401  (registers the IDs for pursuit_baseline)
+from sa_envs.ugv.measure import plane
 from sa_envs.ugv.robot import WHEEL_RADIUS
 from sa_envs.ugv.sim import UGVSim
 from sa_envs.ugv.surfaces import TERRAIN_CLASSES
 from sa_envs.ugv.terrain import Terrain
-
-
-def plane(slope_deg: float = 0.0, surface: str = "concrete", along_y: bool = False) -> Terrain:
-    """A 30 m x 30 m inclined plane of one surface class, rising along +x (or +y)."""
-    n, cell = 121, 0.25
-    c = (np.arange(n) - (n - 1) / 2) * cell
-    x, y = np.meshgrid(c, c)
-    h = (y if along_y else x) * np.tan(np.radians(slope_deg))
-    return Terrain(h - h.min(), np.full((n, n), TERRAIN_CLASSES.id_of(surface)), cell)
 
 
 def drive(
