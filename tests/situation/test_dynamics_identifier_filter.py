@@ -210,3 +210,18 @@ def test_sapets_agent_saves_and_loads_a_filter_identifier(tmp_path):
         assert back.identifier.symbol_dim == 8 and back.identifier.prior is not None
     finally:
         env.close()
+
+
+def test_filter_preset_env_passes_gymnasium_and_sb3_checks():
+    from gymnasium.utils.env_checker import check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    from sa_agents import make_situation_env
+
+    env = make_situation_env("sa_envs/ASV-LakeWaves-v0", preset="filter", warmup=40)
+    try:
+        check_env(env, skip_render_check=True)
+        sb3_check_env(env, warn=False)
+        assert env.observation_space.shape[0] == env.env.observation_space.shape[0] + 8
+    finally:
+        env.close()
