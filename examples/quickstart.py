@@ -3,7 +3,9 @@
 A seeded 26-D stream (the ground robot's situation-vector size) visits four hidden
 "situations" in random order. The identifier sees only the vectors; it detects changepoints
 online, builds its library, and then, frozen, labels a second stream of the same situations.
-Prints detected changes against the truth and the detection metrics.
+Prints detected changes against the truth and the detection metrics. Then the dynamics
+filter identifier (``DynamicsIdentifier``: dynamics models learned without labels + a
+sticky-HMM filter) on a switching linear system, learned on one stream and frozen on another.
 
     python examples/quickstart.py [--seed 0]
 """
@@ -16,12 +18,13 @@ import numpy as np
 from tqdm import tqdm
 
 from sa_agents.situation import SituationIdentifier
+from sa_agents.situation.dynamics_identifier import DynamicsIdentifier
 from sa_agents.situation.metrics import (
     changepoint_f1,
     detection_lags,
     normalized_mutual_information,
 )
-from sa_agents.situation.synthetic import switching_stream
+from sa_agents.situation.synthetic import switching_linear_system, switching_stream
 
 
 def run(ident: SituationIdentifier, X: np.ndarray, desc: str):
@@ -74,6 +77,27 @@ def main() -> None:
         f"| test, library frozen | {test_f1['f1']:.2f} | - | "
         f"{normalized_mutual_information(test.labels, test_ids):.2f} |"
     )
+
+    filter_demo(args.seed)
+
+
+def filter_demo(seed: int) -> None:
+    """The dynamics filter identifier: regimes of y = (B + D_k)^T z + c_k + e_k."""
+    train = switching_linear_system(n=3000, seed=seed)
+    test = switching_linear_system(n=1500, seed=seed + 1)
+    d, ni = train.X.shape[1], train.n_inputs
+    ident = DynamicsIdentifier(d, ni, hazard_lambda=60.0, warmup=100, refit_every=800)
+    for name, s in (("training", train), ("test, frozen", test)):
+        ids = []
+        for t, x in enumerate(s.X):
+            if t and s.episodes[t] != s.episodes[t - 1]:
+                ident.end_run()
+            ids.append(ident.step(x).id)
+        ident.end_run()
+        if name == "training":
+            ident.set_training(False)  # a last EM refit, then frozen
+        nmi = normalized_mutual_information(s.labels, np.array(ids))
+        print(f"dynamics filter, {name}: {len(ident)} situations, NMI {nmi:.2f}")
 
 
 if __name__ == "__main__":
