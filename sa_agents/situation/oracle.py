@@ -235,7 +235,9 @@ def oracle_identifier(
     sel = list(range(dim)) if select is None else list(select)
     Xs = X[:, sel]
     values = np.unique(labels)
-    settings = {"max_situations": max(len(values), 1), **settings}
+    # the entries are the labels: nothing is refitted, and the symbol keeps the preset's size
+    settings = {**settings, "n_situations": None}
+    settings["max_situations"] = max(len(values), int(settings.get("max_situations", 8)))
     ident = DynamicsIdentifier(dim, n_inputs, select=sel, training=False, **settings)
     ident.prior = MNIW.from_data(Xs, n_inputs, strength=ident.config["prior_strength"])
     lib = DynamicsLibrary(ident.prior)

@@ -175,3 +175,13 @@ def test_oracle_identifier_filters_like_the_batch_oracle():
         ids.append(ident.step(x).id)
     assert len(ident) == 3 and not ident.training
     assert np.mean(np.array(ids) == res.ids) > 0.99
+
+
+def test_oracle_identifier_takes_a_preset_with_more_situations_than_labels():
+    from sa_agents.situation.oracle import oracle_identifier
+
+    train = switching_linear_system(n=900, seed=0, n_regimes=2)
+    ident = oracle_identifier(
+        train.X, train.labels, train.X.shape[1], train.n_inputs, n_situations=4
+    )
+    assert len(ident) == 2 and ident.symbol_dim == 8
