@@ -179,6 +179,7 @@ def build_tracker(
             training=bool(training),
             platform=getattr(platform, "name", None),
             featurizer_dim=getattr(featurizer, "dim", None),
+            state_layout=None if platform is None else list(platform.state_layout.names),
         )
     elif identifier is not None:
         if identifier_kwargs or training is not None:
