@@ -1,7 +1,9 @@
-"""Environment steps per second (no rendering) for every registered ``sa_envs`` ID.
+"""Environment steps per second (no rendering) for every registered ``sa_envs`` ID, raw and
+wrapped by the situation identifier (the paper's preset and the filter preset).
 
-Random actions; step time and reset time are reported apart, medians over repeats, so the
-numbers stay comparable on a noisy shared machine.
+Random actions; step time and reset time are reported apart, medians over repeats, and the
+raw and wrapped envs are timed interleaved in the same run, so the wrapper's overhead is a
+ratio on the same (noisy, shared) machine state.
 
     python examples/bench_envs.py [--steps 1000] [--repeats 3] [--ids sa_envs/UGV-Terrain-D1-v0,...]
 """
@@ -16,10 +18,14 @@ import gymnasium as gym
 import numpy as np
 
 import sa_envs
+from sa_agents import make_situation_env
+
+PRESETS = (None, "paper", "filter")
 
 
-def bench(env_id: str, steps: int, seed: int) -> tuple[float, float]:
-    env = gym.make(env_id)
+def bench(env_id: str, steps: int, seed: int, preset: str | None = None) -> tuple[float, float]:
+    """(steps/s, mean reset seconds); ``preset``: wrapped by ``make_situation_env``."""
+    env = gym.make(env_id) if preset is None else make_situation_env(env_id, preset=preset)
     env.action_space.seed(seed)
     t0 = time.perf_counter()
     env.reset(seed=seed)
@@ -45,13 +51,20 @@ def main() -> None:
     ap.add_argument("--ids", default=",".join(sa_envs.ENV_IDS))
     args = ap.parse_args()
     print(f"machine: {platform.machine()}, {platform.python_version()}; random actions")
-    print(f"| env | steps/s (median of {args.repeats}) | reset [s] |")
-    print("|---|---|---|")
+    print(f"steps/s, median of {args.repeats} x {args.steps} steps; overhead: raw/wrapped - 1")
+    print("| env | raw | reset [s] | paper preset | overhead | filter preset | overhead |")
+    print("|---|---|---|---|---|---|---|")
     for env_id in args.ids.split(","):
-        runs = [bench(env_id, args.steps, seed) for seed in range(args.repeats)]
-        sps = float(np.median([r[0] for r in runs]))
-        reset = float(np.median([r[1] for r in runs]))
-        print(f"| `{env_id}` | {sps:,.0f} | {reset:.2f} |")
+        runs = {p: [] for p in PRESETS}
+        for seed in range(args.repeats):  # interleaved: each repeat times all three
+            for p in PRESETS:
+                runs[p].append(bench(env_id, args.steps, seed, p))
+        sps = {p: float(np.median([r[0] for r in runs[p]])) for p in PRESETS}
+        reset = float(np.median([r[1] for r in runs[None]]))
+        cells = [f"{sps[None]:,.0f}", f"{reset:.2f}"]
+        for p in PRESETS[1:]:
+            cells += [f"{sps[p]:,.0f}", f"{sps[None] / sps[p] - 1:+.0%}"]
+        print(f"| `{env_id}` | " + " | ".join(cells) + " |")
 
 
 if __name__ == "__main__":

@@ -37,3 +37,15 @@ def planner_presets(paper_population: int) -> dict[str, dict[str, Any]]:
         "paper": {"horizon": 20, "population": int(paper_population), "iterations": 2},
         "cpu": {"horizon": 20, "population": 500, "iterations": 2},
     }
+
+
+#: ``ModelSpec`` presets of platforms driven by ``[v, omega]``-like commands on a 12+-D
+#: ground layout (the ground robot, the boat): the paper's SA and PETS models and the
+#: paper's input ablations.
+GROUND_MODELS: dict[str, str] = {
+    "sa": "ground_sa",
+    "pets": "ground_pets",
+    "pe_y": "pe_y",
+    "pe_rpy_vw": "pe_rpy_vw",
+    "full": "full",
+}

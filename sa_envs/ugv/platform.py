@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from sa_envs.core.defaults import dynamics_preset, planner_presets
+from sa_envs.core.defaults import GROUND_MODELS, dynamics_preset, planner_presets
 from sa_envs.core.explorer import GroundExplorer
 from sa_envs.core.platform import Platform, goal_task
 from sa_envs.core.state import GROUND_STATE_LAYOUT, UGV_STATE_LAYOUT
@@ -40,13 +40,7 @@ UGV = Platform(
         ),
     },
     planner=planner_presets(1500),
-    models={
-        "sa": "ground_sa",
-        "pets": "ground_pets",
-        "pe_y": "pe_y",
-        "pe_rpy_vw": "pe_rpy_vw",
-        "full": "full",
-    },  # fmt: skip
+    models=GROUND_MODELS,
     explorer=GroundExplorer,
     task=goal_task,
     episode_cap=200,
