@@ -343,7 +343,8 @@ class QuadXGatesWindEnv(QuadXGatesEnv):
                 self.termination = self.termination or True
             self.colour_dead_gate(self.gates[0])
             self.gates = self.gates[1:]
-            self.colour_first_gate()
+            if self.gates:  # PyFlyt 0.29.0 indexes an empty list after the last gate
+                self.colour_first_gate()
 
     def drone_contact(self) -> bool:
         """Whether the drone touched another body during the last physics steps."""

@@ -330,3 +330,16 @@ def test_reset_prints_nothing(make, capfd):
     assert out == ""
     print("still here")  # stdout is restored afterwards
     assert capfd.readouterr().out == "still here\n"
+
+
+def test_passing_the_last_gate_completes_the_episode(make):
+    """PyFlyt's rule coloured the "next" gate after the last one (IndexError), so any run
+    that flew the whole course crashed: the last gate now ends the episode with +100."""
+    env = make("E1", num_targets=2)
+    env.reset(seed=0)
+    env.targets, env.gates = env.targets[-1:], env.gates[-1:]
+    env.reward, env.termination, env.truncation = -0.1, False, False
+    env.dis_error_scalar = 0.0  # inside the last gate's reach sphere
+    env.compute_term_trunc_reward()
+    assert env.info["env_complete"] and env.termination and env.gates == []
+    assert env.reward == pytest.approx(99.9)
