@@ -320,7 +320,7 @@ class LakeWavesEnv(gym.Env):
         client): going through ``BulletClient.__getattr__`` costs ~3 us per call, a sizeable
         share of each physics substep.
         """
-        cid = self.sim.client._client
+        cid = self.sim.client_id
         body, waves, wrench, dt = self._body, self.waves, self.hull.wrench, self.physics_dt
         get_pose, get_vel = pybullet.getBasePositionAndOrientation, pybullet.getBaseVelocity
         to_matrix = pybullet.getMatrixFromQuaternion

@@ -106,6 +106,13 @@ class BulletSim:
         c.setGravity(0.0, 0.0, self.gravity)
         c.setPhysicsEngineParameter(deterministicOverlappingPairs=1)
 
+    @property
+    def client_id(self) -> int:
+        """pybullet's id of this world's connection, for direct ``pybullet.f(...,
+        physicsClientId=...)`` calls in hot loops (``BulletClient.__getattr__`` costs ~3 us a
+        call). The one place that reads BulletClient's private ``_client``."""
+        return int(self.client._client)
+
     def step(self, n: int = 1) -> None:
         for _ in range(n):
             self.client.stepSimulation()
