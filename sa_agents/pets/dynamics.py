@@ -102,7 +102,7 @@ class EnsembleDynamics:
         """
         model = self.model
         if not all(hasattr(model, k) for k in _FUSED_NEEDS):
-            return _rollout_steps(self, state, actions)
+            return rollout_steps(self, state, actions)
         b, h = actions.shape[:2]
         dev = self.device
         s0 = state.reshape(1, -1).to(dev)
@@ -163,8 +163,9 @@ class EnsembleDynamics:
 _FUSED_NEEDS = ("spec", "features", "deltas", "net", "in_mean", "in_std", "out_mean", "out_std")
 
 
-def _rollout_steps(dynamics, state: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-    """The generic rollout: ``dynamics(s, a_t, t)`` once per step, states stacked."""
+def rollout_steps(dynamics, state: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+    """The generic rollout: ``dynamics(s, a_t, t)`` once per step, states stacked
+    (``[B, H+1, S]`` from ``state [S]`` and ``actions [B, H, a]``)."""
     b, h = actions.shape[:2]
     s = state.reshape(1, -1).expand(b, -1)
     states = [s]

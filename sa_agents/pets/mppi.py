@@ -34,6 +34,7 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 import torch
 
+from sa_agents.pets.dynamics import rollout_steps
 from sa_agents.util import single_thread
 from sa_envs.core.platform import Platform
 
@@ -177,13 +178,7 @@ class MPPI:
         fused = getattr(dynamics, "rollout", None)
         if fused is not None:
             return fused(state, actions)
-        b, h = actions.shape[:2]
-        s = state.reshape(1, -1).expand(b, -1)
-        states = [s]
-        for t in range(h):
-            s = dynamics(s, actions[:, t], t)
-            states.append(s)
-        return torch.stack(states, dim=1)
+        return rollout_steps(dynamics, state, actions)
 
     # --------------------------------------------------------------- planning
     @torch.no_grad()
