@@ -12,7 +12,7 @@ import pytest
 import torch
 
 from sa_agents.pets.costs import GatesCost
-from sa_agents.pets.dynamics import EnsembleDynamics, _rollout_steps
+from sa_agents.pets.dynamics import EnsembleDynamics, rollout_steps
 from sa_agents.pets.model import DynamicsModel
 from sa_agents.pets.mppi import MPPI, MPPIConfig
 from sa_agents.pets.spec import ModelSpec
@@ -60,7 +60,7 @@ def test_fused_rollout_equals_step_by_step(arch, sample, symbol):
     actions = torch.rand(37, 6, 4, generator=torch.Generator().manual_seed(2))
     with torch.no_grad():
         fused = _dyn(model, 5, sample=sample).rollout(s0, actions)
-        steps = _rollout_steps(_dyn(model, 5, sample=sample), s0, actions)
+        steps = rollout_steps(_dyn(model, 5, sample=sample), s0, actions)
     assert fused.shape == (37, 7, 12) and fused.dtype == torch.float32
     assert torch.equal(fused, steps)
 
