@@ -100,7 +100,8 @@ def test_curves_quadx_predict_detect_smoke(tmp_path):
     assert math.isfinite(_metrics(res, "SA-PETS")["nll"])
     assert math.isnan(_metrics(res, "Dubins")["nll"])  # a point model has no density
     res = _run(tmp_path, "detect", "--env", D1)
-    assert {r["method"] for r in res["rows"]} == {"joint", "conditional", "dynamics", "filter", "oracle"}
+    detectors = {"joint", "conditional", "dynamics", "filter", "oracle"}
+    assert {r["method"] for r in res["rows"]} == detectors
 
 
 def test_report_remakes_the_table(tmp_path, capsys):
