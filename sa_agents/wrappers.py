@@ -28,7 +28,7 @@ import numpy as np
 from sa_agents.situation import SituationIdentifier, TransitionFeaturizer
 from sa_agents.situation.factory import load_identifier
 from sa_agents.situation.tracker import Featurizer, SituationTracker
-from sa_envs.core.platform import Platform, platform_of
+from sa_envs.core.platform import Platform
 from sa_envs.core.state import StateLayout
 
 StateFn = Callable[[Any, dict], np.ndarray]
@@ -219,7 +219,9 @@ def identifier_defaults(env: gym.Env | str | Platform, preset: str = "paper") ->
     entries (and every action): the ground robot's paper preset sees the paper's 26-D vector
     although its state also holds motor readings. ``TypeError`` for an env without a
     descriptor."""
-    platform = _platform(env)
+    import sa_envs
+
+    platform = sa_envs.platform_for(env)
     cfg = platform.identifier_settings(preset)
     targets = cfg.pop("targets", None)
     entries = cfg.pop("state_entries", None)
@@ -242,16 +244,6 @@ def _feature_columns(feat: TransitionFeaturizer, entries) -> list[int]:
     names = feat.state_feature_names
     cols = [i for n in entries for i, f in enumerate(names) if f in (n, f"sin_{n}", f"cos_{n}")]
     return sorted(cols)
-
-
-def _platform(env: gym.Env | str | Platform) -> Platform:
-    if isinstance(env, Platform):
-        return env
-    if isinstance(env, str):
-        import sa_envs
-
-        return sa_envs.platform_for(env)
-    return platform_of(env)
 
 
 def make_situation_env(

@@ -10,6 +10,7 @@ layout, actions, identifier and planner settings, explorer, task), reports its s
 from __future__ import annotations
 
 from functools import cache
+from typing import Any
 
 from gymnasium.envs.registration import register, registry
 
@@ -36,12 +37,17 @@ for _env_id, _entry_point, _kwargs in (*_UGV, *_QUADX, *_ASV):
         register(id=_env_id, entry_point=_entry_point, kwargs=_kwargs)
 
 
-def platform_for(env_id: str) -> Platform:
-    """The platform descriptor of a registered env ID.
+def platform_for(env_id: str | Platform | Any) -> Platform:
+    """The platform descriptor of a registered env ID, of a (possibly wrapped) env, or a
+    :class:`Platform` itself.
 
     ``sa_envs`` IDs are looked up directly; any other registered ID is made once (cached)
     and its ``env.unwrapped.platform`` read. ``TypeError`` if that env has none.
     """
+    if isinstance(env_id, Platform):
+        return env_id
+    if not isinstance(env_id, str):
+        return platform_of(env_id)
     if env_id in _PLATFORM_OF_ID:
         return _PLATFORM_OF_ID[env_id]
     return _made_platform(env_id)

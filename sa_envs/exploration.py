@@ -11,18 +11,12 @@ from __future__ import annotations
 
 from typing import Any
 
-from sa_envs.core.platform import Explorer, Platform, platform_of
+from sa_envs.core.platform import Explorer
 
 
 def explorer_for(env: Any, **kwargs: Any) -> Explorer:
     """A new exploratory policy for an env, an env ID or a :class:`Platform`
     (``kwargs`` go to its constructor, e.g. ``max_tilt`` for the quadrotor)."""
-    if isinstance(env, Platform):
-        platform = env
-    elif isinstance(env, str):
-        import sa_envs
+    import sa_envs
 
-        platform = sa_envs.platform_for(env)
-    else:
-        platform = platform_of(env)
-    return platform.explorer(**kwargs)
+    return sa_envs.platform_for(env).explorer(**kwargs)

@@ -61,6 +61,7 @@ def test_every_id_keeps_the_published_contract(env_id):
         sa_envs.check_env(env, steps=8)
         p = env.unwrapped.platform
         assert p is sa_envs.platform_for(env_id) or p == sa_envs.platform_for(env_id)
+        assert sa_envs.platform_for(env) is p and sa_envs.platform_for(p) is p
         family = env_id.split("/")[1].split("-")[0]
         assert p.name == _PLATFORM_NAMES[family]
         assert p.state_layout is env.unwrapped.state_layout
