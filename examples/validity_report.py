@@ -15,13 +15,15 @@ stream (env seeds from ``1000 * seed``) and a held-out stream (env seeds from
   implementation shared with the identification study): one conditional dynamics model per
   true condition fitted on the training stream's labels, a sticky-HMM forward filter over
   them on the held-out stream: online accuracy, NMI and median steps to identify a switch;
-- **one-step MSE** of the targets given ``[f(s_{t-1}), a]``, each target's error divided by
-  the variance of its one-step change and averaged: one pooled model, the condition models
-  mixed by the filter's causal belief, and the true condition's model.
+- **one-step MSE** of the targets given the regressors, each target's error divided by the
+  variance of its one-step change (or of its value, where the regressors do not hold its
+  previous value) and averaged: one pooled model, the condition models mixed by the
+  filter's causal belief, and the true condition's model.
 
-Oracle models and MSE use the targets of the platform's ``dynamics`` identifier preset
-(``platform.identifier["dynamics"]["targets"]``: the entries the hidden condition acts on,
-the identifier's own selection), with every regressor.
+Oracle models and MSE use the columns of the platform's ``filter`` identifier preset (the
+entries the hidden condition acts on, regressed on ``[f(s_{t-1}), a]`` or, for the ground
+robot, its motor efforts on the inverse-dynamics regressors of :mod:`sa_envs.ugv.regressors`):
+the entries the identifier itself models.
 
 Writes ``<out>/validity.json`` (rows, the command, versions) and ``<out>/table.md``.
 
@@ -42,9 +44,10 @@ import numpy as np
 import sa_envs
 from baselines.validity import permutation_test
 from sa_agents.pets.buffer import TransitionDataset, collect
-from sa_agents.situation import TransitionFeaturizer
+from sa_agents.situation import regressor_features
 from sa_agents.situation.oracle import ceiling_report
 from sa_agents.util import write_atomic, write_json_atomic
+from sa_agents.wrappers import identifier_defaults
 from sa_envs.exploration import explorer_for
 
 #: Steps per episode of the streams: several hidden switches per episode for the quadrotor
@@ -75,18 +78,26 @@ def stream(env_id: str, steps: int, seed: int) -> TransitionDataset:
     )
 
 
-def featurizer_for(env_id: str, action_dim: int) -> TransitionFeaturizer:
-    return TransitionFeaturizer(sa_envs.platform_for(env_id).state_layout, action_dim)
+def featurizer_for(env_id: str, action_dim: int):
+    """The featurizer the platform's ``filter`` identifier preset selects its columns from."""
+    return regressor_features.featurizer_for(
+        sa_envs.platform_for(env_id), identifier_defaults(env_id, "filter"), action_dim
+    )
 
 
-def situation_vectors(ds: TransitionDataset, feat: TransitionFeaturizer) -> np.ndarray:
+def situation_vectors(ds: TransitionDataset, feat) -> np.ndarray:
     """``[f(s_{t-1}); a; f(s_t)]`` of every row."""
     rows = zip(ds.states, ds.actions, ds.next_states, strict=True)
     return np.array([feat(s, a, s2) for s, a, s2 in rows])
 
 
-def felt_features(X: np.ndarray, feat: TransitionFeaturizer) -> np.ndarray:
-    """Per-step ``[f(s_t) - f(s_{t-1}), residual of f(s_t) from a pooled linear model]``."""
+def felt_features(X: np.ndarray, feat) -> np.ndarray:
+    """Per-step ``[f(s_t) - f(s_{t-1}), residual of f(s_t) from a pooled linear model]`` on
+    ``[f(s_{t-1}), a]`` (never on a platform's extra regressors: the test asks what the
+    state feels, whatever model the identifier uses)."""
+    extra = getattr(feat, "regressor_columns", [])
+    X = np.delete(X, extra, axis=1)
+    feat = getattr(feat, "base", feat)
     n, ni = feat.state_feature_dim, feat.input_dim
     Z = np.hstack([X[:, :ni], np.ones((len(X), 1))])
     now = X[:, ni:]
@@ -94,11 +105,20 @@ def felt_features(X: np.ndarray, feat: TransitionFeaturizer) -> np.ndarray:
     return np.hstack([now - X[:, :n], now - Z @ coef])
 
 
-def oracle_columns(env_id: str, feat: TransitionFeaturizer) -> tuple[list[int], list[int], tuple]:
-    """(columns of x the oracle models, previous-value column of each target, target names):
-    every regressor and the platform's ``dynamics`` preset targets."""
-    targets = tuple(sa_envs.platform_for(env_id).identifier["dynamics"]["targets"])
-    return feat.dynamics_selection(targets), feat.previous_columns(targets), targets
+def oracle_columns(env_id: str, feat) -> tuple[list[int], int, list[int] | None, tuple]:
+    """(columns of x the oracle models, how many of them are regressors, the position among
+    them of each target's previous value or None where they do not hold it, target names):
+    the columns of the platform's ``filter`` identifier preset, the ones the identifier
+    models."""
+    cfg = identifier_defaults(env_id, "filter")
+    sel = cfg.get("select") or list(range(feat.dim))
+    ni = cfg.get("n_inputs") or feat.input_dim
+    targets = tuple(feat.names[c] for c in sel[ni:])
+    try:
+        previous = [sel[:ni].index(c) for c in feat.previous_columns(targets)]
+    except ValueError:  # e.g. inverse dynamics: the regressors hold no previous target
+        previous = None
+    return sel, ni, previous, targets
 
 
 def env_row(env_id: str, train_steps: int, test_steps: int, seed: int, permutations: int) -> dict:
@@ -119,13 +139,13 @@ def env_row(env_id: str, train_steps: int, test_steps: int, seed: int, permutati
     names = feat.state_feature_names
     columns = [f"mean d{n}" for n in names] + [f"mean residual {n}" for n in names]
     columns += [f"std {c[5:]}" for c in columns]
-    sel, previous, targets = oracle_columns(env_id, feat)
+    sel, n_inputs, previous, targets = oracle_columns(env_id, feat)
     ceiling = ceiling_report(
         X_train[:, sel],
         train.latents,
         X_test[:, sel],
         test.latents,
-        feat.input_dim,
+        n_inputs,
         train_episodes=train.episodes,
         test_episodes=test.episodes,
         target_previous=previous,
@@ -142,6 +162,8 @@ def env_row(env_id: str, train_steps: int, test_steps: int, seed: int, permutati
         "segments": feel.segments,
         "state_features": list(names),
         "oracle_targets": list(targets),
+        "oracle_inputs": [feat.names[c] for c in sel[:n_inputs]],
+        "mse_of": "change" if previous is not None else "value",
         **{f"oracle_{k}": v for k, v in ceiling.items()},
         "collect_s": collect_s,
         "total_s": time.perf_counter() - t0,

@@ -27,6 +27,7 @@ import numpy as np
 
 from sa_agents.situation import SituationIdentifier, TransitionFeaturizer
 from sa_agents.situation.factory import load_identifier
+from sa_agents.situation.regressor_features import REGRESSORS_KEY, featurizer_for
 from sa_agents.situation.tracker import Featurizer, SituationTracker
 from sa_envs.core.platform import Platform
 from sa_envs.core.state import StateLayout
@@ -154,10 +155,12 @@ def build_tracker(
     """The :class:`SituationTracker` of an env with this action space, state layout and
     platform (what both situation wrappers build; arguments as theirs).
 
-    Without a featurizer, a :class:`TransitionFeaturizer` on ``layout`` (``ValueError`` if
-    there is none). Without an identifier or a ``library``, a new one: the platform's
-    ``preset`` settings overridden by ``identifier_kwargs`` (for the conditional detector,
-    ``n_inputs`` defaults to the featurizer's regressors).
+    Without a featurizer, the one the platform's ``preset`` selects from
+    (:func:`~sa_agents.situation.regressor_features.featurizer_for`), or without a platform
+    a :class:`TransitionFeaturizer` on ``layout`` (``ValueError`` if there is none).
+    Without an identifier or a ``library``, a new one: the platform's ``preset`` settings
+    overridden by ``identifier_kwargs`` (for the conditional detector, ``n_inputs``
+    defaults to the featurizer's regressors).
     """
     if isinstance(action_space, gym.spaces.Box):
         action_dim = int(np.prod(action_space.shape))
@@ -170,7 +173,10 @@ def build_tracker(
             raise ValueError(
                 "env.unwrapped has no state_layout: pass featurizer=(s_prev, a, s) -> x"
             )
-        featurizer = TransitionFeaturizer(layout, action_dim)
+        if platform is not None and identifier is None:  # the preset's columns' featurizer
+            featurizer = featurizer_for(platform, identifier_defaults(platform, preset), action_dim)
+        else:
+            featurizer = TransitionFeaturizer(layout, action_dim)
     if library is not None:
         if identifier is not None or identifier_kwargs:
             raise TypeError("identifier settings come from the saved library; drop the kwargs")
@@ -187,7 +193,9 @@ def build_tracker(
             raise TypeError(f"identifier given, so these are not used: {extra}")
     else:
         if platform is not None:
-            identifier_kwargs = {**identifier_defaults(platform, preset), **identifier_kwargs}
+            defaults = identifier_defaults(platform, preset)
+            defaults.pop(REGRESSORS_KEY, None)  # said which featurizer; not a setting
+            identifier_kwargs = {**defaults, **identifier_kwargs}
         elif preset != "paper":
             raise ValueError(f"preset={preset!r} needs an env with a platform descriptor")
         if training is not None:
@@ -217,24 +225,30 @@ def identifier_defaults(env: gym.Env | str | Platform, preset: str = "paper") ->
     ``targets`` becomes the identifier's ``select`` / ``n_inputs`` for the platform's
     :class:`TransitionFeaturizer`; one naming ``state_entries`` selects the columns of those
     entries (and every action): the ground robot's paper preset sees the paper's 26-D vector
-    although its state also holds motor readings. ``TypeError`` for an env without a
-    descriptor."""
+    although its state also holds motor readings. A preset with ``"inputs": "regressors"``
+    regresses its targets on the platform's regressors alone; its settings then carry
+    ``"regressors": True``, and :func:`~sa_agents.situation.regressor_features.featurizer_for`
+    gives the featurizer they select from. ``TypeError`` for an env without a descriptor."""
     import sa_envs
 
     platform = sa_envs.platform_for(env)
     cfg = platform.identifier_settings(preset)
     targets = cfg.pop("targets", None)
     entries = cfg.pop("state_entries", None)
-    if targets is not None or entries is not None:
-        feat = TransitionFeaturizer(platform.state_layout, platform.action_dim)
+    regress = cfg.pop("inputs", "state") == "regressors"
+    if targets is not None or entries is not None or regress:
+        if regress:
+            cfg[REGRESSORS_KEY] = True
+        feat = featurizer_for(platform, cfg)
         ni = feat.input_dim
         kept = list(range(feat.state_feature_dim))
         if entries is not None:
             kept = _feature_columns(feat, entries)
-        inputs = kept + list(range(feat.state_feature_dim, ni))
+        actions = list(range(feat.state_feature_dim, feat.state_feature_dim + feat.action_dim))
+        inputs = feat.regressor_columns if regress else kept + actions
         outputs = kept if targets is None else _feature_columns(feat, targets)
         cfg["select"] = inputs + [ni + i for i in outputs]
-        if targets is not None:
+        if targets is not None or regress:
             cfg["n_inputs"] = len(inputs)
     return cfg
 

@@ -43,6 +43,7 @@ from sa_agents.rollout import run_episode
 from sa_agents.situation import SituationIdentifier, TransitionFeaturizer
 from sa_agents.situation.dynamics_identifier import DynamicsIdentifier
 from sa_agents.situation.factory import load_identifier, make_identifier
+from sa_agents.situation.regressor_features import REGRESSORS_KEY, split_settings
 from sa_agents.situation.tracker import SituationTracker
 from sa_agents.util import load_npz_checked, save_npz_atomic
 from sa_agents.wrappers import SituationObservationWrapper, identifier_defaults
@@ -141,11 +142,14 @@ class SAPETSAgent:
                 raise ValueError("the env's wrapper has its own identifier; do not pass another")
             self.tracker = wrapped.tracker
         else:
-            featurizer = TransitionFeaturizer(self.layout, self.action_dim)
+            kwargs = cfg.identifier
+            if kwargs is None:
+                kwargs = identifier_defaults(env)
+            if kwargs.get(REGRESSORS_KEY):  # the settings select from the regressor featurizer
+                featurizer, kwargs = split_settings(self.platform, kwargs, self.action_dim)
+            else:
+                featurizer = TransitionFeaturizer(self.layout, self.action_dim)
             if identifier is None:
-                kwargs = cfg.identifier
-                if kwargs is None:
-                    kwargs = identifier_defaults(env)
                 if kwargs.get("kind") == "filter":  # the dynamics filter: regressors first
                     kwargs = {"n_inputs": featurizer.input_dim, **kwargs}
                 identifier = make_identifier(featurizer.dim, **kwargs)

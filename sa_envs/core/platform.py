@@ -23,7 +23,12 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from sa_envs.core.regressors import TransitionRegressors
 from sa_envs.core.state import StateLayout
+
+#: What a preset's situation models regress on: ``"state"``, ``[f(s_prev), a]`` (default);
+#: ``"regressors"``, the platform's :class:`TransitionRegressors` alone.
+INPUT_KINDS = ("state", "regressors")
 
 
 class Explorer(Protocol):
@@ -79,7 +84,8 @@ class Platform:
             which ``sa_agents.wrappers`` turns into the identifier's selection; and
             ``state_entries``: the only state entries the identifier sees (in both
             ``f(s_prev)`` and ``f(s)``, with every action), e.g. the paper's 12 entries of
-            a platform whose state has more.
+            a platform whose state has more; and ``"inputs": "regressors"``: regress the
+            targets on the platform's ``regressors`` alone instead of ``[f(s_prev), a]``.
         planner: ``MPPIConfig`` keyword arguments per preset name (``"paper"``, ``"cpu"``).
         models: ``ModelSpec`` preset name per model role (``"sa"``, ``"pets"`` and, where the
             inputs apply, the ablations ``"pe_y"``, ``"pe_rpy_vw"``, ``"full"``).
@@ -87,6 +93,9 @@ class Platform:
         task: ``(env.unwrapped, info) -> GoalTarget | GatesTarget``, the task right now.
         constants: named physical constants (e.g. ``hover_thrust``).
         episode_cap: steps per episode of exploratory data collection.
+        regressors: extra named regressors of a transition ``(s_prev, a, s)`` for the
+            situation models (:class:`~sa_envs.core.regressors.TransitionRegressors`),
+            e.g. the ground robot's inverse-dynamics terms; None for none.
     """
 
     name: str
@@ -101,6 +110,7 @@ class Platform:
     task: Callable[[Any, dict], TaskTarget]
     constants: Mapping[str, float] = field(default_factory=dict)
     episode_cap: int = 200
+    regressors: TransitionRegressors | None = None
 
     def __post_init__(self) -> None:
         if not self.name or not isinstance(self.name, str):
@@ -114,7 +124,15 @@ class Platform:
         for role in ("sa", "pets"):
             if role not in self.models:
                 raise ValueError(f"{self.name}: models needs a {role!r} entry")
-        for cfg in self.identifier.values():
+        for preset, cfg in self.identifier.items():
+            inputs = cfg.get("inputs", "state")
+            if inputs not in INPUT_KINDS:
+                raise ValueError(
+                    f"{self.name}: preset {preset!r} inputs must be one of {INPUT_KINDS}, "
+                    f"got {inputs!r}"
+                )
+            if inputs == "regressors" and self.regressors is None:
+                raise ValueError(f"{self.name}: preset {preset!r} needs the platform's regressors")
             for t in (*cfg.get("targets", ()), *cfg.get("state_entries", ())):
                 self.state_layout.index(t)  # KeyError naming the bad entry
         object.__setattr__(self, "identifier", _frozen(self.identifier))

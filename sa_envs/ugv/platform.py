@@ -6,12 +6,15 @@ from sa_envs.core.defaults import GROUND_MODELS, dynamics_preset, planner_preset
 from sa_envs.core.explorer import GroundExplorer
 from sa_envs.core.platform import Platform, goal_task
 from sa_envs.core.state import GROUND_STATE_LAYOUT, UGV_STATE_LAYOUT
+from sa_envs.ugv.regressors import SKID_STEER_EFFORT
 from sa_envs.ugv.sim import CONTROL_HZ
 
 #: The paper's identifier settings (its hyperparameter table) on the paper's 26-D situation
 #: vector (``state_entries``: the 12 pose and velocity entries, without the motor readings)
 #: and the dynamics preset: the surface acts through slip and the motors' effort, so on the
-#: forward speed, the yaw rate and the two sides' torques.
+#: forward speed, the yaw rate and the two sides' torques. The filter preset's situation
+#: models are inverse dynamics: the two sides' efforts given the motion they produced
+#: (:mod:`sa_envs.ugv.regressors`), the conditional the surface shows in most.
 UGV = Platform(
     name="ugv",
     state_layout=UGV_STATE_LAYOUT,
@@ -27,8 +30,8 @@ UGV = Platform(
         },
         "filter": {
             "kind": "filter",
-            "targets": ("vx", "wz"),
-            "state_entries": GROUND_STATE_LAYOUT.names,
+            "targets": ("torque_left", "torque_right"),
+            "inputs": "regressors",
             "hazard_lambda": 60.0,
             "n_situations": 3,
         },  # fmt: skip
@@ -44,4 +47,5 @@ UGV = Platform(
     explorer=GroundExplorer,
     task=goal_task,
     episode_cap=200,
+    regressors=SKID_STEER_EFFORT,
 )

@@ -1,0 +1,114 @@
+"""Situation vectors with a platform's extra regressors, and the featurizer of a platform.
+
+``x_t = [f(s_{t-1}); a_{t-1}; r(s_{t-1}, a_{t-1}, s_t); f(s_t)]``: the
+:class:`~sa_agents.situation.features.TransitionFeaturizer` vector with the platform's
+:class:`~sa_envs.core.regressors.TransitionRegressors` ``r`` inserted before ``f(s_t)``, so
+they count among the regressors (``input_dim``) and every column index of ``f(s_t)``
+(``dynamics_selection``) moves with them. The ground robot's ``r`` are the inverse-dynamics
+terms its surface models predict the motor effort from (:mod:`sa_envs.ugv.regressors`).
+
+:func:`featurizer_for` is the one place that decides which featurizer a platform gets:
+with regressors where the platform declares them, the plain one otherwise.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sa_agents.situation.features import TransitionFeaturizer
+from sa_agents.situation.validation import as_vector
+from sa_envs.core.platform import Platform
+from sa_envs.core.regressors import TransitionRegressors
+
+
+class RegressorFeaturizer:
+    """A :class:`TransitionFeaturizer` ``base`` plus ``regressors`` (see the module doc).
+
+    Has the base's interface (``dim``, ``input_dim``, ``names``, ``state_feature_names``,
+    ``dynamics_selection``, ``previous_columns``, ``state_features``, call), with the
+    regressor columns at :attr:`regressor_columns`.
+    """
+
+    def __init__(self, base: TransitionFeaturizer, regressors: TransitionRegressors):
+        if not isinstance(base, TransitionFeaturizer):
+            raise TypeError(f"base must be a TransitionFeaturizer, got {type(base).__name__}")
+        if not isinstance(regressors, TransitionRegressors):
+            raise TypeError(f"regressors must be TransitionRegressors, got {type(regressors)}")
+        self.base, self.regressors = base, regressors
+        self.layout, self.action_dim = base.layout, base.action_dim
+        self.state_feature_dim = base.state_feature_dim
+        self.state_feature_names = base.state_feature_names
+
+    @property
+    def input_dim(self) -> int:
+        return self.base.input_dim + self.regressors.dim
+
+    @property
+    def dim(self) -> int:
+        return self.input_dim + self.state_feature_dim
+
+    @property
+    def regressor_columns(self) -> list[int]:
+        """Columns of ``x`` holding ``r(s_prev, a, s)``."""
+        return list(range(self.base.input_dim, self.input_dim))
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        b = self.base.names
+        ni = self.base.input_dim
+        return b[:ni] + self.regressors.names + b[ni:]
+
+    def dynamics_selection(self, targets: tuple[str, ...] | list[str] | None = None) -> list[int]:
+        """Every regressor column (state, action and extra) and the named targets of ``f(s)``."""
+        shift = self.regressors.dim
+        sel = self.base.dynamics_selection(targets)
+        ni = self.base.input_dim
+        return list(range(self.input_dim)) + [c + shift for c in sel[ni:]]
+
+    def previous_columns(self, targets: tuple[str, ...] | list[str] | None = None) -> list[int]:
+        """As the base's: the previous values sit in ``f(s_prev)``, before the regressors."""
+        return self.base.previous_columns(targets)
+
+    def state_features(self, s: np.ndarray) -> np.ndarray:
+        return self.base.state_features(s)
+
+    def __call__(self, s_prev: np.ndarray, action: np.ndarray, s: np.ndarray) -> np.ndarray:
+        a = as_vector(np.asarray(action, dtype=np.float64).reshape(-1), "action", self.action_dim)
+        sp, sn = self.layout.check(s_prev), self.layout.check(s)
+        ni = self.base.input_dim
+        x = self.base(sp, a, sn)
+        return np.concatenate([x[:ni], self.regressors(sp, a, sn), x[ni:]])
+
+
+Featurizer = TransitionFeaturizer | RegressorFeaturizer
+
+#: Key of identifier settings (from ``sa_agents.wrappers.identifier_defaults``) saying that
+#: the settings' column selection is over the featurizer *with* the platform's regressors.
+REGRESSORS_KEY = "regressors"
+
+
+def featurizer_for(
+    platform: Platform, settings: dict | None = None, action_dim: int | None = None
+) -> Featurizer:
+    """The situation featurizer that identifier ``settings`` of ``platform`` select columns
+    from: with the platform's regressors where ``settings["regressors"]`` is true (presets
+    with ``"inputs": "regressors"``), the plain one otherwise. ``action_dim`` defaults to
+    the platform's."""
+    if not isinstance(platform, Platform):
+        raise TypeError(f"platform must be a Platform, got {type(platform).__name__}")
+    n = platform.action_dim if action_dim is None else int(action_dim)
+    base = TransitionFeaturizer(platform.state_layout, n)
+    if not (settings or {}).get(REGRESSORS_KEY):
+        return base
+    if platform.regressors is None:
+        raise ValueError(f"platform {platform.name!r} declares no regressors")
+    return RegressorFeaturizer(base, platform.regressors)
+
+
+def split_settings(
+    platform: Platform, settings: dict, action_dim: int | None = None
+) -> tuple[Featurizer, dict]:
+    """(featurizer, identifier settings without the featurizer key): what a tracker or
+    agent builds from :func:`~sa_agents.wrappers.identifier_defaults`' output."""
+    feat = featurizer_for(platform, settings, action_dim)
+    return feat, {k: v for k, v in settings.items() if k != REGRESSORS_KEY}

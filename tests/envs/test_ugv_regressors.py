@@ -1,0 +1,152 @@
+"""The ground robot's inverse-dynamics regressors and the featurizer that carries them."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import sa_envs
+from sa_agents.situation.features import TransitionFeaturizer
+from sa_agents.situation.regressor_features import (
+    REGRESSORS_KEY,
+    RegressorFeaturizer,
+    featurizer_for,
+    split_settings,
+)
+from sa_agents.wrappers import identifier_defaults
+from sa_envs.core.regressors import TransitionRegressors
+from sa_envs.core.state import UGV_STATE_LAYOUT
+from sa_envs.ugv.regressors import SKID_STEER_EFFORT
+
+D1 = "sa_envs/UGV-Terrain-D1-v0"
+
+
+def _state(**entries: float) -> np.ndarray:
+    s = np.zeros(UGV_STATE_LAYOUT.size)
+    for name, v in entries.items():
+        s[UGV_STATE_LAYOUT.index(name)] = v
+    return s
+
+
+S_PREV = _state(vx=0.5, wz=0.1, torque_left=0.3, torque_right=0.4)
+S_NOW = _state(
+    x=3.0, roll=-0.2, pitch=0.1, yaw=1.0, vx=0.7, wz=0.3,
+    wheel_speed_left=2.0, wheel_speed_right=4.0, torque_left=1.5, torque_right=2.5,
+)  # fmt: skip
+ACTION = np.array([0.8, 0.4])
+
+
+def test_skid_steer_regressors_by_hand():
+    r = SKID_STEER_EFFORT(S_PREV, ACTION, S_NOW)
+    mean, diff = 3.0, 2.0
+    expected = [
+        math.sin(0.1), math.sin(-0.2), math.cos(-0.2) * math.cos(0.1),
+        mean, diff, 0.7 - 0.5, 0.3 - 0.1, 0.7, 0.3,
+        math.tanh(mean / 0.3), math.tanh(diff / 0.3),
+        math.tanh(mean / 1.0), math.tanh(diff / 1.0),
+        math.tanh(mean / 3.0), math.tanh(diff / 3.0),
+    ]  # fmt: skip
+    np.testing.assert_allclose(r, expected, rtol=0, atol=1e-15)
+    assert SKID_STEER_EFFORT.names[9:11] == ("coulomb_mean_0.3", "coulomb_diff_0.3")
+    assert SKID_STEER_EFFORT.dim == len(SKID_STEER_EFFORT.names) == 15
+
+
+def test_regressors_batch_equals_rows_and_reject_bad_input():
+    rng = np.random.default_rng(0)
+    S, S2 = rng.normal(size=(5, 16)), rng.normal(size=(5, 16))
+    A = rng.normal(size=(5, 2))
+    batch = SKID_STEER_EFFORT(S, A, S2)
+    rows = np.array([SKID_STEER_EFFORT(S[i], A[i], S2[i]) for i in range(5)])
+    np.testing.assert_array_equal(batch, rows)
+    with pytest.raises(ValueError, match="as many rows"):
+        SKID_STEER_EFFORT(S, A[:3], S2)
+    bad = S2.copy()
+    bad[2, UGV_STATE_LAYOUT.index("pitch")] = np.nan
+    with pytest.raises(ValueError, match="not finite"):
+        SKID_STEER_EFFORT(S, A, bad)
+    wrong = TransitionRegressors(("a", "b"), lambda s_prev, a, s: s[:, :3])
+    with pytest.raises(ValueError, match=r"shape \(5, 3\), expected \(5, 2\)"):
+        wrong(S, A, S2)
+    with pytest.raises(ValueError, match="unique"):
+        TransitionRegressors(("a", "a"), lambda s_prev, a, s: s[:, :2])
+
+
+def test_regressor_featurizer_layout():
+    base = TransitionFeaturizer(UGV_STATE_LAYOUT, 2)
+    feat = RegressorFeaturizer(base, SKID_STEER_EFFORT)
+    x, xb = feat(S_PREV, ACTION, S_NOW), base(S_PREV, ACTION, S_NOW)
+    ni = base.input_dim  # 16 state features + 2 actions
+    assert (ni, feat.input_dim, feat.dim) == (18, 33, 49)
+    np.testing.assert_array_equal(x[:ni], xb[:ni])
+    np.testing.assert_array_equal(x[ni:33], SKID_STEER_EFFORT(S_PREV, ACTION, S_NOW))
+    np.testing.assert_array_equal(x[33:], xb[ni:])
+    assert feat.regressor_columns == list(range(18, 33))
+    assert feat.names[18] == "sin_pitch" and feat.names[33] == base.names[18]
+    sel = feat.dynamics_selection(("torque_left", "torque_right"))
+    assert sel == list(range(33)) + [33 + 14, 33 + 15]
+    assert [feat.names[c] for c in sel[33:]] == ["torque_left", "torque_right"]
+    assert feat.previous_columns(("torque_left",)) == [14]
+    assert feat.names[14] == "torque_left_prev"
+    with pytest.raises(ValueError, match="action"):
+        feat(S_PREV, np.zeros(3), S_NOW)
+    with pytest.raises(ValueError):
+        feat(S_PREV, ACTION, S_NOW[:12])
+    with pytest.raises(TypeError, match="TransitionFeaturizer"):
+        RegressorFeaturizer(lambda *a: None, SKID_STEER_EFFORT)
+
+
+def test_ugv_filter_preset_is_inverse_dynamics_and_paper_preset_unchanged():
+    platform = sa_envs.platform_for(D1)
+    cfg = identifier_defaults(D1, "filter")
+    assert cfg[REGRESSORS_KEY] is True and cfg["n_inputs"] == 15
+    feat, settings = split_settings(platform, cfg)
+    assert isinstance(feat, RegressorFeaturizer) and REGRESSORS_KEY not in settings
+    names = [feat.names[c] for c in cfg["select"]]
+    assert names == [*SKID_STEER_EFFORT.names, "torque_left", "torque_right"]
+    # the paper's 26-D situation vector: 12 pose/velocity entries (angles as sin, cos) twice
+    # and the two commands, from the plain featurizer, no motor readings, no regressors
+    paper = identifier_defaults(D1, "paper")
+    plain = featurizer_for(platform, paper)
+    assert type(plain) is TransitionFeaturizer and REGRESSORS_KEY not in paper
+    paper_names = [plain.names[c] for c in paper["select"]]
+    assert len(paper_names) == 26 and paper_names[:3] == [
+        "sin_roll_prev",
+        "cos_roll_prev",
+        "sin_pitch_prev",
+    ]
+    assert not any("torque" in n or "wheel" in n for n in paper_names)
+
+
+def test_platform_rejects_unknown_or_unsupported_inputs():
+    from dataclasses import replace
+
+    ugv = sa_envs.platform_for(D1)
+    presets = {k: dict(v) for k, v in ugv.identifier.items()}
+    with pytest.raises(ValueError, match="inputs must be one of"):
+        replace(ugv, identifier={**presets, "x": {"inputs": "pixels"}})
+    with pytest.raises(ValueError, match="needs the platform's regressors"):
+        replace(ugv, regressors=None, identifier=presets)
+    with pytest.raises(ValueError, match="declares no regressors"):
+        featurizer_for(sa_envs.platform_for("sa_envs/ASV-LakeWaves-v0"), {REGRESSORS_KEY: True})
+
+
+def test_wrapper_filter_preset_on_the_ground_robot():
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    from sa_agents.wrappers import SituationObservationWrapper
+
+    env = SituationObservationWrapper(gym.make(D1), preset="filter")
+    assert isinstance(env.tracker.featurizer, RegressorFeaturizer)
+    assert env.identifier.dim == 49
+    check_env(env, skip_render_check=True)
+    sb3_check_env(env)
+    obs, _ = env.reset(seed=3)
+    shape = obs.shape
+    for _ in range(30):
+        obs, *_ = env.step(np.array([0.8, 0.6]))
+        assert obs.shape == shape and env.observation_space.contains(obs)
+    env.close()
