@@ -47,6 +47,7 @@ from sa_agents.situation.metrics import (  # noqa: E402
     normalized_mutual_information,
 )
 from sa_agents.situation.oracle import ceiling_report  # noqa: E402
+from sa_agents.situation.regressor_features import split_settings  # noqa: E402
 from sa_agents.wrappers import identifier_defaults  # noqa: E402
 
 DEFAULT_ENVS = (
@@ -89,7 +90,7 @@ def evaluate(env_id: str, seed: int, args, overrides: dict) -> dict:
     platform = sa_envs.platform_for(env_id)
     settings = {**identifier_defaults(env_id, "filter"), **overrides}
     settings.pop("kind", None)
-    feat = TransitionFeaturizer(platform.state_layout, train.action_dim)
+    feat, settings = split_settings(platform, settings, train.action_dim)
     Xtr, Xte = vectors(train, feat), vectors(test, feat)
     sel = settings.pop("select", None) or list(range(feat.dim))
     ni = settings.pop("n_inputs", None) or feat.input_dim
@@ -100,7 +101,9 @@ def evaluate(env_id: str, seed: int, args, overrides: dict) -> dict:
         **settings,
     )  # fmt: skip
     # for each target, its previous value among the selected regressors (MSE of the change)
-    prev = [sel.index(c - feat.input_dim) for c in sel[ni:]]
+    # (None where the regressors do not hold them, as for inverse dynamics: MSE of the value)
+    prev_cols = [c - feat.input_dim for c in sel[ni:]]
+    prev = [sel.index(c) for c in prev_cols] if set(prev_cols) <= set(sel[:ni]) else None
     t0 = time.time()
     tr = run(ident, Xtr, train.episodes)
     ident.set_training(False)  # the last refit, then frozen
