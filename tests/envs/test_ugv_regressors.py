@@ -150,3 +150,58 @@ def test_wrapper_filter_preset_on_the_ground_robot():
         obs, *_ = env.step(np.array([0.8, 0.6]))
         assert obs.shape == shape and env.observation_space.contains(obs)
     env.close()
+
+
+def _drive(surface: str, seed: int, steps: int = 150) -> tuple[np.ndarray, ...]:
+    """(s_prev, a, s) of the ground explorer's commands on a flat plane of one surface."""
+    from sa_envs.core.explorer import GroundExplorer
+    from sa_envs.ugv.measure import plane
+    from sa_envs.ugv.sim import UGVSim
+
+    sim, policy, rng = UGVSim(plane(0.0, surface)), GroundExplorer(), np.random.default_rng(seed)
+    sim.reset(np.zeros(2), 0.0)
+    s = sim.state()
+    rows = []
+    for _ in range(steps):
+        a = policy(s, {}, rng)
+        sim.step(*a)
+        s2 = sim.state()
+        rows.append((s, a, s2))
+        s = s2
+    sim.close()
+    return tuple(np.array(c) for c in zip(*rows, strict=True))
+
+
+def test_inverse_dynamics_models_tell_surfaces_apart_step_by_step():
+    """One model per surface fitted on one drive, each step of another drive (other
+    commands) scored under every model: the effort-given-motion models name the surface far
+    more often than forward models of speed and yaw rate on [f(s_prev), a] do."""
+    from sa_agents.situation.oracle import fit_oracle
+
+    surfaces = ("concrete", "grass", "mud", "wet_leaves")
+    base = TransitionFeaturizer(UGV_STATE_LAYOUT, 2)
+    inverse = RegressorFeaturizer(base, SKID_STEER_EFFORT)
+    inv_cols = (
+        inverse.regressor_columns + inverse.dynamics_selection(("torque_left", "torque_right"))[-2:]
+    )
+    fwd_cols = base.dynamics_selection(("vx", "wz"))
+    data = {}
+    for seed in (0, 1):
+        X, y = [], []
+        for k, surface in enumerate(surfaces):
+            S, A, S2 = _drive(surface, seed)
+            X += [inverse(s, a, s2) for s, a, s2 in zip(S, A, S2, strict=True)][10:]
+            y += [k] * (len(S) - 10)
+        data[seed] = np.array(X), np.array(y)
+    X_fwd = {s: np.delete(X, inverse.regressor_columns, axis=1) for s, (X, _) in data.items()}
+
+    def accuracy(X_train, X_test, cols, n_inputs):
+        oracle = fit_oracle(X_train[:, cols], data[0][1], n_inputs)
+        guess = oracle.labels[oracle.loglik(X_test[:, cols]).argmax(axis=1)]
+        return float(np.mean(guess == data[1][1]))
+
+    acc_inverse = accuracy(data[0][0], data[1][0], inv_cols, SKID_STEER_EFFORT.dim)
+    acc_forward = accuracy(X_fwd[0], X_fwd[1], fwd_cols, base.input_dim)
+    # measured 0.77 against 0.44 (chance 0.25); a filter over steps lifts both
+    assert acc_inverse >= 0.75, acc_inverse
+    assert acc_inverse >= acc_forward + 0.3, (acc_inverse, acc_forward)
