@@ -174,6 +174,21 @@ def _spec_method(role: str, identifier: str = "paper") -> Callable[..., Planning
     return build
 
 
+def _oracle_method(env: gym.Env, env_id: str, seed: int, preset: Preset) -> PlanningMethod:
+    """SA-PETS-filter with the oracle identifier: the filter preset's entries fitted on the
+    true labels (``info["latent"]``) of the preset's prediction training stream of this seed
+    (``preset.predict_train_steps`` exploratory transitions from env seeds ``1000 seed + 1``:
+    in ``sa-compare predict``, the very stream the model then trains on), frozen throughout.
+    The ceiling of the symbol beside the unsupervised SA-PETS-filter."""
+    from baselines.compare.experiments import oracle_identifier_for
+    from sa_agents.wrappers import identifier_defaults
+
+    spec = ModelSpec.preset(platform_of(env).model("sa"))
+    ident = oracle_identifier_for(env_id, preset.predict_train_steps, 1000 * seed + 1, preset)
+    cfg = _agent_config(env, spec, preset, seed, identifier_defaults(env, "filter"))
+    return PlanningMethod(SAPETSAgent(env, cfg, identifier=ident))
+
+
 def _dubins(env: gym.Env, env_id: str, seed: int, preset: Preset) -> PlanningMethod:
     from baselines.dubins import DubinsAgent
 
@@ -232,6 +247,9 @@ METHODS: dict[str, MethodInfo] = {
         MethodInfo("SA-PETS-filter", _spec_method("sa", "filter"), "model-based",
                    "SA-PETS with the dynamics-filter identifier (dynamics models + sticky "
                    "HMM filter; posterior-weighted one-hot symbol)"),
+        MethodInfo("SA-PETS-oracle", _oracle_method, "model-based",
+                   "SA-PETS-filter with the oracle identifier: the same entries fitted on the "
+                   "true labels (info['latent']) of the training stream, the same filter"),
         MethodInfo("PETS", _spec_method("pets"), "model-based",
                    "same ensemble without the symbol (PE-RPY inputs on the ground robot)"),
         MethodInfo("PE-Y", _spec_method("pe_y"), "model-based",

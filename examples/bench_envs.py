@@ -3,7 +3,9 @@ wrapped by the situation identifier (the paper's preset and the filter preset).
 
 Random actions; step time and reset time are reported apart, medians over repeats, and the
 raw and wrapped envs are timed interleaved in the same run, so the wrapper's overhead is a
-ratio on the same (noisy, shared) machine state.
+ratio on the same (noisy, shared) machine state. For a wrapped env the time inside the
+identifier's ``step`` is also measured, so each overhead splits into the identifier's part
+and the rest (featurizer, action check, observation and info building: the wrapper's own).
 
     python examples/bench_envs.py [--steps 1000] [--repeats 3] [--ids sa_envs/UGV-Terrain-D1-v0,...]
 """
@@ -11,6 +13,7 @@ ratio on the same (noisy, shared) machine state.
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import time
 
@@ -23,9 +26,24 @@ from sa_agents import make_situation_env
 PRESETS = (None, "paper", "filter")
 
 
-def bench(env_id: str, steps: int, seed: int, preset: str | None = None) -> tuple[float, float]:
-    """(steps/s, mean reset seconds); ``preset``: wrapped by ``make_situation_env``."""
+def bench(
+    env_id: str, steps: int, seed: int, preset: str | None = None
+) -> tuple[float, float, float]:
+    """(steps/s, mean reset seconds, mean identifier seconds per step); ``preset``: wrapped
+    by ``make_situation_env`` (identifier time 0 for the raw env)."""
     env = gym.make(env_id) if preset is None else make_situation_env(env_id, preset=preset)
+    ident_s = [0.0]
+    if preset is not None:
+        ident = env.identifier
+        step = ident.step
+
+        def timed(x):
+            t0 = time.perf_counter()
+            out = step(x)
+            ident_s[0] += time.perf_counter() - t0
+            return out
+
+        ident.step = timed  # an instance attribute: the class and other envs are untouched
     env.action_space.seed(seed)
     t0 = time.perf_counter()
     env.reset(seed=seed)
@@ -41,7 +59,7 @@ def bench(env_id: str, steps: int, seed: int, preset: str | None = None) -> tupl
             reset_s += time.perf_counter() - t0
             resets += 1
     env.close()
-    return steps / step_s, reset_s / resets
+    return steps / step_s, reset_s / resets, ident_s[0] / steps
 
 
 def main() -> None:
@@ -50,8 +68,10 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--ids", default=",".join(sa_envs.ENV_IDS))
     args = ap.parse_args()
-    print(f"machine: {platform.machine()}, {platform.python_version()}; random actions")
-    print(f"steps/s, median of {args.repeats} x {args.steps} steps; overhead: raw/wrapped - 1")
+    print(f"machine: {platform.machine()}, {platform.python_version()}; random actions; "
+          f"load average {os.getloadavg()[0]:.1f} at start")  # fmt: skip
+    print(f"steps/s, median of {args.repeats} x {args.steps} steps; overhead: raw/wrapped - 1 "
+          "(in brackets: the part outside the identifier's step)")  # fmt: skip
     print("| env | raw | reset [s] | paper preset | overhead | filter preset | overhead |")
     print("|---|---|---|---|---|---|---|")
     for env_id in args.ids.split(","):
@@ -63,8 +83,10 @@ def main() -> None:
         reset = float(np.median([r[1] for r in runs[None]]))
         cells = [f"{sps[None]:,.0f}", f"{reset:.2f}"]
         for p in PRESETS[1:]:
-            cells += [f"{sps[p]:,.0f}", f"{sps[None] / sps[p] - 1:+.0%}"]
-        print(f"| `{env_id}` | " + " | ".join(cells) + " |")
+            # the wrapper's own part: wrapped step time minus identifier time, over raw
+            own = float(np.median([1.0 / r[0] - r[2] for r in runs[p]])) * sps[None] - 1.0
+            cells += [f"{sps[p]:,.0f}", f"{sps[None] / sps[p] - 1:+.0%} ({own:+.0%})"]
+        print(f"| `{env_id}` | " + " | ".join(cells) + " |", flush=True)
 
 
 if __name__ == "__main__":

@@ -242,9 +242,15 @@ def _stream(env_id: str, steps: int, seed: int, preset: Preset):
 def predict(job: Job, preset: Preset) -> list[dict]:
     """Held-out one-step NLL and MSE after passive training on an exploratory stream.
 
-    Training stream: env seeds from ``1000 seed + 1``; test stream from ``1000 seed + 500``
-    (other episodes, switch times, terrain draws). The identifier labels the test stream
-    with its library frozen; the situation ids are scored against the true latent (NMI).
+    ``mse``: the squared error of the ensemble mean of each target's change ``s' - s`` (in
+    its physical units, angles wrapped), averaged over the target dims (all 12 state entries
+    on the quadrotor, the pose on the ground layouts): dims of large variance dominate it.
+    ``mse_normalized``: each target's MSE divided by the variance of its change on the test
+    stream, averaged (1: no better than predicting the mean change); ``mse_<target>``: each
+    target's MSE alone. Training stream: env seeds from ``1000 seed + 1``; test stream from
+    ``1000 seed + 500`` (other episodes, switch times, terrain draws). The identifier labels
+    the test stream with its library frozen; the situation ids are scored against the true
+    latent (NMI). ``SA-PETS-oracle``'s entries are fitted on the training stream's labels.
     """
     from sa_agents.pets.buffer import annotate_situations
     from sa_agents.pets.model import DynamicsModel
@@ -261,6 +267,7 @@ def predict(job: Job, preset: Preset) -> list[dict]:
     agent.identifier.set_training(False)
     test_a, _ = annotate_situations(test, agent.layout, identifier=agent.identifier)
     model = agent.model
+    extra: list[dict] = []
     if hasattr(agent, "kinematics"):  # Dubins: a point prediction, no density
         scores = {"nll": float("nan"), "mse": _point_mse(agent, test, model.spec.targets)}
     elif isinstance(model, DynamicsModel):
@@ -269,6 +276,13 @@ def predict(job: Job, preset: Preset) -> list[dict]:
     else:
         scores = model.evaluate(test)
     env.close()
+    if "mse_per_dim" in scores:
+        # each target's MSE over the variance of its change on the test stream: the same
+        # scale for every method, and dims in different units weigh alike
+        var = _delta_variance(agent.layout, tuple(scores["mse_per_dim"]), test)
+        per_dim = np.array(list(scores["mse_per_dim"].values()))
+        extra = [_row(job, "mse_normalized", float(np.mean(per_dim / np.maximum(var, 1e-12))))]
+        extra += [_row(job, f"mse_{k}", v) for k, v in scores["mse_per_dim"].items()]
     known = test_a.situation_ids >= 0
     nmi = (
         normalized_mutual_information(test_a.latents[known], test_a.situation_ids[known])
@@ -280,7 +294,17 @@ def predict(job: Job, preset: Preset) -> list[dict]:
         _row(job, "mse", scores["mse"]),
         _row(job, "situations", len(agent.identifier.library)),
         _row(job, "test_nmi", nmi),
+        *extra,
     ]
+
+
+def _delta_variance(layout, targets: tuple[str, ...], ds) -> np.ndarray:
+    """Per-target variance of the change ``s' - s`` over a dataset (angles wrapped)."""
+    idx = layout.indices(*targets)
+    d = ds.next_states[:, idx] - ds.states[:, idx]
+    ang = [j for j, i in enumerate(idx) if i in set(layout.angles)]
+    d[:, ang] = np.arctan2(np.sin(d[:, ang]), np.cos(d[:, ang]))
+    return d.var(axis=0)
 
 
 def _point_mse(agent, ds, targets: tuple[str, ...]) -> float:
@@ -330,28 +354,41 @@ def _detector_env(
 def _oracle(env_id: str, steps: int, seed: int, preset: Preset | None):
     """The "filter" preset's identifier with entries fitted on the true labels of a separate
     exploratory stream (env seeds from ``1000 seed + 700``), frozen."""
-    import sa_envs
-    from sa_agents.situation import TransitionFeaturizer
+    return oracle_identifier_for(env_id, max(int(steps), 500), 1000 * seed + 700, preset)
+
+
+def oracle_identifier_for(env_id: str, steps: int, stream_seed: int, preset: Preset | None):
+    """The "filter" preset's identifier for ``env_id`` with one entry per true condition,
+    fitted on ``info["latent"]`` of ``steps`` exploratory transitions (:func:`_stream`, env
+    seeds from ``stream_seed``), frozen (:func:`~sa_agents.situation.oracle.oracle_identifier`).
+    ``ValueError`` for an env without a ``"filter"`` identifier preset or one that reports
+    no ``info["latent"]``."""
     from sa_agents.situation.oracle import oracle_identifier
-    from sa_agents.wrappers import identifier_defaults
+    from sa_agents.wrappers import SituationObservationWrapper
 
     if preset is None:
         from baselines.compare.presets import PRESETS
 
         preset = PRESETS["smoke"]
-    platform = sa_envs.platform_for(env_id)
-    data = _stream(env_id, max(int(steps), 500), 1000 * seed + 700, preset)
-    feat = TransitionFeaturizer(platform.state_layout, platform.action_dim)
+    if isinstance(steps, bool) or int(steps) < 2:
+        raise ValueError(f"the oracle needs at least 2 labelled transitions, got steps={steps!r}")
+    # the featurizer and settings the filter preset's wrapper builds (ValueError where the
+    # platform has no such preset)
+    probe = SituationObservationWrapper(gym.make(env_id), preset="filter")
+    feat, cfg, meta = probe.featurizer, dict(probe.identifier.config), probe.identifier.metadata
+    probe.close()
+    data = _stream(env_id, int(steps), stream_seed, preset)
+    if (data.latents < 0).any():
+        raise ValueError(
+            f"{env_id} does not report info['latent'] on every step: the oracle fits its "
+            "entries on those labels"
+        )
     rows = zip(data.states, data.actions, data.next_states, strict=True)
     X = np.array([feat(s, a, s2) for s, a, s2 in rows])
-    cfg = identifier_defaults(env_id, "filter")
-    cfg.pop("kind", None)
-    sel = cfg.pop("select", None)
-    ni = cfg.pop("n_inputs", None) or feat.input_dim
+    sel, ni = cfg.pop("select"), cfg.pop("n_inputs")
     return oracle_identifier(
-        X, data.latents, feat.dim, ni, select=sel, episodes=data.episodes,
-        metadata={"platform": platform.name, "featurizer_dim": feat.dim}, **cfg,
-    )  # fmt: skip
+        X, data.latents, X.shape[1], ni, select=sel, episodes=data.episodes, metadata=meta, **cfg
+    )
 
 
 class _Detection(ExplorerPolicy):
@@ -425,7 +462,7 @@ EXPERIMENTS: dict[str, Experiment] = {
             "predict", predict,
             ("sa_envs/QuadX-GatesWind-E3-v0", "sa_envs/UGV-Terrain-D4-v0"),
             ("SA-PETS", "PETS"),
-            ("nll", "mse", "situations", "test_nmi"),
+            ("nll", "mse", "mse_normalized", "situations", "test_nmi"),
             "held-out one-step NLL / MSE on switching data",
         ),
         Experiment(

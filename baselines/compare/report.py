@@ -16,7 +16,8 @@ import numpy as np
 
 LOWER_IS_BETTER = {
     "position_jerk", "orientation_vibration", "orientation_jerk", "control_inconsistency",
-    "time_to_goal_s", "plan_ms", "nll", "mse", "median_lag", "episode_time_s",
+    "time_to_goal_s", "plan_ms", "nll", "mse", "mse_normalized", "median_lag",
+    "episode_time_s",
 }  # fmt: skip
 
 

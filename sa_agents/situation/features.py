@@ -40,10 +40,26 @@ class TransitionFeaturizer:
         self._order = order
         self.state_feature_dim = sum(2 if k == "angle" else 1 for k, _ in order)
         names: list[str] = []
+        # precomputed gathers (the hot path has no Python loop): f(s)[plain_dst] =
+        # s[plain_src], f(s)[sin_dst] = sin(s[angle_src]), f(s)[cos_dst] = cos(s[angle_src])
+        plain_src, plain_dst, angle_src, sin_dst = [], [], [], []
         for kind, i in order:
             n = layout.names[i]
-            names += [f"sin_{n}", f"cos_{n}"] if kind == "angle" else [n]
+            if kind == "angle":
+                angle_src.append(i)
+                sin_dst.append(len(names))
+                names += [f"sin_{n}", f"cos_{n}"]
+            else:
+                plain_src.append(i)
+                plain_dst.append(len(names))
+                names.append(n)
         self.state_feature_names = tuple(names)
+        self._plain_src = np.array(plain_src, dtype=np.intp)
+        self._plain_dst = np.array(plain_dst, dtype=np.intp)
+        self._angle_src = np.array(angle_src, dtype=np.intp)
+        self._sin_dst = np.array(sin_dst, dtype=np.intp)
+        self._cos_dst = self._sin_dst + 1
+        self._size = int(layout.size)
 
     @property
     def dim(self) -> int:
@@ -82,18 +98,28 @@ class TransitionFeaturizer:
 
     def state_features(self, s: np.ndarray) -> np.ndarray:
         """``f(s)``: positions dropped, angles as (sin, cos)."""
-        s = self.layout.check(s)
+        return self._features(self.layout.check(s))
+
+    def _features(self, s: np.ndarray) -> np.ndarray:
+        """``f(s)`` of a state already checked (float64, right shape, finite)."""
         out = np.empty(self.state_feature_dim)
-        j = 0
-        for kind, i in self._order:
-            if kind == "angle":
-                out[j], out[j + 1] = np.sin(s[i]), np.cos(s[i])
-                j += 2
-            else:
-                out[j] = s[i]
-                j += 1
+        out[self._plain_dst] = s[self._plain_src]
+        ang = s[self._angle_src]
+        out[self._sin_dst] = np.sin(ang)
+        out[self._cos_dst] = np.cos(ang)
         return out
+
+    def assemble(self, f_prev: np.ndarray, action: np.ndarray, f_s: np.ndarray) -> np.ndarray:
+        """``[f_prev; action; f_s]`` from features already computed (``f_prev``, ``f_s`` from
+        :meth:`state_features`) and an action already checked (float64, length
+        ``action_dim``, finite): what :meth:`__call__` returns, without re-checking."""
+        n, k = self.state_feature_dim, self.action_dim
+        x = np.empty(2 * n + k)
+        x[:n] = f_prev
+        x[n : n + k] = action
+        x[n + k :] = f_s
+        return x
 
     def __call__(self, s_prev: np.ndarray, action: np.ndarray, s: np.ndarray) -> np.ndarray:
         a = as_vector(np.asarray(action, dtype=np.float64).reshape(-1), "action", self.action_dim)
-        return np.concatenate([self.state_features(s_prev), a, self.state_features(s)])
+        return self.assemble(self.state_features(s_prev), a, self.state_features(s))

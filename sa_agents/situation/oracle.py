@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from sa_agents.situation.dynamics_identifier import DynamicsIdentifier
 from sa_agents.situation.dynamics_library import DynamicsLibrary
 from sa_agents.situation.hmm import (
     FilterResult,
@@ -215,6 +216,17 @@ def ceiling_report(
     }
 
 
+class OracleDynamicsIdentifier(DynamicsIdentifier):
+    """A :class:`~.dynamics_identifier.DynamicsIdentifier` whose entries are the true labels'
+    models (:func:`oracle_identifier`): it only filters. :meth:`set_training` keeps it frozen
+    whatever it is asked (an agent switches its identifier to training before every training
+    episode and passive fit; growth or an EM refit would replace the label models). Saved, it
+    is a plain dynamics-identifier file (loaded frozen)."""
+
+    def set_training(self, training: bool) -> None:
+        super().set_training(False)
+
+
 def oracle_identifier(
     X: np.ndarray,
     labels: np.ndarray,
@@ -223,26 +235,29 @@ def oracle_identifier(
     select: list[int] | None = None,
     episodes: np.ndarray | None = None,
     **settings,
-):
+) -> OracleDynamicsIdentifier:
     """A frozen :class:`~.dynamics_identifier.DynamicsIdentifier` whose entries are fitted on
     the true labels: the oracle with the identifier's own filter, changepoint rule, symbol
-    and API (a drop-in for an env wrapper). ``X``: full situation vectors (n, dim); ``select``
+    and API (a drop-in for an env wrapper or an agent; it stays frozen,
+    :class:`OracleDynamicsIdentifier`). ``X``: full situation vectors (n, dim); ``select``
     and ``n_inputs`` as the identifier's; entry ``k`` models ``np.unique(labels)[k]``."""
-    from sa_agents.situation.dynamics_identifier import DynamicsIdentifier
     from sa_agents.situation.regression import MatrixNormalInverseWishart as MNIW
 
     X = as_matrix(X, dim, "X")
+    labels = np.asarray(labels)
+    if labels.shape != (len(X),):
+        raise ValueError(f"labels must have length {len(X)}, got shape {labels.shape}")
     sel = list(range(dim)) if select is None else list(select)
     Xs = X[:, sel]
     values = np.unique(labels)
     # the entries are the labels: nothing is refitted, and the symbol keeps the preset's size
     settings = {**settings, "n_situations": None}
     settings["max_situations"] = max(len(values), int(settings.get("max_situations", 8)))
-    ident = DynamicsIdentifier(dim, n_inputs, select=sel, training=False, **settings)
+    ident = OracleDynamicsIdentifier(dim, n_inputs, select=sel, training=False, **settings)
     ident.prior = MNIW.from_data(Xs, n_inputs, strength=ident.config["prior_strength"])
     lib = DynamicsLibrary(ident.prior)
     for v in values:
-        lib.add_run(Xs[np.asarray(labels) == v])
+        lib.add_run(Xs[labels == v])
     ident.library = lib
     ident.detector = ident._make_detector(ident.prior)
     ident.set_training(False)

@@ -21,7 +21,9 @@ import gymnasium as gym
 import numpy as np
 
 from sa_agents.situation.factory import make_identifier, symbol_dim_of
+from sa_agents.situation.features import TransitionFeaturizer
 from sa_agents.situation.identifier import SituationStep
+from sa_agents.situation.validation import as_vector
 from sa_envs.core.control import checked_action
 
 Featurizer = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
@@ -61,6 +63,25 @@ def action_vector(action: Any, space: gym.Space | None) -> np.ndarray:
     if isinstance(space, gym.spaces.Box):
         return checked_action(action, space)
     return np.asarray(action, dtype=np.float64).reshape(-1)
+
+
+class _BoxAction:
+    """:func:`action_vector` for one ``Box`` with its bounds flattened once: the same checks
+    (shape, finite) and the same clipped float64 vector, without the per-step set-up."""
+
+    def __init__(self, space: gym.spaces.Box):
+        self.space = space
+        self.n = int(np.prod(space.shape))
+        self.low = np.asarray(space.low).reshape(-1)
+        self.high = np.asarray(space.high).reshape(-1)
+
+    def __call__(self, action: Any) -> np.ndarray:
+        if not np.ndim(action):
+            return checked_action(action, self.space)  # raises the env's error
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        if a.shape[0] != self.n or not np.isfinite(a).all():
+            return checked_action(action, self.space)  # raises the env's error
+        return np.clip(a, self.low, self.high)
 
 
 class SituationTracker:
@@ -109,6 +130,11 @@ class SituationTracker:
         else:
             self._symbol_dim = symbol_dim_of(identifier_kwargs)
         self._prev: np.ndarray | None = None
+        #: f(s_prev) of the last state seen (a TransitionFeaturizer computes each state's
+        #: features once: a step's f(s) is the next step's f(s_prev))
+        self._prev_features: np.ndarray | None = None
+        self._fast = isinstance(featurizer, TransitionFeaturizer)
+        self._box = _BoxAction(action_space) if isinstance(action_space, gym.spaces.Box) else None
         self.current: SituationStep = no_situation(self._none_symbol())
 
     # ----------------------------------------------------------------- identifier
@@ -164,6 +190,7 @@ class SituationTracker:
         from ``state`` (the reset state; ``None`` if every step will pass ``prev_state``)."""
         created = self._identifier.end_run() if self._identifier is not None else None
         self._prev = None if state is None else np.array(state, dtype=np.float64)
+        self._prev_features = None
         self.current = self.no_situation(created)
         return self.current
 
@@ -177,12 +204,25 @@ class SituationTracker:
         if s_prev is None:
             raise RuntimeError("call reset(state) before step(), or pass prev_state")
         s = np.array(state, dtype=np.float64)
-        x = self.featurizer(s_prev, action_vector(action, self.action_space), s)
+        a = self._box(action) if self._box is not None else action_vector(action, self.action_space)
+        if self._fast:  # the same vector as featurizer(s_prev, a, s), each state featurized once
+            f = self.featurizer
+            f_prev = self._prev_features if prev_state is None else None
+            if f_prev is None:
+                f_prev = f.state_features(s_prev)
+            if self._box is None:
+                a = as_vector(a, "action", f.action_dim)
+            elif a.shape != (f.action_dim,):
+                raise ValueError(f"action must have length {f.action_dim}, got {a.shape[0]}")
+            f_s = f.state_features(s)
+            x = f.assemble(f_prev, a, f_s)
+        else:
+            x, f_s = self.featurizer(s_prev, a, s), None
         if self._identifier is None:
             self._build_identifier(x)
         assert self._identifier is not None
         self.current = self._identifier.step(x)
-        self._prev = s
+        self._prev, self._prev_features = s, f_s
         return self.current
 
     def _build_identifier(self, x: np.ndarray) -> None:

@@ -1,0 +1,71 @@
+"""``SA-PETS-oracle``: SA-PETS-filter with the label-fitted filter, frozen, in ``predict``."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import sa_envs  # noqa: F401
+from baselines.compare.experiments import _stream, check_methods, oracle_identifier_for
+from baselines.compare.presets import PRESETS
+from baselines.methods import METHODS, build_method
+from sa_agents.pets.buffer import annotate_situations
+from sa_agents.situation.dynamics_identifier import DynamicsIdentifier
+from sa_agents.situation.oracle import OracleDynamicsIdentifier, oracle_identifier
+from sa_agents.wrappers import SituationObservationWrapper
+
+E3 = "sa_envs/QuadX-GatesWind-E3-v0"
+SMOKE = PRESETS["smoke"]
+
+
+def test_oracle_method_is_listed_and_predict_accepts_it():
+    assert METHODS["SA-PETS-oracle"].family == "model-based"
+    check_methods("predict", ["SA-PETS-oracle", "SA-PETS-filter", "PETS"])
+
+
+def test_oracle_symbols_are_the_label_fitted_filters_posterior_and_stay_frozen():
+    env = gym.make(E3)
+    method = build_method("SA-PETS-oracle", env, E3, 0, SMOKE)
+    agent = method.agent
+    ident = agent.identifier
+    assert isinstance(ident, OracleDynamicsIdentifier) and isinstance(ident, DynamicsIdentifier)
+    assert not ident.training
+    # the training stream of predict, seed 0: the oracle's entries are its labels' models
+    train = _stream(E3, SMOKE.predict_train_steps, 1, SMOKE)
+    n_entries = len(np.unique(train.latents))
+    assert len(ident.library) == n_entries
+    agent.train_passive(train, fit=False)
+    assert not ident.training and len(ident.library) == n_entries  # nothing learned
+    ident.set_training(True)
+    assert not ident.training
+    # on a held-out stream (predict's test stream), the same oracle built by hand on the
+    # same labelled stream gives the same symbols and ids
+    probe = SituationObservationWrapper(gym.make(E3), preset="filter")
+    cfg = dict(probe.identifier.config)
+    feat = probe.featurizer
+    probe.close()
+    X = np.array([feat(s, a, s2) for s, a, s2 in zip(train.states, train.actions,
+                                                      train.next_states, strict=True)])  # fmt: skip
+    sel, ni = cfg.pop("select"), cfg.pop("n_inputs")
+    ref = oracle_identifier(X, train.latents, X.shape[1], ni, select=sel, **cfg)
+    test = _stream(E3, SMOKE.predict_test_steps, 500, SMOKE)
+    got, _ = annotate_situations(test, agent.layout, identifier=ident)
+    want, _ = annotate_situations(test, agent.layout, identifier=ref)
+    assert np.array_equal(got.symbols, want.symbols)
+    assert np.array_equal(got.situation_ids, want.situation_ids)
+    # the posterior-weighted one-hot: entries beyond the labels stay 0, rows sum to <= 1
+    sym = got.symbols
+    assert sym.shape[1] == ident.symbol_dim and np.all(sym[:, n_entries:] == 0)
+    assert np.all(sym >= 0) and np.all(sym.sum(axis=1) <= 1 + 1e-12)
+    known = got.situation_ids >= 0
+    assert known.any()
+    assert np.array_equal(np.argmax(sym[known], axis=1), got.situation_ids[known])
+    env.close()
+
+
+def test_oracle_identifier_for_checks_its_inputs():
+    with pytest.raises(ValueError, match="at least 2"):
+        oracle_identifier_for(E3, 1, 0, SMOKE)
+    with pytest.raises(ValueError, match="labels must have length"):
+        oracle_identifier(np.zeros((10, 4)), np.zeros(9, dtype=int), 4, 2)
