@@ -14,7 +14,12 @@ Settings: the platform's ``filter`` identifier preset (``env.unwrapped.platform`
 the tuning seed 9, never on the evaluation seeds 0-2: 3 vs 4 situations (quadrotor E3 / E2
 NMI 0.55 / 0.56 at 3, 0.60 / 0.61 at 4; boat 0.37 at 3, 0.33 at 4) and the filter's
 ``confirm`` (5 on the quadrotor, the longest with a median lag <= 5: F1 0.73 / 0.77, lag 4;
-10 on the boat, whose switches cross-fade over ~20 steps). ``--set`` overrides them.
+10 on the boat, whose switches cross-fade over ~20 steps). Then (issue 12, E2's false
+changepoints; tuning seed 9 only): ``merge_below=2.0`` (regimes the filter separates by
+fewer nats per step are merged: E2 NMI 0.61 -> 0.69, F1 0.78 -> 0.85 with 3 entries; E3 and
+the boat unchanged, nothing merges) and, on the quadrotor, ``confirm_prob=0.9`` (a change
+needs the new MAP's posterior >= 0.9: E3 F1 0.75 -> 0.79, lag 4; on the boat 0.33 -> 0.31,
+so not there). ``--set`` overrides them.
 
     python examples/identify_hidden.py --env sa_envs/QuadX-GatesWind-E3-v0 --seeds 0 1 2 \\
         --out results/identification

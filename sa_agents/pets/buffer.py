@@ -240,21 +240,41 @@ def read_dataset(path: str | os.PathLike) -> TransitionDataset:
 
 
 # ------------------------------------------------------------------------- annotation
+ANNOTATIONS = ("online", "segment")
+
+
 def annotate_situations(
     ds: TransitionDataset,
     layout: Any,
     identifier: SituationIdentifier | None = None,
+    featurizer: Any = None,
+    *,
+    labels: str = "online",
     **identifier_kwargs: Any,
 ) -> tuple[TransitionDataset, SituationIdentifier]:
-    """Feed ``ds`` in order through a situation identifier (passive mode); label every row.
+    """Label every row of ``ds`` with a situation (passive mode).
 
-    Row t gets the symbol and id the identifier had *before* seeing transition t (what an
-    agent acting at t would have had), exactly as :func:`collect` records them with the
-    wrapper on. Each episode starts with ``identifier.end_run()`` (closing whatever run was
-    open), and the last one is closed at the end. Returns the annotated copy and the
-    identifier (its library grown if it was in training mode).
+    ``labels="online"`` (default): feed ``ds`` in order through the identifier. Row t gets
+    the symbol and id the identifier had *before* seeing transition t (what an agent acting
+    at t would have had), exactly as :func:`collect` records them with the wrapper on. Each
+    episode starts with ``identifier.end_run()`` (closing whatever run was open), and the
+    last one is closed at the end; the identifier learns if it is in training mode.
+
+    ``labels="segment"``: the dataset is given whole, so label it with the identifier's MAP
+    segmentation instead (``identifier.map_labels``, e.g.
+    :meth:`~sa_agents.situation.dynamics_identifier.DynamicsIdentifier.map_labels`): row t
+    gets the MAP situation *of transition t* given every row, and its symbol
+    (``identifier.symbol_of``). Nothing is learned. ``ValueError`` for an identifier
+    without offline segmentation. ``featurizer``: what builds the vectors the identifier
+    reads (default a :class:`TransitionFeaturizer` of ``layout``).
+
+    Returns the annotated copy and the identifier.
     """
-    feat = TransitionFeaturizer(layout, ds.action_dim)
+    if labels not in ANNOTATIONS:
+        raise ValueError(f"labels must be one of {ANNOTATIONS}, got {labels!r}")
+    feat = TransitionFeaturizer(layout, ds.action_dim) if featurizer is None else featurizer
+    if labels == "segment":
+        return _annotate_segmented(ds, feat, identifier), identifier
     tracker = SituationTracker(feat, identifier, **identifier_kwargs)
     n = len(ds)
     symbols = np.zeros((n, tracker.symbol_dim))
@@ -269,6 +289,25 @@ def annotate_situations(
         tracker.step(ds.actions[t], ds.next_states[t], prev_state=ds.states[t])
     tracker.reset()
     return ds.with_symbols(symbols, ids), tracker.identifier
+
+
+def supports_segmentation(identifier: Any) -> bool:
+    """Whether ``identifier`` can label a whole dataset offline (``map_labels``)."""
+    return callable(getattr(identifier, "map_labels", None))
+
+
+def _annotate_segmented(ds: TransitionDataset, feat: Any, identifier: Any) -> TransitionDataset:
+    if identifier is None or not supports_segmentation(identifier):
+        raise ValueError(
+            f"labels='segment' needs an identifier with offline segmentation (map_labels), "
+            f"got {type(identifier).__name__}; use labels='online'"
+        )
+    rows = zip(ds.states, ds.actions, ds.next_states, strict=True)
+    X = np.array([feat(s, a, s2) for s, a, s2 in rows]).reshape(len(ds), -1)
+    ids = np.asarray(identifier.map_labels(X, ds.episodes), dtype=np.int64)
+    table = {int(k): identifier.symbol_of(int(k)) for k in np.unique(ids)}
+    symbols = np.array([table[int(k)] for k in ids]).reshape(len(ds), identifier.symbol_dim)
+    return ds.with_symbols(symbols, ids)
 
 
 # ---------------------------------------------------------------------------- collection

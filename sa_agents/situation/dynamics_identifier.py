@@ -12,14 +12,23 @@ on, learned online without labels:
   (:mod:`.switching_em`) over the buffer of training vectors, started from the current
   entries' smoothed labels and from k-means restarts; the fit of highest likelihood replaces
   the entries. One short run estimates a situation poorly; the whole relabelled buffer does not.
+  Restart ``r`` smooths the residuals over ``em_windows[r % len]`` steps (a longer window
+  finds the situations of longer segments). Then regimes closer than ``merge_below`` nats
+  per step (:func:`regime_separation`) are merged and EM refits one fewer: the filter cannot
+  tell such a pair apart within a few steps, so they only show up as MAP flicker and false
+  changepoints (on the quadrotor's E2 the fourth regime split a wind condition by altitude).
 - *Identification* (always): a sticky-HMM forward filter over the entries plus a "new /
   unknown" hypothesis (the prior's pooled dynamics), switch probability ``1 /
   hazard_lambda``, belief reset at episode start unless ``keep_belief``. The id is the MAP
   entry, ``probability`` its posterior, ``posterior`` the whole belief (fixed length
   ``max_situations + 1``, the last entry "unknown").
-- *Changepoints*: ``changepoint_source="filter"`` (default) declares a change when a new MAP
-  entry holds for ``confirm`` steps (located where it took over); ``"bocd"`` uses the
-  detector's criterion. ``run_length`` counts steps since the last change or episode start.
+- *Changepoints*: ``changepoint_source="filter"`` (default) declares a change when a MAP
+  entry other than the confirmed one has held for ``confirm`` steps and its posterior is at
+  least ``confirm_prob`` (located where it took over; each episode's first identification
+  is its confirmed entry, not a change); ``"bocd"`` uses the detector's criterion.
+- *Offline*: :meth:`DynamicsIdentifier.map_labels` / :meth:`DynamicsIdentifier.segment` label
+  a whole series with the MAP path (Viterbi) of the same chain: passive training uses them
+  when a dataset is given whole. ``run_length`` counts steps since the last change or episode start.
 - *Symbol* (fixed size, known at construction): ``"posterior"`` (default) the
   posterior-weighted one-hot over ``max_situations``; ``"bias"`` the posterior-weighted
   intercept offsets of the entries (what a situation adds to the state change); ``"onehot"``
@@ -40,10 +49,14 @@ import numpy as np
 
 from sa_agents.situation.bocd import RegressionBOCD
 from sa_agents.situation.dynamics_library import DynamicsLibrary
-from sa_agents.situation.hmm import forward_backward, sticky_transition
+from sa_agents.situation.hmm import episode_starts_of, forward_backward, sticky_transition, viterbi
 from sa_agents.situation.identifier import SituationStep
 from sa_agents.situation.regression import MatrixNormalInverseWishart
-from sa_agents.situation.switching_em import fit_switching_regression
+from sa_agents.situation.switching_em import (
+    SwitchingFit,
+    fit_switching_regression,
+    smoothed_residual_labels,
+)
 from sa_agents.situation.validation import as_vector, check_metadata
 from sa_agents.util import load_npz_checked, save_npz_atomic
 
@@ -68,6 +81,22 @@ def _finite(name: str, v, low: float | None = None, low_open: bool = True) -> fl
     return f
 
 
+def regime_separation(loglik: np.ndarray, responsibilities: np.ndarray) -> np.ndarray:
+    """(K, K) separation of regimes: ``min(D[i, j], D[j, i])`` where ``D[i, j]`` is the mean,
+    over the rows of regime ``i`` (weighted by its responsibilities), of the log-likelihood
+    ratio ``L_i - L_j`` (an empirical KL divergence); the diagonal is ``+inf``."""
+    L = np.asarray(loglik, dtype=np.float64)
+    g = np.asarray(responsibilities, dtype=np.float64)
+    if L.ndim != 2 or L.shape != g.shape:
+        raise ValueError(f"loglik {L.shape} and responsibilities {g.shape} must be equal (n, K)")
+    w = g / np.maximum(g.sum(axis=0), 1e-12)
+    own = np.sum(w * L, axis=0)  # (K,) mean of L_i over regime i's rows
+    D = own[:, None] - w.T @ L  # D[i, j] = sum_t w_ti (L_ti - L_tj)
+    S = np.minimum(D, D.T)
+    np.fill_diagonal(S, np.inf)
+    return S
+
+
 class DynamicsIdentifier:
     """Streams situation vectors in; returns the filtered situation and its symbol.
 
@@ -85,10 +114,13 @@ class DynamicsIdentifier:
         refit_every: training vectors between EM refits (0: never refit).
         refit_min: fewest buffered vectors for a refit; buffer_size: most kept (the newest).
         em_restarts: k-means restarts per refit besides the current entries' labels.
+        em_windows: residual smoothing windows the restarts cycle through.
+        merge_below: regimes separated by fewer nats per step are merged (0: never).
         stickiness: self-transition pseudo-counts per regime in EM.
         tied_slopes: regimes share slopes and differ by intercept and noise (EM).
         prior_strength: pseudo-observations of the pooled dynamics in the prior.
-        symbol, changepoint_source, confirm, keep_belief: see the module docstring.
+        symbol, changepoint_source, confirm, confirm_prob, keep_belief: see the module
+            docstring.
         unknown_penalty: log-likelihood handicap of the "unknown" hypothesis.
         metadata: what the vectors are (platform, featurizer dimension, state layout);
             saved with the library and checked by :meth:`check_compatible`.
@@ -109,6 +141,8 @@ class DynamicsIdentifier:
         refit_min: int = 1000,
         buffer_size: int = 20000,
         em_restarts: int = 2,
+        em_windows: Sequence[int] = (7,),
+        merge_below: float = 0.0,
         stickiness: float = 1000.0,
         tied_slopes: bool = True,
         prior_strength: float = 20.0,
@@ -117,6 +151,7 @@ class DynamicsIdentifier:
         symbol: str = "posterior",
         changepoint_source: str = "filter",
         confirm: int = 3,
+        confirm_prob: float = 0.0,
         keep_belief: bool = False,
         unknown_penalty: float = 0.0,
         training: bool = True,
@@ -139,6 +174,12 @@ class DynamicsIdentifier:
         n_fit = None if n_situations is None else _positive_int("n_situations", n_situations)
         if n_fit is not None and n_fit > max_k:
             raise ValueError(f"n_situations must be in [1, max_situations={max_k}]")
+        windows = [_positive_int("em_windows entry", w) for w in em_windows]
+        if not windows:
+            raise ValueError("em_windows must name at least one smoothing window")
+        cprob = _finite("confirm_prob", confirm_prob, 0.0, low_open=False)
+        if not cprob < 1.0:
+            raise ValueError(f"confirm_prob must be in [0, 1), got {confirm_prob!r}")
         n_warm = _positive_int("warmup", warmup, 2)
         if n_warm < 2 * ni:
             raise ValueError(f"warmup={n_warm} must be >= 2 n_inputs = {2 * ni} (the prior's fit)")
@@ -155,6 +196,8 @@ class DynamicsIdentifier:
             "refit_min": _positive_int("refit_min", refit_min, 2),
             "buffer_size": _positive_int("buffer_size", buffer_size, 2),
             "em_restarts": _positive_int("em_restarts", em_restarts, 0),
+            "em_windows": windows,
+            "merge_below": _finite("merge_below", merge_below, 0.0, low_open=False),
             "stickiness": _finite("stickiness", stickiness, 0.0, low_open=False),
             "tied_slopes": bool(tied_slopes),
             "prior_strength": _finite("prior_strength", prior_strength, 0.0),
@@ -163,6 +206,7 @@ class DynamicsIdentifier:
             "symbol": symbol,
             "changepoint_source": changepoint_source,
             "confirm": _positive_int("confirm", confirm),
+            "confirm_prob": cprob,
             "keep_belief": bool(keep_belief),
             "unknown_penalty": _finite("unknown_penalty", unknown_penalty, 0.0, low_open=False),
             "seed": int(seed),
@@ -279,6 +323,7 @@ class DynamicsIdentifier:
         )
         self._map = -1
         self._cand, self._cand_since, self._cand_count = -1, 0, 0
+        self._confirmed = -1
         self._t_ep = 0
         self._last_change = 0
         if self.detector is not None:
@@ -404,25 +449,27 @@ class DynamicsIdentifier:
         return self._answer(post, changepoint, at, None, ll)
 
     def _filter_change(self, post: np.ndarray, t: int) -> tuple[bool, int | None]:
-        """A change: a new MAP entry held ``confirm`` steps; located where it took over."""
+        """A change: a MAP entry other than the confirmed one has held ``confirm`` steps
+        and its posterior is at least ``confirm_prob``; located where it took over."""
         K = len(post) - 1
         if K == 0:
             return False, None
         k = int(np.argmax(post[:K]))
         if self._map < 0:  # the episode's first identification is not a change
-            self._cand, self._cand_count = k, self.config["confirm"]
+            self._cand, self._cand_count, self._confirmed = k, self.config["confirm"], k
             return False, None
         if k == self._cand:
             self._cand_count += 1
         else:
             self._cand, self._cand_since, self._cand_count = k, t, 1
-        if self._cand_count == self.config["confirm"] and self._cand != self._confirmed_id():
+        if (
+            self._cand != self._confirmed
+            and self._cand_count >= self.config["confirm"]
+            and post[k] >= self.config["confirm_prob"]
+        ):
             self._confirmed = self._cand
             return True, self._cand_since
         return False, None
-
-    def _confirmed_id(self) -> int:
-        return getattr(self, "_confirmed", -1)
 
     def _current_post(self) -> np.ndarray | None:
         if self._log_belief is None:
@@ -452,6 +499,42 @@ class DynamicsIdentifier:
             posterior=full,
             probability=prob,
         )
+
+    # ------------------------------------------------------------------ offline
+    def map_labels(self, X: np.ndarray, episodes: np.ndarray | None = None) -> np.ndarray:
+        """The MAP situation of every row of a whole series ``X`` (n, dim): Viterbi over the
+        same sticky chain the online filter runs (entries plus "unknown", switch probability
+        ``1 / hazard_lambda``, a fresh chain at every episode start; ``keep_belief`` is an
+        online option and ignored here). Gross outliers score as uninformative rows, as the
+        online filter keeps its belief on them. ``-1`` where "unknown" is the MAP or before
+        the prior exists. The library is not changed."""
+        X = np.asarray(X, dtype=np.float64)
+        if X.ndim != 2 or X.shape[1] != self.dim:
+            raise ValueError(f"X must have shape (n, {self.dim}), got {X.shape}")
+        if not np.isfinite(X).all():
+            raise ValueError("X has NaN or infinite entries")
+        starts = episode_starts_of(episodes, len(X))
+        if self.prior is None or len(self.library) == 0 or len(X) == 0:
+            return np.full(len(X), -1, dtype=np.int64)
+        Xs = X[:, self._sel]
+        lib = self.library
+        L = np.column_stack([lib.loglik(Xs), lib.prior_loglik(Xs)])
+        L[:, -1] -= self.config["unknown_penalty"]
+        gross = np.array([self.detector._prior_distance(x) for x in Xs])
+        L[gross > self.detector.gross_sigmas**2] = 0.0
+        n = L.shape[1]
+        path = viterbi(L, sticky_transition(n, 1.0 / self.config["hazard_lambda"]), starts)
+        return np.where(path == n - 1, -1, path)
+
+    def segment(self, X: np.ndarray, episodes: np.ndarray | None = None) -> list[int]:
+        """MAP segmentation of a whole series: the rows (not 0, not episode starts) where the
+        MAP situation of :meth:`map_labels` changes within an episode."""
+        ids = self.map_labels(X, episodes)
+        same = np.ones(max(len(ids) - 1, 0), dtype=bool)
+        if episodes is not None:
+            e = np.asarray(episodes)
+            same = e[1:] == e[:-1]
+        return [int(t) + 1 for t in np.flatnonzero((ids[1:] != ids[:-1]) & same)]
 
     # ------------------------------------------------------------------ learning
     def _close(self, run: np.ndarray) -> int | None:
@@ -503,16 +586,17 @@ class DynamicsIdentifier:
             labels = g.argmax(axis=1)
             if len(np.unique(labels)) >= K:
                 inits.append(labels)
-        inits += [None] * max(c["em_restarts"], 0 if inits else 1)
+        windows = c["em_windows"]
+        n_restarts = max(c["em_restarts"], 0 if inits else 1)
+        for r in range(len(inits), len(inits) + n_restarts):  # seeds as before em_windows
+            w = windows[r % len(windows)]
+            inits.append(smoothed_residual_labels(X, self.n_inputs, K, ep, w, c["seed"] + r))
         best = None
-        for r, init in enumerate(inits):
-            fit = fit_switching_regression(
-                X, self.n_inputs, K, episodes=ep, init_labels=init,
-                tied_slopes=c["tied_slopes"], switch_prob=1.0 / c["hazard_lambda"],
-                stickiness=c["stickiness"], prior=self.prior, seed=c["seed"] + r,
-            )  # fmt: skip
+        for init in inits:
+            fit = self._em(X, ep, K, init)
             if best is None or fit.log_likelihood > best.log_likelihood:
                 best = fit
+        best = self._merge_close(X, ep, best)
         keep = best.responsibilities.sum(axis=0) >= c["min_support"]
         entries = [e for e, k in zip(best.library.entries, keep, strict=True) if k]
         supports = [s for s, k in zip(best.library.supports, keep, strict=True) if k]
@@ -520,6 +604,34 @@ class DynamicsIdentifier:
             self.library.set_entries(entries, supports)
         self._since_refit = 0
         self._log_belief = None
+
+    def _em(self, X: np.ndarray, ep: np.ndarray, K: int, init: np.ndarray) -> SwitchingFit:
+        c = self.config
+        return fit_switching_regression(
+            X, self.n_inputs, K, episodes=ep, init_labels=init, tied_slopes=c["tied_slopes"],
+            switch_prob=1.0 / c["hazard_lambda"], stickiness=c["stickiness"], prior=self.prior,
+            seed=c["seed"],
+        )  # fmt: skip
+
+    def _merge_close(self, X: np.ndarray, ep: np.ndarray, fit: SwitchingFit) -> SwitchingFit:
+        """Merge regimes the filter cannot tell apart, then refit with one fewer.
+
+        The separation of two regimes is the smaller of the two directed mean log-likelihood
+        ratios (:func:`regime_separation`): nats per step by which each one's own rows
+        prefer it. Below ``merge_below`` the pair is one situation for the filter: a switch
+        between them shows up as MAP flicker and false changepoints, not as identification.
+        """
+        c = self.config
+        while c["merge_below"] > 0 and len(fit.library) > 1:
+            S = regime_separation(fit.library.loglik(X), fit.responsibilities)
+            i, j = np.unravel_index(np.argmin(S), S.shape)
+            if S[i, j] >= c["merge_below"]:
+                break
+            labels = fit.labels.copy()
+            labels[labels == max(i, j)] = min(i, j)
+            labels = np.unique(labels, return_inverse=True)[1]
+            fit = self._em(X, ep, len(fit.library) - 1, labels)
+        return fit
 
     # ------------------------------------------------------------------ persistence
     def check_compatible(self, **expected) -> None:

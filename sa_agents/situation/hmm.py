@@ -219,3 +219,30 @@ class OnlineFilter:
         self.log_belief = joint - z
         self._fresh = False
         return np.exp(self.log_belief)
+
+
+def viterbi(
+    loglik: np.ndarray,
+    transition: np.ndarray,
+    episode_starts: np.ndarray | None = None,
+    initial: np.ndarray | None = None,
+) -> np.ndarray:
+    """The most probable state sequence ``argmax P(s_1:T | x_1:T)`` (T,) of a (T, K)
+    log-likelihood table. Episodes are independent chains, each starting from ``initial``
+    (default uniform), so each is decoded on its own. Ties go to the lower state index."""
+    L, logA, logpi, starts = _prepare(loglik, transition, episode_starts, initial)
+    T, K = L.shape
+    path = np.zeros(T, dtype=np.int64)
+    bounds = [*np.flatnonzero(starts), T] if T else [0]
+    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+        back = np.zeros((b - a, K), dtype=np.int64)
+        delta = logpi + L[a]
+        for t in range(1, b - a):
+            scores = delta[:, None] + logA  # (from, to)
+            back[t] = np.argmax(scores, axis=0)
+            delta = scores[back[t], np.arange(K)] + L[a + t]
+        k = int(np.argmax(delta))
+        for t in range(b - a - 1, -1, -1):
+            path[a + t] = k
+            k = int(back[t, k])
+    return path

@@ -25,6 +25,7 @@ ASV = Platform(
             "kind": "filter",
             "hazard_lambda": 100.0,
             "n_situations": 3,
+            "merge_below": 2.0,
             "confirm": 10,
         },  # fmt: skip
     },

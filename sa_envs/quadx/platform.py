@@ -37,7 +37,9 @@ QUADX = Platform(
             "targets": ("vx", "vy", "vz"),
             "hazard_lambda": 30.0,
             "n_situations": 4,
+            "merge_below": 2.0,
             "confirm": 5,
+            "confirm_prob": 0.9,
         },  # fmt: skip
     },
     planner=planner_presets(1024),
