@@ -31,6 +31,7 @@ def test_asv_registered_and_checkers_pass():
 def test_asv_contract_state_latent_and_obs():
     env = LakeWavesEnv()
     obs, info = env.reset(seed=3)
+    env.action_space.seed(3)
     assert env.state_layout is GROUND_STATE_LAYOUT
     assert env.action_space.dtype == np.float32 and env.observation_space.dtype == np.float32
     for _ in range(3):

@@ -25,6 +25,7 @@ def test_state_latent_contract_and_wrapper(env_id):
         assert isinstance(layout, StateLayout) and layout.size == (16 if "UGV" in env_id else 12)
         assert len(layout.position) == 3 and len(layout.angles) == 3
         obs, info = env.reset(seed=0)
+        env.action_space.seed(0)
         assert env.observation_space.contains(obs)
         for _ in range(5):
             obs, _, term, trunc, info = env.step(env.action_space.sample())
@@ -39,6 +40,7 @@ def test_state_latent_contract_and_wrapper(env_id):
     wrapped = SituationObservationWrapper(gym.make(env_id), warmup=3)
     try:
         obs, info = wrapped.reset(seed=0)
+        wrapped.action_space.seed(0)
         assert obs.shape == (wrapped.env.observation_space.shape[0] + 1,)
         for _ in range(5):
             obs, _, term, trunc, info = wrapped.step(wrapped.action_space.sample())

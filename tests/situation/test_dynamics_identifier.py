@@ -182,6 +182,7 @@ def test_dynamics_preset_runs_in_the_wrapper():
     env = make_situation_env(env_id, **identifier_defaults(env_id, "dynamics"))
     try:
         obs, _ = env.reset(seed=0)
+        env.action_space.seed(0)
         # residuals of vx, wz and the two wheel torques (the platform's dynamics targets)
         assert env.identifier.symbol_dim == 4
         assert obs.shape == (env.env.observation_space.shape[0] + 4,)

@@ -168,6 +168,7 @@ def test_filter_preset_in_the_wrapper_round_trips_and_refuses_another_platform(t
     )  # fmt: skip
     try:
         obs, info = env.reset(seed=0)
+        env.action_space.seed(0)
         keys = info["situation"].keys()
         assert info["situation"]["posterior"].shape == (9,)  # fixed: 8 situations + unknown
         assert obs.shape == env.observation_space.shape

@@ -11,9 +11,14 @@ from sa_agents.util import save_npz_atomic
 D = 26
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def trained():
-    """An identifier trained on a seeded 4-situation stream, and a test stream of the same ones."""
+    """An identifier trained on a seeded 4-situation stream, and a test stream of the same ones.
+
+    Built per test: the tests step it (its run-length posterior and open run change even when
+    frozen), so a shared one made each test depend on those before it. Not a deep copy of a
+    shared one either: a deep-copied MultivariateBOCD loses the memory its numpy and torch
+    views of the run statistics share, and diverges."""
     train = switching_stream(d=D, seed=0, n_segments=16)
     test = switching_stream(d=D, seed=0, n_segments=12, sequence_seed=99)
     ident = SituationIdentifier(D, tau=8.0, min_support=40)
