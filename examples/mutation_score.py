@@ -1,0 +1,316 @@
+"""Mutation score of the situation core, MPPI, the wrapper and the harness metrics (issue 14).
+
+Not run in CI: it takes tens of minutes. Needs ``mutmut`` (3.x) in the environment, which
+is deliberately *not* in the ``dev`` extra::
+
+    pip install "mutmut>=3.10,<4"
+    OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 python examples/mutation_score.py
+
+What it does, per group (``--groups``, default all four):
+
+1. exports the committed tree at ``--commit`` (default ``HEAD``) with ``git archive`` into
+   ``--workdir/<group>``, so the working tree (and anyone editing it) is never touched and
+   the score belongs to one commit;
+2. writes a ``[tool.mutmut]`` section into that copy's ``pyproject.toml``: the three
+   packages are copied (the tests import all of them), only the group's files are
+   mutated, and only the group's test files run (mutmut then runs, for each mutant, only
+   the tests that called the mutated function);
+3. generates the mutants, picks the deterministic subset ``--max-mutants GROUP=N`` asks for
+   (every k-th mutant name in sorted order, spread evenly over the group's files), and
+   runs ``mutmut run --max-children 1`` on it;
+4. writes ``results/mutation/report.json`` and ``report.md`` (module, mutants, killed,
+   survived, timeout, score) and ``survivors.txt`` (each survivor's diff), for the groups
+   run; groups not run keep their earlier entry in ``report.json``.
+
+score = killed / (killed + survived + timeout), timeouts counted as not killed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tarfile
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+# group -> (files mutated, test files run). Test files missing at the commit are skipped.
+GROUPS: dict[str, tuple[list[str], list[str]]] = {
+    "situation": (["sa_agents/situation/*.py"], ["tests/situation"]),
+    "mppi": (
+        ["sa_agents/pets/mppi.py"],
+        [
+            "tests/pets/test_mppi.py",
+            "tests/pets/test_exact_values.py",
+            "tests/pets/test_mppi_mutation_kills.py",
+        ],
+    ),
+    "wrappers": (
+        ["sa_agents/wrappers.py"],
+        [
+            "tests/situation/test_features_and_wrapper.py",
+            "tests/situation/test_exact_values.py",
+            "tests/situation/test_tracker.py",
+            "tests/situation/test_wrapped_env_checks.py",
+            "tests/situation/test_wrapper_mutation_kills.py",
+        ],
+    ),
+    "metrics": (
+        ["baselines/metrics.py"],
+        [
+            "tests/baselines/test_metrics.py",
+            "tests/baselines/test_exact_values.py",
+            "tests/baselines/test_metrics_mutation_kills.py",
+        ],
+    ),
+}
+
+STATUS = {
+    1: "killed",
+    3: "killed",
+    0: "survived",
+    5: "no tests",
+    33: "no tests",
+    None: "not checked",
+}
+TIMEOUT_CODES = {36, -24, 24, 152, 255}
+
+
+def status_of(code: int | None) -> str:
+    if code in TIMEOUT_CODES:
+        return "timeout"
+    return STATUS.get(code, "suspicious")
+
+
+def git(*args: str) -> str:
+    return subprocess.run(
+        ["git", *args], cwd=REPO, check=True, capture_output=True, text=True
+    ).stdout
+
+
+def export_tree(commit: str, dest: Path) -> None:
+    dest.mkdir(parents=True)
+    with tempfile.TemporaryFile() as tar:
+        subprocess.run(["git", "archive", commit], cwd=REPO, check=True, stdout=tar)
+        tar.seek(0)
+        with tarfile.open(fileobj=tar) as tf:
+            tf.extractall(dest, filter="data")
+
+
+def configure(dest: Path, mutate: list[str], tests: list[str]) -> list[str]:
+    present = [t for t in tests if (dest / t).exists()]
+    section = (
+        "\n[tool.mutmut]\n"
+        'source_paths = ["sa_agents", "sa_envs", "baselines"]\n'
+        f"only_mutate = {json.dumps(mutate)}\n"
+        'pytest_add_cli_args = ["-p", "no:cacheprovider"]\n'
+        f"pytest_add_cli_args_test_selection = {json.dumps(present)}\n"
+    )
+    with open(dest / "pyproject.toml", "a", encoding="utf-8") as f:
+        f.write(section)
+    return present
+
+
+GENERATE = """
+from mutmut.__main__ import copy_also_copy_files, copy_src_dir, create_mutants
+from mutmut.configuration import config
+from mutmut.utils.file_utils import setup_source_paths
+config()
+copy_src_dir(); copy_also_copy_files(); setup_source_paths(); create_mutants(1)
+"""
+
+
+def mutant_codes(dest: Path) -> dict[str, int | None]:
+    codes: dict[str, int | None] = {}
+    for meta in sorted((dest / "mutants").rglob("*.py.meta")):
+        codes.update(json.loads(meta.read_text())["exit_code_by_key"])
+    return codes
+
+
+def pick(names: list[str], n: int | None) -> list[str]:
+    names = sorted(names)
+    if n is None or n >= len(names):
+        return names
+    return [names[(i * len(names)) // n] for i in range(n)]
+
+
+def module_of(name: str) -> str:
+    return name.split(".x_")[0].split(".xǁ")[0]
+
+
+def run_group(
+    group: str, commit: str, workdir: Path, limit: int | None, carried: dict[str, str] | None
+) -> dict:
+    """``carried``: statuses kept from an earlier report (same mutated source); only the
+    mutants not in it, or not killed in it, are run again."""
+    mutate, tests = GROUPS[group]
+    dest = workdir / group
+    if dest.exists():
+        subprocess.run(["rm", "-rf", str(dest)], check=True)
+    export_tree(commit, dest)
+    present = configure(dest, mutate, tests)
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    subprocess.run([sys.executable, "-c", GENERATE], cwd=dest, env=env, check=True)
+    all_names = sorted(mutant_codes(dest))
+    chosen = pick(all_names, limit)
+    if carried is not None:
+        chosen = sorted(carried)
+        assert set(chosen) <= set(all_names), "the earlier report names mutants this tree lacks"
+    again = [n for n in chosen if carried is None or carried[n] != "killed"]
+    start = time.time()
+    cmd = [sys.executable, "-m", "mutmut", "run", "--max-children", "1"]
+    if len(again) < len(all_names):
+        cmd += again
+    rc = 0
+    if again:
+        with open(dest / "mutmut-run.log", "w") as out:
+            rc = subprocess.run(cmd, cwd=dest, env=env, stdout=out, stderr=subprocess.STDOUT)
+            rc = rc.returncode
+    elapsed = time.time() - start
+    codes = mutant_codes(dest)
+    status = {n: status_of(codes.get(n)) for n in again}
+    status.update({n: "killed" for n in chosen if n not in status})  # carried kills
+    per_module: dict[str, dict[str, int]] = {}
+    survivors: list[str] = []
+    for name in chosen:
+        st = status[name]
+        row = per_module.setdefault(module_of(name), {})
+        row[st] = row.get(st, 0) + 1
+        if st == "survived":
+            survivors.append(name)
+    diffs = []
+    for name in survivors:
+        shown = subprocess.run(
+            [sys.executable, "-m", "mutmut", "show", name],
+            cwd=dest,
+            env=env,
+            capture_output=True,
+            text=True,
+        ).stdout
+        body = [ln for ln in shown.splitlines() if ln[:1] in "+-" and ln[:3] not in ("+++", "---")]
+        diffs.append(f"=== {name}\n" + "\n".join(body))
+    return {
+        "group": group,
+        "mutated": mutate,
+        "tests": present,
+        "mutants_generated": len(all_names),
+        "mutants_run": len(chosen),
+        "mutants_rerun": len(again),
+        "kills_carried_from": None if carried is None else "an earlier report, same source",
+        "subset": None
+        if len(chosen) == len(all_names)
+        else f"every k-th of the {len(all_names)} sorted mutant names, {len(chosen)} in all",
+        "mutmut_exit_code": rc,
+        "seconds": round(elapsed),
+        "modules": per_module,
+        "survivors": survivors,
+        "status": status,
+        "survivor_diffs": diffs,
+    }
+
+
+def score(row: dict[str, int]) -> tuple[int, int, int, int, float]:
+    k, s, t = row.get("killed", 0), row.get("survived", 0), row.get("timeout", 0)
+    n = sum(row.values())
+    return n, k, s, t, (k / (k + s + t) if k + s + t else float("nan"))
+
+
+def write_report(out: Path, groups: dict[str, dict]) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "report.json").write_text(json.dumps(groups, indent=1) + "\n")
+    lines = [
+        "# Mutation score (mutmut)",
+        "",
+        "Written by `python examples/mutation_score.py`; see that script for how it runs.",
+        "score = killed / (killed + survived + timeout).",
+        "",
+    ]
+    for g, r in groups.items():
+        lines.append(
+            f"- **{g}** at commit `{r['commit']}` ({r['measured']}): "
+            f"tests {', '.join(r['tests'])}; "
+            f"{r['mutants_run']} of {r['mutants_generated']} mutants run"
+            + (f" ({r['subset']})" if r["subset"] else "")
+            + f", {r['seconds']} s"
+            + (
+                f" ({r['mutants_rerun']} re-run; kills carried from the earlier report)."
+                if r.get("kills_carried_from")
+                else "."
+            )
+        )
+    lines += [
+        "",
+        "| module | mutants | killed | survived | timeout | other | score |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in groups.values():
+        total = {}
+        for mod, row in sorted(r["modules"].items()):
+            n, k, s, t, sc = score(row)
+            lines.append(f"| `{mod}` | {n} | {k} | {s} | {t} | {n - k - s - t} | {sc:.1%} |")
+            for key, v in row.items():
+                total[key] = total.get(key, 0) + v
+        if len(r["modules"]) > 1:
+            n, k, s, t, sc = score(total)
+            lines.append(
+                f"| **{r['group']} (all)** | {n} | {k} | {s} | {t} | {n - k - s - t} | {sc:.1%} |"
+            )
+    (out / "report.md").write_text("\n".join(lines) + "\n")
+    (out / "survivors.txt").write_text(
+        "\n\n".join(d for r in groups.values() for d in r.get("survivor_diffs", [])) + "\n"
+    )
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("--groups", nargs="+", choices=sorted(GROUPS), default=list(GROUPS))
+    ap.add_argument("--commit", default="HEAD")
+    ap.add_argument("--workdir", type=Path, default=Path(tempfile.gettempdir()) / "sa_mutation")
+    ap.add_argument("--out", type=Path, default=REPO / "results" / "mutation")
+    ap.add_argument(
+        "--rerun-survivors",
+        action="store_true",
+        help="keep the mutants and kills of the earlier report.json and run only its "
+        "non-killed mutants again (refused where a mutated file changed since its commit)",
+    )
+    ap.add_argument(
+        "--max-mutants",
+        nargs="*",
+        default=["situation=200"],
+        metavar="GROUP=N",
+        help="run a deterministic subset of N mutants for GROUP (default: situation=200)",
+    )
+    args = ap.parse_args(argv)
+    limits = {k: int(v) for k, v in (s.split("=") for s in args.max_mutants)}
+    commit = git("rev-parse", args.commit).strip()
+    previous = {}
+    if (args.out / "report.json").exists():
+        previous = json.loads((args.out / "report.json").read_text())
+    results = {g: previous[g] for g in GROUPS if g in previous}
+    for g in args.groups:
+        print(f"[{g}] at {commit[:10]} ...", flush=True)
+        carried = None
+        if args.rerun_survivors and g in previous:
+            before = previous[g]["commit"]
+            paths = [p.split("*")[0] for p in GROUPS[g][0]]
+            changed = git("diff", "--name-only", before, commit, "--", *paths).strip()
+            if changed:
+                sys.exit(f"[{g}] mutated files changed since {before[:10]}: {changed}")
+            carried = previous[g]["status"]
+        r = run_group(g, commit, args.workdir, limits.get(g), carried)
+        r["commit"] = commit
+        r["measured"] = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+        results[g] = r
+        print(f"[{g}] {r['mutants_run']} mutants in {r['seconds']} s: {r['modules']}", flush=True)
+        write_report(args.out, {k: results[k] for k in GROUPS if k in results})
+
+
+if __name__ == "__main__":
+    main()
