@@ -34,7 +34,12 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from sa_agents.pets.buffer import TransitionDataset, annotate_situations, read_dataset
+from sa_agents.pets.buffer import (
+    TransitionDataset,
+    annotate_situations,
+    read_dataset,
+    supports_segmentation,
+)
 from sa_agents.pets.costs import task_cost
 from sa_agents.pets.dynamics import EnsembleDynamics
 from sa_agents.pets.model import DynamicsModel, ModelSpec
@@ -305,13 +310,24 @@ class SAPETSAgent:
         return rows
 
     def train_passive(
-        self, dataset: TransitionDataset | str | Path, fit: bool = True
+        self, dataset: TransitionDataset | str | Path, fit: bool = True, labels: str = "auto"
     ) -> TransitionDataset:
-        """Passive mode: annotate ``dataset`` in order with the identifier, add it, train.
+        """Passive mode: annotate ``dataset`` with the identifier, add it, train.
 
-        Returns the annotated copy. The identifier must be in training mode to grow its
-        library (it is switched on here, as in the active loop).
+        The identifier first learns from ``dataset`` in order (switched to training, as in
+        the active loop). Then the rows are labelled: ``labels="segment"`` with the MAP
+        segmentation of the whole dataset under the library it produced (row t: the MAP
+        situation of transition t given every row; :func:`annotate_situations`); ``"online"``
+        with the identifier's online pass (row t: what it had before transition t; a
+        dynamics identifier's pass is rerun frozen, since its EM refits renumber the
+        situations while it learns). ``"auto"`` (default): ``"segment"`` for an identifier
+        with offline segmentation (the dynamics filter), else ``"online"``. Returns the
+        annotated copy.
         """
+        if labels not in ("auto", "online", "segment"):
+            raise ValueError(f"labels must be 'auto', 'online' or 'segment', got {labels!r}")
+        if labels == "auto":
+            labels = "segment" if supports_segmentation(self.identifier) else "online"
         ds = read_dataset(dataset) if isinstance(dataset, (str, Path)) else dataset
         if (ds.state_dim, ds.action_dim) != (self.layout.size, self.action_dim):
             raise ValueError(
@@ -319,13 +335,18 @@ class SAPETSAgent:
                 f"{(self.layout.size, self.action_dim)}"
             )
         self.identifier.set_training(True)
-        annotated, _ = annotate_situations(ds, self.layout, identifier=self.identifier)
-        if isinstance(self.identifier, DynamicsIdentifier):
+        feat = self.tracker.featurizer  # what the identifier reads
+        annotated, _ = annotate_situations(ds, self.layout, self.identifier, feat)
+        if labels == "segment":
+            annotated, _ = annotate_situations(
+                ds, self.layout, self.identifier, feat, labels="segment"
+            )
+        elif isinstance(self.identifier, DynamicsIdentifier):
             # the whole dataset is here: label it again with the library it produced (its EM
             # refits renumber the situations while it learns), so a symbol means at training
             # what it will mean at test time
             self.identifier.set_training(False)
-            annotated, _ = annotate_situations(ds, self.layout, identifier=self.identifier)
+            annotated, _ = annotate_situations(ds, self.layout, self.identifier, feat)
             self.identifier.set_training(True)
         arrays = dict(annotated.arrays())
         arrays["episodes"] = arrays["episodes"] + self.episode  # keep episodes distinct
