@@ -65,6 +65,9 @@ def action_vector(action: Any, space: gym.Space | None) -> np.ndarray:
     return np.asarray(action, dtype=np.float64).reshape(-1)
 
 
+_clip = np.core.umath.clip if hasattr(np, "core") and hasattr(np.core, "umath") else np.clip
+
+
 class _BoxAction:
     """:func:`action_vector` for one ``Box`` with its bounds flattened once: the same checks
     (shape, finite) and the same clipped float64 vector, without the per-step set-up."""
@@ -81,7 +84,7 @@ class _BoxAction:
         a = np.asarray(action, dtype=np.float64).reshape(-1)
         if a.shape[0] != self.n or not np.isfinite(a).all():
             return checked_action(action, self.space)  # raises the env's error
-        return np.clip(a, self.low, self.high)
+        return _clip(a, self.low, self.high)  # what np.clip computes, without its wrapper
 
 
 class SituationTracker:
@@ -210,11 +213,13 @@ class SituationTracker:
             f_prev = self._prev_features if prev_state is None else None
             if f_prev is None:
                 f_prev = f.state_features(s_prev)
+            if s.shape != (f.layout.size,) or not np.isfinite(s).all():
+                f.layout.check(s)  # raises the layout's error
             if self._box is None:
                 a = as_vector(a, "action", f.action_dim)
             elif a.shape != (f.action_dim,):
                 raise ValueError(f"action must have length {f.action_dim}, got {a.shape[0]}")
-            f_s = f.state_features(s)
+            f_s = f._features(s)  # s: checked just above
             x = f.assemble(f_prev, a, f_s)
         else:
             x, f_s = self.featurizer(s_prev, a, s), None
