@@ -19,6 +19,16 @@ Sub-env 0 drives the identifier itself (its stream warms up the prior, exactly a
 wrapped env would); each other sub-env gets its own run state once the prior exists (the
 vectors of its current run are kept until then and replayed, as the identifier replays its
 own warm-up run). A situation any sub-env discovers is the same id and symbol for all.
+
+The dynamics filter (:class:`~sa_agents.situation.dynamics_identifier.DynamicsIdentifier`,
+``preset="filter"``) forks the same way (:meth:`DynamicsIdentifier.fork`): each sub-env has
+its own filter belief, changepoint state and detector, and all share one prior and one
+library object. Shared rather than copied: a copy per sub-env would drift apart in training
+(each growing and refitting its own entries, so an id would mean another situation in each
+worker: the problem this wrapper exists to solve), and frozen a copy buys nothing. In
+training the forks hand each finished episode to the shared identifier's buffer, whose EM
+refits (the only ones) fit the entries on every sub-env's data; a refit renumbers the
+entries, and every fork's belief restarts when it sees the new library.
 """
 
 from __future__ import annotations
@@ -93,12 +103,15 @@ class SharedRun:
             self.run.set_training(self.shared.training)
         return self.run
 
+    def _no_situation(self) -> SituationStep:
+        reset_step = getattr(self.shared, "reset_step", None)  # the identifier's own keys
+        return reset_step() if reset_step is not None else no_situation(self.shared.symbol_of(-1))
+
     def step(self, x: np.ndarray) -> SituationStep:
         run = self._synced()
         if run is None:
             self._waiting.append(np.array(x, dtype=np.float64))
-            waiting = no_situation(self.shared.symbol_of(-1))
-            return replace(waiting, run_length=len(self._waiting))
+            return replace(self._no_situation(), run_length=len(self._waiting))
         return run.step(x)
 
     def end_run(self) -> int | None:
@@ -142,7 +155,7 @@ class SituationVecEnvWrapper(VecEnvWrapper):
         if self.num_envs > 1 and not can_fork(identifier):
             raise TypeError(
                 f"{type(identifier).__name__} has no fork() for one run state per sub-env: "
-                "use the paper's SituationIdentifier (kind='paper') with several sub-envs"
+                "use the paper's or the dynamics identifier (preset 'paper' or 'filter')"
             )
         first = self.trackers[0]
         first.identifier = identifier

@@ -224,6 +224,11 @@ class DynamicsIdentifier:
         self._buffer_episodes: list[int] = []
         self._episode = 0
         self._since_refit = 0
+        #: a fork's shared identifier (None: this one owns its buffer and its refits)
+        self._root: DynamicsIdentifier | None = None
+        self._pending: list[np.ndarray] = []  # a fork's training vectors of this episode
+        self._generation = 0  # the library generation the belief refers to
+        self._foreign = 0  # forks' episodes handed to this buffer
         self.training = bool(training)
         self._reset_run()
 
@@ -379,6 +384,9 @@ class DynamicsIdentifier:
         )  # fmt: skip
 
     def _remember(self, x: np.ndarray) -> None:
+        if self._root is not None:  # a fork: its episode goes to the shared buffer at its end
+            self._pending.append(x)
+            return
         self._buffer.append(x)
         self._buffer_episodes.append(self._episode)
         self._since_refit += 1
@@ -388,6 +396,9 @@ class DynamicsIdentifier:
     def _filter(self, x: np.ndarray) -> tuple[np.ndarray, float]:
         """Fold ``x`` into the belief over [entries..., unknown]; (posterior, MAP loglik)."""
         lib = self.library
+        if lib.generation != self._generation:  # refitted (renumbered): a fresh belief
+            self._generation = lib.generation
+            self._log_belief, self._map = None, -1
         K = len(lib)
         L = lib.loglik_row(x)
         L[-1] -= self.config["unknown_penalty"]
@@ -557,11 +568,15 @@ class DynamicsIdentifier:
         """Close the current run (an episode ended); refit when due. Returns the id of an
         entry created from the closed run, if any."""
         created = None
+        if self._root is not None:
+            self._root._absorb(self._pending)
+            self._pending = []
         if self.training and isinstance(self.library, DynamicsLibrary):
             created = self._close(np.array(self._run)) if self._run else None
             c = self.config
             if (
-                c["refit_every"] > 0
+                self._root is None
+                and c["refit_every"] > 0
                 and self._since_refit >= c["refit_every"]
                 and len(self._buffer) >= c["refit_min"]
             ):
@@ -632,6 +647,43 @@ class DynamicsIdentifier:
             labels = np.unique(labels, return_inverse=True)[1]
             fit = self._em(X, ep, len(fit.library) - 1, labels)
         return fit
+
+    # ------------------------------------------------------------------ forks
+    def fork(self) -> DynamicsIdentifier:
+        """A run state for another stream (a vector env's sub-env) on this identifier.
+
+        The fork has its own filter belief, changepoint state, run and detector, and shares
+        the prior and the library (the same objects): an entry either grows is both's, and
+        an id means the same situation in every stream. In training, each of its episodes
+        is handed whole to this identifier's buffer at the episode's end (as an episode of
+        its own, so EM never links rows of different streams), and only this identifier
+        refits, on a schedule that counts every stream's rows: one set of entries, fitted on
+        all the data. A refit renumbers the entries, so a fork's belief restarts (uniform)
+        when the library's ``generation`` changes. Needs the prior (after warm-up)."""
+        if self.prior is None:
+            raise RuntimeError(
+                "the identifier has no prior yet (still warming up): nothing to share"
+            )
+        root = self._root or self
+        cfg = dict(self.config)
+        fork = DynamicsIdentifier(self.dim, training=self.training, metadata=self.metadata, **cfg)
+        fork.prior, fork.library, fork._root = self.prior, self.library, root
+        fork.detector = fork._make_detector(self.prior)
+        fork._generation = self.library.generation
+        return fork
+
+    def _absorb(self, rows: list[np.ndarray]) -> None:
+        """A fork's finished episode joins the buffer as an episode of its own."""
+        if not rows:
+            return
+        self._foreign += 1
+        for x in rows:
+            self._buffer.append(x)
+            self._buffer_episodes.append(-self._foreign)  # never a neighbour's index
+        self._since_refit += len(rows)
+        over = len(self._buffer) - self.config["buffer_size"]
+        if over > 0:
+            del self._buffer[:over], self._buffer_episodes[:over]
 
     # ------------------------------------------------------------------ persistence
     def check_compatible(self, **expected) -> None:

@@ -35,6 +35,9 @@ class DynamicsLibrary:
         self.entries: list[MatrixNormalInverseWishart] = []
         self.supports: list[float] = []
         self.frozen = False
+        #: counts :meth:`set_entries` calls (a refit renumbers the entries): a filter that
+        #: shares this library resets its belief when it changes
+        self.generation = 0
         self._cache: tuple | None = None
         self._prior_cache: tuple | None = None
         self._row_cache: tuple | None = None
@@ -95,6 +98,7 @@ class DynamicsLibrary:
                 raise ValueError("entry shapes do not match the library's prior")
         self.entries = list(entries)
         self.supports = [float(s) for s in supports]
+        self.generation += 1
         self._cache = self._row_cache = None
 
     # ------------------------------------------------------------------ scores
