@@ -9,8 +9,10 @@ its library. Test phase (:meth:`SAPETSAgent.evaluate`): library frozen (closest 
 used), no retraining, nothing recorded.
 
 Passive mode (:meth:`SAPETSAgent.train_passive`): a :class:`TransitionDataset` is fed in order
-through the identifier (:func:`~sa_agents.pets.buffer.annotate_situations`) to label every
-transition with its situation, added to the buffer, and the model is trained. Passive then
+through the identifier (it learns), every transition is labelled with its situation (the
+dataset is given whole, so by the identifier's MAP segmentation where it has one, else by
+the online pass; :func:`~sa_agents.pets.buffer.annotate_situations`), added to the buffer,
+and the model is trained. Passive then
 active (hybrid) works: the first active episode then already plans.
 
 Situations: with a plain env the agent runs its own

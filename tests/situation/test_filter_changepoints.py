@@ -206,3 +206,28 @@ def test_segment_labels_need_an_identifier_that_can_segment():
     out, _ = annotate_situations(ds, None, fresh, feat, labels="segment")
     np.testing.assert_array_equal(out.situation_ids, [-1, -1, -1])
     assert out.symbols.shape == (3, 8) and not out.symbols.any()
+
+
+def test_new_settings_round_trip_and_files_without_them_load_with_the_defaults(tmp_path):
+    import json
+
+    from sa_agents.util import save_npz_atomic
+
+    ident, _ = _trained(None, 2.0)
+    ident.config["confirm_prob"] = 0.9
+    ident.config["em_windows"] = [7, 31]
+    back = DynamicsIdentifier.load(ident.save(tmp_path / "new.npz"))
+    assert back.config == ident.config
+    assert (back.config["merge_below"], back.config["confirm_prob"]) == (2.0, 0.9)
+    # a file written before these settings existed: same format and version, defaults
+    with np.load(tmp_path / "new.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    header = json.loads(arrays.pop("__header__").tobytes())
+    for k in ("em_windows", "merge_below", "confirm_prob"):
+        del header["config"][k]
+    old = DynamicsIdentifier.load(save_npz_atomic(tmp_path / "old.npz", header, arrays))
+    assert (old.config["em_windows"], old.config["merge_below"]) == ([7], 0.0)
+    assert old.config["confirm_prob"] == 0.0 and len(old) == len(ident)
+    header["config"]["confirm_prob"] = 1.5  # corrupt: a clear error naming the file
+    with pytest.raises(ValueError, match="not a valid dynamics identifier file.*confirm_prob"):
+        DynamicsIdentifier.load(save_npz_atomic(tmp_path / "bad.npz", header, arrays))
