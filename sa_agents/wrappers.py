@@ -180,13 +180,19 @@ def build_tracker(
     if library is not None:
         if identifier is not None or identifier_kwargs:
             raise TypeError("identifier settings come from the saved library; drop the kwargs")
-        identifier = load_identifier(
-            library,
-            training=bool(training),
-            platform=getattr(platform, "name", None),
-            featurizer_dim=getattr(featurizer, "dim", None),
-            state_layout=None if platform is None else list(platform.state_layout.names),
-        )
+        try:
+            identifier = load_identifier(
+                library,
+                training=bool(training),
+                platform=getattr(platform, "name", None),
+                featurizer_dim=getattr(featurizer, "dim", None),
+                state_layout=None if platform is None else list(platform.state_layout.names),
+            )
+        except ValueError as e:
+            if "-D vectors" not in str(e) and "featurizer_dim" not in str(e):
+                raise
+            # a preset's featurizer may carry the platform's regressors: say which was used
+            raise ValueError(f"{e} with preset={preset!r}: saved with another preset?") from e
     elif identifier is not None:
         if identifier_kwargs or training is not None:
             extra = sorted([*identifier_kwargs, *(["training"] if training is not None else [])])

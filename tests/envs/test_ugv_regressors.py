@@ -205,3 +205,38 @@ def test_inverse_dynamics_models_tell_surfaces_apart_step_by_step():
     # measured 0.77 against 0.44 (chance 0.25); a filter over steps lifts both
     assert acc_inverse >= 0.75, acc_inverse
     assert acc_inverse >= acc_forward + 0.3, (acc_inverse, acc_forward)
+
+
+def test_filter_library_round_trip_and_wrong_preset_error(tmp_path):
+    """A ground-robot library learned with the filter preset (49-D vectors with the
+    regressors) reloads frozen with that preset and gives the same situations on the same
+    stream; loading it with the paper preset (34-D vectors) says what went wrong."""
+    from sa_agents.wrappers import make_situation_env
+    from sa_envs.core.explorer import GroundExplorer
+
+    def run(env, steps, seed):
+        policy, rng = GroundExplorer(), np.random.default_rng(seed)
+        obs, info = env.reset(seed=seed)
+        ids, posts = [], []
+        for _ in range(steps):
+            obs, _, term, trunc, info = env.step(policy(obs, info, rng))
+            ids.append(info["situation"]["id"])
+            posts.append(np.array(info["situation"]["posterior"]))
+            if term or trunc:
+                obs, info = env.reset()
+        return np.array(ids), np.array(posts)
+
+    env = make_situation_env(D1, preset="filter", training=True)
+    run(env, 400, 0)
+    path = env.identifier.save(tmp_path / "ugv_filter.npz")
+    env.identifier.set_training(False)
+    ids_live, post_live = run(env, 60, 7)
+    env.close()
+    frozen = make_situation_env(D1, library=path, preset="filter")
+    assert frozen.identifier.dim == 49 and not frozen.identifier.training
+    ids_loaded, post_loaded = run(frozen, 60, 7)
+    frozen.close()
+    np.testing.assert_array_equal(ids_loaded, ids_live)
+    np.testing.assert_allclose(post_loaded, post_live, rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match=r"featurizer_dim=49, this env has 34.*preset='paper'"):
+        make_situation_env(D1, library=path)
