@@ -1,0 +1,81 @@
+"""Exact behaviour of ``sa_agents.wrappers`` that the mutation run found unpinned (issue 14).
+
+``identifier_defaults`` turning a preset's ``targets`` / ``state_entries`` into the
+identifier's ``select`` and ``n_inputs`` is checked on presets made up here (on the ground
+robot's real state layout), so the expected columns follow from the featurizer's layout
+alone and not from the platform's tuned presets:
+``x = [f(s_prev) (16 columns), a (2), f(s) (16)]``, angles as (sin, cos) pairs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+import sa_envs
+from sa_agents.situation import TransitionFeaturizer
+from sa_agents.wrappers import identifier_defaults, make_situation_env
+
+UGV = "sa_envs/UGV-Terrain-D1-v0"
+PLATFORM = sa_envs.platform_for(UGV)
+FEAT = TransitionFeaturizer(PLATFORM.state_layout, PLATFORM.action_dim)
+NAMES = FEAT.state_feature_names
+NI = FEAT.input_dim  # 16 state features + 2 actions
+
+
+def _made_up(**presets) -> object:
+    return dataclasses.replace(PLATFORM, identifier={"paper": {"tau": 80.0}, **presets})
+
+
+def col(name: str) -> int:
+    return NAMES.index(name)
+
+
+def test_the_featurizer_layout_these_tests_assume():
+    assert (FEAT.state_feature_dim, NI, FEAT.dim) == (16, 18, 34)
+    assert NAMES[:7] == (
+        "sin_roll",
+        "cos_roll",
+        "sin_pitch",
+        "cos_pitch",
+        "sin_yaw",
+        "cos_yaw",
+        "vx",
+    )
+    assert col("wz") == 11
+
+
+def test_targets_select_every_input_and_only_the_targets_changes():
+    p = _made_up(t={"targets": ["vx", "wz"], "hazard_lambda": 5.0})
+    got = identifier_defaults(p, "t")
+    assert got == {"hazard_lambda": 5.0, "select": [*range(18), NI + 6, NI + 11], "n_inputs": 18}
+    assert identifier_defaults(p, "t") == got  # the platform's preset itself is not consumed
+
+
+def test_state_entries_keep_those_entries_on_both_sides_and_every_action():
+    p = _made_up(e={"state_entries": ["yaw", "vx"]})
+    kept = [col("sin_yaw"), col("cos_yaw"), col("vx")]
+    assert kept == [4, 5, 6]
+    assert identifier_defaults(p, "e") == {"select": [4, 5, 6, 16, 17, NI + 4, NI + 5, NI + 6]}
+
+
+def test_entries_and_targets_together_regress_the_targets_on_the_kept_entries():
+    p = _made_up(te={"state_entries": ["roll", "wz"], "targets": ["wz"], "tau": 2.0})
+    assert identifier_defaults(p, "te") == {
+        "tau": 2.0, "select": [0, 1, 11, 16, 17, NI + 11], "n_inputs": 5
+    }  # fmt: skip
+
+
+def test_a_preset_without_targets_or_entries_is_passed_through():
+    p = _made_up(plain={"hazard_lambda": 7.0, "min_support": 3})
+    assert identifier_defaults(p, "plain") == {"hazard_lambda": 7.0, "min_support": 3}
+
+
+@pytest.mark.parametrize("training", [False, True])
+def test_make_situation_env_passes_the_training_mode_to_a_new_identifier(training):
+    env = make_situation_env(UGV, training=training)
+    try:
+        assert env.identifier.training is training
+    finally:
+        env.close()
