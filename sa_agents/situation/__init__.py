@@ -6,6 +6,7 @@ from sa_agents.situation.identifier import SituationIdentifier, SituationStep
 from sa_agents.situation.library import Situation, SituationLibrary
 from sa_agents.situation.normal_wishart import NormalWishart
 from sa_agents.situation.regression import MatrixNormalInverseWishart
+from sa_agents.situation.regressor_features import RegressorFeaturizer, featurizer_for
 from sa_agents.situation.stats import shrunk_covariance
 from sa_agents.situation.symbol import SymbolEncoder
 
@@ -15,11 +16,13 @@ __all__ = [
     "MultivariateBOCD",
     "NormalWishart",
     "RegressionBOCD",
+    "RegressorFeaturizer",
     "Situation",
     "SituationIdentifier",
     "SituationLibrary",
     "SituationStep",
     "SymbolEncoder",
     "TransitionFeaturizer",
+    "featurizer_for",
     "shrunk_covariance",
 ]
