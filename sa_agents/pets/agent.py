@@ -312,24 +312,44 @@ class SAPETSAgent:
         return rows
 
     def train_passive(
-        self, dataset: TransitionDataset | str | Path, fit: bool = True, labels: str = "auto"
+        self,
+        dataset: TransitionDataset | str | Path,
+        fit: bool = True,
+        labels: str = "auto",
+        symbols: str = "online",
     ) -> TransitionDataset:
         """Passive mode: annotate ``dataset`` with the identifier, add it, train.
 
         The identifier first learns from ``dataset`` in order (switched to training, as in
-        the active loop). Then the rows are labelled: ``labels="segment"`` with the MAP
-        segmentation of the whole dataset under the library it produced (row t: the MAP
-        situation of transition t given every row; :func:`annotate_situations`); ``"online"``
-        with the identifier's online pass (row t: what it had before transition t; a
-        dynamics identifier's pass is rerun frozen, since its EM refits renumber the
-        situations while it learns). ``"auto"`` (default): ``"segment"`` for an identifier
-        with offline segmentation (the dynamics filter), else ``"online"``. Returns the
-        annotated copy.
+        the active loop). Then every row gets a situation id and a symbol:
+
+        - ``labels`` (the ``situation_ids`` column, which situation a transition belongs
+          to; the model's situation-weighted loss groups by it): ``"segment"``, the MAP
+          segmentation of the whole dataset under the library it produced (row t: the MAP
+          situation of transition t given every row, :func:`annotate_situations`);
+          ``"online"``, the identifier's online pass (row t: what it had before transition
+          t). ``"auto"`` (default): ``"segment"`` for an identifier with offline
+          segmentation (the dynamics filter), else ``"online"``.
+        - ``symbols`` (the model's input): ``"online"`` (default), the online pass's,
+          which is what the agent will be given when it acts; ``"segment"``, the symbol of
+          the MAP situation. Trained on MAP symbols and scored on online ones, SA-PETS's
+          held-out NLL was worse on 5 of 6 runs (``results/identification/passive-labels``).
+
+        A dynamics identifier's online pass is rerun frozen (its EM refits renumber the
+        situations while it learns), so a symbol means at training what it will mean at
+        test time. Returns the annotated copy.
         """
-        if labels not in ("auto", "online", "segment"):
-            raise ValueError(f"labels must be 'auto', 'online' or 'segment', got {labels!r}")
+        for name, v, ok in (("labels", labels, ("auto", "online", "segment")),
+                            ("symbols", symbols, ("online", "segment"))):  # fmt: skip
+            if v not in ok:
+                raise ValueError(f"{name} must be one of {ok}, got {v!r}")
         if labels == "auto":
             labels = "segment" if supports_segmentation(self.identifier) else "online"
+        if "segment" in (labels, symbols) and not supports_segmentation(self.identifier):
+            raise ValueError(
+                f"{type(self.identifier).__name__} has no offline segmentation: "
+                "use labels='online', symbols='online'"
+            )
         ds = read_dataset(dataset) if isinstance(dataset, (str, Path)) else dataset
         if (ds.state_dim, ds.action_dim) != (self.layout.size, self.action_dim):
             raise ValueError(
@@ -339,16 +359,17 @@ class SAPETSAgent:
         self.identifier.set_training(True)
         feat = self.tracker.featurizer  # what the identifier reads
         annotated, _ = annotate_situations(ds, self.layout, self.identifier, feat)
-        if labels == "segment":
-            annotated, _ = annotate_situations(
-                ds, self.layout, self.identifier, feat, labels="segment"
-            )
-        elif isinstance(self.identifier, DynamicsIdentifier):
-            # the whole dataset is here: label it again with the library it produced (its EM
-            # refits renumber the situations while it learns), so a symbol means at training
-            # what it will mean at test time
+        if isinstance(self.identifier, DynamicsIdentifier):
             self.identifier.set_training(False)
             annotated, _ = annotate_situations(ds, self.layout, self.identifier, feat)
+            if "segment" in (labels, symbols):
+                seg, _ = annotate_situations(
+                    ds, self.layout, self.identifier, feat, labels="segment"
+                )
+                annotated = annotated.with_symbols(
+                    (seg if symbols == "segment" else annotated).symbols,
+                    (seg if labels == "segment" else annotated).situation_ids,
+                )
             self.identifier.set_training(True)
         arrays = dict(annotated.arrays())
         arrays["episodes"] = arrays["episodes"] + self.episode  # keep episodes distinct
