@@ -14,7 +14,10 @@ from sa_envs.ugv.sim import CONTROL_HZ
 #: and the dynamics preset: the surface acts through slip and the motors' effort, so on the
 #: forward speed, the yaw rate and the two sides' torques. The filter preset's situation
 #: models are inverse dynamics: the two sides' efforts given the motion they produced
-#: (:mod:`sa_envs.ugv.regressors`), the conditional the surface shows in most.
+#: (:mod:`sa_envs.ugv.regressors`), the conditional the surface shows in most. A surface
+#: changes the slopes of that model (its resistances), not only a bias, so the regimes keep
+#: their own slopes; five of them, one per surface class. Chosen on tuning seed 9 only (D1:
+#: NMI 0.24 with tied slopes and 3 regimes, 0.35 with these; D4 0.03-0.05 either way).
 UGV = Platform(
     name="ugv",
     state_layout=UGV_STATE_LAYOUT,
@@ -33,7 +36,8 @@ UGV = Platform(
             "targets": ("torque_left", "torque_right"),
             "inputs": "regressors",
             "hazard_lambda": 60.0,
-            "n_situations": 3,
+            "n_situations": 5,
+            "tied_slopes": False,
         },  # fmt: skip
         "dynamics": dynamics_preset(
             ("vx", "wz", "torque_left", "torque_right"),
