@@ -1,0 +1,123 @@
+"""Exact behaviour of ``sa_agents.situation`` that the mutation run found unpinned (issue 14).
+
+One test per surviving mutant of the measured subset (``results/mutation/``): the index a
+gross outlier reports, the F1 of a detector that found nothing, the default symbol size of
+the filter identifier, episode boundaries reaching every EM fit of ``select_regimes``, the
+oracle's column checks and ``select``, its normalised MSE, and the synthetic streams that
+other tests are tuned on.
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from sa_agents.situation.bocd import MultivariateBOCD
+from sa_agents.situation.factory import symbol_dim_of
+from sa_agents.situation.metrics import changepoint_f1
+from sa_agents.situation.normal_wishart import NormalWishart
+from sa_agents.situation.oracle import (
+    ceiling_report,
+    fit_oracle,
+    normalized_mse,
+    oracle_identifier,
+)
+from sa_agents.situation.switching_em import fit_switching_regression, select_regimes
+from sa_agents.situation.synthetic import dynamics_stream, realistic_series, switching_linear_system
+
+
+def test_a_gross_outlier_reports_the_index_of_the_last_absorbed_observation():
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(40, 2))
+    det = MultivariateBOCD(NormalWishart.from_data(X), hazard_lambda=50.0)
+    steps = [det.update(x) for x in X[:5]]
+    assert [s.t for s in steps] == [0, 1, 2, 3, 4]
+    out = det.update(np.array([1e6, 0.0]))
+    assert out.outlier and out.t == 4 and not out.changepoint
+    assert det.update(X[5]).t == 5  # the outlier took no index
+
+
+def test_f1_is_zero_when_nothing_detected_matches():
+    assert changepoint_f1([10, 40], [25], margin=5) == {
+        "precision": 0.0, "recall": 0.0, "f1": 0.0, "tp": 0.0
+    }  # fmt: skip
+    assert changepoint_f1([10], [12], margin=5)["f1"] == 1.0
+
+
+def test_the_filter_identifiers_symbol_is_one_entry_per_possible_situation():
+    assert symbol_dim_of({"kind": "filter"}) == 8  # default max_situations
+    assert symbol_dim_of({"kind": "filter", "symbol": "onehot", "max_situations": 3}) == 3
+
+
+def test_select_regimes_fits_every_candidate_with_the_episode_boundaries():
+    sysm = switching_linear_system(n=600, seed=3)
+    ep = np.repeat(np.arange(6), 100)
+    got = select_regimes(sysm.X, sysm.n_inputs, candidates=(2,), episodes=ep, restarts=1)
+    want = fit_switching_regression(sysm.X, sysm.n_inputs, 2, episodes=ep, seed=2)
+    blind = fit_switching_regression(sysm.X, sysm.n_inputs, 2, seed=2)
+    assert got.bic == want.bic and np.array_equal(got.labels, want.labels)
+    assert got.bic != blind.bic  # the boundaries change the fit: the case is not trivial
+
+
+@pytest.fixture(scope="module")
+def system():
+    """Read-only: a seeded switching system and its label-fitted oracle."""
+    train = switching_linear_system(n=900, seed=0)
+    test = switching_linear_system(n=300, seed=1)
+    return train, test, fit_oracle(train.X, train.labels, train.n_inputs)
+
+
+def test_the_oracle_filter_checks_the_number_of_columns(system):
+    train, _, oracle = system
+    d = train.X.shape[1]
+    with pytest.raises(ValueError, match=f"^X must have {d} columns, got shape \\(5, {d - 1}\\)$"):
+        oracle.filter(train.X[:5, :-1])
+
+
+def test_the_ceiling_reports_mse_divided_by_each_targets_own_test_variance(system):
+    train, test, oracle = system
+    rep = ceiling_report(train.X, train.labels, test.X, test.labels, train.n_inputs)
+    Y = test.X[:, train.n_inputs :]
+    var = Y.var(axis=0)
+    assert var.min() < 1.0  # a floor of 1 would change the numbers: not trivial
+    assert rep["mse_pooled"] == normalized_mse(oracle.predict(test.X), Y, var)
+    assert rep["mse_pooled"] == float(np.mean(((oracle.predict(test.X) - Y) ** 2).mean(0) / var))
+
+
+def test_the_oracle_identifier_sees_only_the_selected_columns(system):
+    train, test, _ = system
+    d = train.X.shape[1]
+    noisy = np.hstack([train.X, np.random.default_rng(1).normal(size=(len(train.X), 1))])
+    picked = oracle_identifier(noisy, train.labels, d + 1, train.n_inputs, select=list(range(d)))
+    plain = oracle_identifier(train.X, train.labels, d, train.n_inputs)
+    extra = np.random.default_rng(2).normal(size=(len(test.X), 1))
+    for x, x1 in zip(test.X[:120], np.hstack([test.X, extra])[:120], strict=True):
+        a, b = plain.step(x), picked.step(x1)
+        assert a.id == b.id and np.array_equal(a.posterior, b.posterior)
+
+
+def test_dynamics_stream_offsets_of_its_three_regimes():
+    s = dynamics_stream(seed=0)
+    np.testing.assert_array_equal(s.offsets, [[0.0, 0.0], [1.0, 0.0], [0.0, -1.0]])
+
+
+def test_realistic_series_levels_spikes_and_trend_are_as_seeded():
+    levels = realistic_series("levels", seed=0)
+    y = levels.y
+    assert levels.changepoints == [150, 320, 400, 610, 780] and y.shape == (1000,)
+    assert int(np.isnan(y).sum()) == 30
+    # the 1 % spikes add +-U(5, 15): pinned through the series' seeded sums
+    assert float(np.nansum(y)) == pytest.approx(LEVELS_SUM, rel=1e-12)
+    assert float(np.nansum(np.abs(y))) == pytest.approx(LEVELS_ABS_SUM, rel=1e-12)
+    trend = realistic_series("trend", seed=0)
+    assert trend.changepoints == [120, 260, 390] and trend.y.shape == (500,)
+    assert float(np.nansum(trend.y)) == pytest.approx(TREND_SUM, rel=1e-12)
+    with pytest.raises(ValueError, match=re.escape("unknown series kind 'x'")):
+        realistic_series("x")
+
+
+LEVELS_SUM = 563.484926122616
+LEVELS_ABS_SUM = 1710.123071946486
+TREND_SUM = -3.1018987211065223
