@@ -121,3 +121,71 @@ def test_realistic_series_levels_spikes_and_trend_are_as_seeded():
 LEVELS_SUM = 563.484926122616
 LEVELS_ABS_SUM = 1710.123071946486
 TREND_SUM = -3.1018987211065223
+
+
+def test_the_untied_m_step_is_per_regime_least_squares():
+    from sa_agents.situation.switching_em import _m_step
+
+    rng = np.random.default_rng(4)
+    Z = np.hstack([rng.normal(size=(60, 2)), np.ones((60, 1))])
+    labels = np.repeat([0, 1], 30)
+    Y = rng.normal(size=(60, 2))
+    gamma = np.eye(2)[labels]
+    coefs, covs = _m_step(Z, Y, gamma, False, 0.0, np.zeros((2, 2)), 0.0)
+    for k in range(2):
+        Zk, Yk = Z[labels == k], Y[labels == k]
+        want = np.linalg.lstsq(Zk, Yk, rcond=None)[0]
+        np.testing.assert_allclose(coefs[k], want, rtol=1e-10, atol=1e-12)
+        R = Yk - Zk @ want
+        np.testing.assert_allclose(covs[k], R.T @ R / 30, rtol=1e-9)
+
+
+def _dyn(**kw):
+    from sa_agents.situation.dynamics_identifier import DynamicsIdentifier
+
+    return DynamicsIdentifier(6, 3, **kw)
+
+
+@pytest.mark.parametrize(
+    ("kw", "message"),
+    [
+        ({"hazard_lambda": 1.0}, "hazard_lambda must be finite > 1.0, got 1.0"),
+        ({"novelty": float("nan")}, "novelty must be finite, got nan"),
+        ({"stickiness": -0.5}, "stickiness must be finite >= 0.0, got -0.5"),
+        ({"n_situations": 9}, "n_situations must be in [1, max_situations=8]"),
+    ],
+    ids=["hazard", "novelty", "stickiness", "n_situations"],
+)
+def test_dynamics_identifier_settings_are_checked_with_their_bound(kw, message):
+    with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
+        _dyn(**kw)
+
+
+def test_dynamics_identifier_reset_answer_and_its_detectors_run_length_cap():
+    ident = _dyn(n_situations=8, max_run_length=17, warmup=40)  # n_situations may equal the max
+    start = ident.reset_step()
+    assert (start.id, start.distance, start.changepoint, start.run_length) == (-1, np.inf, False, 0)
+    for x in np.random.default_rng(0).normal(size=(45, 6)):
+        ident.step(x)
+    assert ident.detector is not None and ident.detector.max_run_length == 17
+
+
+def test_a_dynamics_identifier_file_without_its_config_is_named_invalid(tmp_path):
+    from sa_agents.situation.dynamics_identifier import FORMAT, VERSION, DynamicsIdentifier
+    from sa_agents.util import save_npz_atomic
+
+    path = save_npz_atomic(tmp_path / "x.npz", {"format": FORMAT, "version": VERSION, "dim": 6}, {})
+    with pytest.raises(ValueError, match=f"^{re.escape(f'{path} is not a valid')} .*'config'$"):
+        DynamicsIdentifier.load(path)
+
+
+def test_a_library_without_its_arrays_names_the_missing_ones():
+    from sa_agents.situation.dynamics_library import ARRAY_KEYS, DynamicsLibrary
+    from sa_agents.situation.regression import MatrixNormalInverseWishart
+
+    sysm = switching_linear_system(n=200, seed=0)
+    prior = MatrixNormalInverseWishart.from_data(sysm.X, sysm.n_inputs)
+    with pytest.raises(
+        ValueError, match=f"^{re.escape(f'library arrays lack {list(ARRAY_KEYS)}')}$"
+    ):
+        DynamicsLibrary.from_arrays(prior, {})
