@@ -153,8 +153,9 @@ def _dyn(**kw):
         ({"novelty": float("nan")}, "novelty must be finite, got nan"),
         ({"stickiness": -0.5}, "stickiness must be finite >= 0.0, got -0.5"),
         ({"n_situations": 9}, "n_situations must be in [1, max_situations=8]"),
+        ({"prior_strength": 0.0}, "prior_strength must be finite > 0.0, got 0.0"),
     ],
-    ids=["hazard", "novelty", "stickiness", "n_situations"],
+    ids=["hazard", "novelty", "stickiness", "n_situations", "prior_strength"],
 )
 def test_dynamics_identifier_settings_are_checked_with_their_bound(kw, message):
     with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
@@ -189,3 +190,23 @@ def test_a_library_without_its_arrays_names_the_missing_ones():
         ValueError, match=f"^{re.escape(f'library arrays lack {list(ARRAY_KEYS)}')}$"
     ):
         DynamicsLibrary.from_arrays(prior, {})
+
+
+def test_mniw_from_data_takes_two_samples_and_its_differenced_intercept_is_the_mean_residual():
+    from sa_agents.situation.regression import MatrixNormalInverseWishart as MNIW
+
+    sysm = switching_linear_system(n=300, seed=2)
+    ni = sysm.n_inputs
+    assert MNIW.from_data(sysm.X[:2], ni).dim == sysm.X.shape[1]
+    with pytest.raises(ValueError, match="^from_data needs at least 2 samples$"):
+        MNIW.from_data(sysm.X[:1], ni)
+    prior = MNIW.from_data(sysm.X, ni, differences=True)
+    Z, Y = sysm.X[:, :ni], sysm.X[:, ni:]
+    np.testing.assert_allclose(prior.M[-1], np.mean(Y - Z @ prior.M[:-1], axis=0), atol=1e-12)
+
+
+def test_switching_stream_of_one_segment_is_one_situation():
+    from sa_agents.situation.synthetic import switching_stream
+
+    s = switching_stream(d=3, seed=0, n_segments=1)
+    assert len(np.unique(s.labels)) == 1 and len(s.X) == len(s.labels)
