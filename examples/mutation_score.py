@@ -22,12 +22,23 @@ What it does, per group (``--groups``, default all four):
    survived, timeout, score) and ``survivors.txt`` (each survivor's diff), for the groups
    run; groups not run keep their earlier entry in ``report.json``.
 
-score = killed / (killed + survived + timeout), timeouts counted as not killed.
+score = killed / (killed + survived + timeout), timeouts counted as not killed; "no tests"
+(no selected test calls the function) is reported but left out of the score.
+
+The committed report (``results/mutation/``) was made in two runs at one source commit::
+
+    python examples/mutation_score.py --commit 40e5e29      # before/: about an hour here
+    python examples/mutation_score.py --commit 40e5e29 --rerun-survivors \
+        --kill-tests-from d44764b                             # report.*: the kill tests added
+
+The second keeps the first run's mutants and kills and runs only its survivors again,
+against the same source plus the ``test_*mutation_kills.py`` files written for them.
 """
 
 from __future__ import annotations
 
 import argparse
+import fnmatch
 import json
 import os
 import subprocess
@@ -109,6 +120,7 @@ def configure(dest: Path, mutate: list[str], tests: list[str]) -> list[str]:
         'source_paths = ["sa_agents", "sa_envs", "baselines"]\n'
         f"only_mutate = {json.dumps(mutate)}\n"
         'pytest_add_cli_args = ["-p", "no:cacheprovider"]\n'
+        'also_copy = ["examples"]\n'  # tests/situation/test_segment_series.py imports one
         f"pytest_add_cli_args_test_selection = {json.dumps(present)}\n"
     )
     with open(dest / "pyproject.toml", "a", encoding="utf-8") as f:
@@ -143,16 +155,32 @@ def module_of(name: str) -> str:
     return name.split(".x_")[0].split(".xǁ")[0]
 
 
+def overlay_kill_tests(commit: str, dest: Path) -> list[str]:
+    """Copy the ``tests/**/test_*mutation_kills.py`` files of ``commit`` into ``dest``."""
+    names = git("ls-tree", "-r", "--name-only", commit, "--", "tests").split()
+    kills = [n for n in names if fnmatch.fnmatch(n, "tests/*/test_*mutation_kills.py")]
+    for name in kills:
+        (dest / name).write_text(git("show", f"{commit}:{name}"))
+    return kills
+
+
 def run_group(
-    group: str, commit: str, workdir: Path, limit: int | None, carried: dict[str, str] | None
+    group: str,
+    commit: str,
+    workdir: Path,
+    limit: int | None,
+    carried: dict[str, str] | None,
+    kill_tests_from: str | None = None,
 ) -> dict:
     """``carried``: statuses kept from an earlier report (same mutated source); only the
-    mutants not in it, or not killed in it, are run again."""
+    mutants not in it, or not killed in it, are run again. ``kill_tests_from``: a later
+    commit whose ``*mutation_kills.py`` test files are added to ``commit``'s tree."""
     mutate, tests = GROUPS[group]
     dest = workdir / group
     if dest.exists():
         subprocess.run(["rm", "-rf", str(dest)], check=True)
     export_tree(commit, dest)
+    overlaid = overlay_kill_tests(kill_tests_from, dest) if kill_tests_from else []
     present = configure(dest, mutate, tests)
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     subprocess.run([sys.executable, "-c", GENERATE], cwd=dest, env=env, check=True)
@@ -161,7 +189,10 @@ def run_group(
     if carried is not None:
         chosen = sorted(carried)
         assert set(chosen) <= set(all_names), "the earlier report names mutants this tree lacks"
-    again = [n for n in chosen if carried is None or carried[n] != "killed"]
+    # a re-run tries again what survived (or timed out, or had no test); what the first run
+    # killed stays killed, and what it never reached (time budget) stays not checked
+    retry = ("survived", "timeout", "suspicious", "no tests")
+    again = [n for n in chosen if carried is None or carried[n] in retry]
     start = time.time()
     cmd = [sys.executable, "-m", "mutmut", "run", "--max-children", "1"]
     if len(again) < len(all_names):
@@ -174,7 +205,7 @@ def run_group(
     elapsed = time.time() - start
     codes = mutant_codes(dest)
     status = {n: status_of(codes.get(n)) for n in again}
-    status.update({n: "killed" for n in chosen if n not in status})  # carried kills
+    status.update({n: carried[n] for n in chosen if n not in status})  # carried
     per_module: dict[str, dict[str, int]] = {}
     survivors: list[str] = []
     for name in chosen:
@@ -198,6 +229,9 @@ def run_group(
         "group": group,
         "mutated": mutate,
         "tests": present,
+        "kill_tests_from": None
+        if not kill_tests_from
+        else {"commit": git("rev-parse", kill_tests_from).strip(), "files": overlaid},
         "mutants_generated": len(all_names),
         "mutants_run": len(chosen),
         "mutants_rerun": len(again),
@@ -233,7 +267,13 @@ def write_report(out: Path, groups: dict[str, dict]) -> None:
     for g, r in groups.items():
         lines.append(
             f"- **{g}** at commit `{r['commit']}` ({r['measured']}): "
-            f"tests {', '.join(r['tests'])}; "
+            f"tests {', '.join(r['tests'])}"
+            + (
+                f" (kill tests from `{r['kill_tests_from']['commit'][:10]}`)"
+                if r.get("kill_tests_from")
+                else ""
+            )
+            + "; "
             f"{r['mutants_run']} of {r['mutants_generated']} mutants run"
             + (f" ({r['subset']})" if r["subset"] else "")
             + f", {r['seconds']} s"
@@ -278,14 +318,20 @@ def main(argv: list[str] | None = None) -> None:
         "--rerun-survivors",
         action="store_true",
         help="keep the mutants and kills of the earlier report.json and run only its "
-        "non-killed mutants again (refused where a mutated file changed since its commit)",
+        "survivors (and timeouts) again (refused where a mutated file changed since its commit)",
+    )
+    ap.add_argument(
+        "--kill-tests-from",
+        metavar="COMMIT",
+        help="measure --commit's source and suite plus the tests/*/test_*mutation_kills.py "
+        "files of this later commit (how a re-run keeps the mutants of the first one)",
     )
     ap.add_argument(
         "--max-mutants",
         nargs="*",
-        default=["situation=200"],
+        default=["situation=100", "wrappers=150"],
         metavar="GROUP=N",
-        help="run a deterministic subset of N mutants for GROUP (default: situation=200)",
+        help="a deterministic subset of N mutants for GROUP (default: situation=100 wrappers=150)",
     )
     args = ap.parse_args(argv)
     limits = {k: int(v) for k, v in (s.split("=") for s in args.max_mutants)}
@@ -304,7 +350,7 @@ def main(argv: list[str] | None = None) -> None:
             if changed:
                 sys.exit(f"[{g}] mutated files changed since {before[:10]}: {changed}")
             carried = previous[g]["status"]
-        r = run_group(g, commit, args.workdir, limits.get(g), carried)
+        r = run_group(g, commit, args.workdir, limits.get(g), carried, args.kill_tests_from)
         r["commit"] = commit
         r["measured"] = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
         results[g] = r
