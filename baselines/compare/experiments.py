@@ -265,7 +265,8 @@ def predict(job: Job, preset: Preset) -> list[dict]:
     test = _stream(job.env, preset.predict_test_steps, 1000 * job.seed + 500, preset)
     agent.train_passive(train)
     agent.identifier.set_training(False)
-    test_a, _ = annotate_situations(test, agent.layout, identifier=agent.identifier)
+    feat = agent.tracker.featurizer  # the one the identifier reads
+    test_a, _ = annotate_situations(test, agent.layout, agent.identifier, feat)
     model = agent.model
     extra: list[dict] = []
     if hasattr(agent, "kinematics"):  # Dubins: a point prediction, no density
@@ -347,7 +348,8 @@ def _detector_env(
         return SituationObservationWrapper(gym.make(env_id), preset=detector)
     if detector == "oracle":
         ident = _oracle(env_id, steps, seed, preset)
-        return SituationObservationWrapper(gym.make(env_id), identifier=ident)
+        feat = _filter_probe(env_id)[0]  # the featurizer the oracle's entries read
+        return SituationObservationWrapper(gym.make(env_id), identifier=ident, featurizer=feat)
     return SituationObservationWrapper(gym.make(env_id), detector=detector)
 
 
@@ -357,6 +359,18 @@ def _oracle(env_id: str, steps: int, seed: int, preset: Preset | None):
     return oracle_identifier_for(env_id, max(int(steps), 500), 1000 * seed + 700, preset)
 
 
+def _filter_probe(env_id: str):
+    """(featurizer, identifier settings, metadata) the "filter" preset's wrapper builds for
+    ``env_id`` (``ValueError`` where the platform has no such preset)."""
+    from sa_agents.wrappers import SituationObservationWrapper
+
+    probe = SituationObservationWrapper(gym.make(env_id), preset="filter")
+    try:
+        return probe.featurizer, dict(probe.identifier.config), probe.identifier.metadata
+    finally:
+        probe.close()
+
+
 def oracle_identifier_for(env_id: str, steps: int, stream_seed: int, preset: Preset | None):
     """The "filter" preset's identifier for ``env_id`` with one entry per true condition,
     fitted on ``info["latent"]`` of ``steps`` exploratory transitions (:func:`_stream`, env
@@ -364,7 +378,6 @@ def oracle_identifier_for(env_id: str, steps: int, stream_seed: int, preset: Pre
     ``ValueError`` for an env without a ``"filter"`` identifier preset or one that reports
     no ``info["latent"]``."""
     from sa_agents.situation.oracle import oracle_identifier
-    from sa_agents.wrappers import SituationObservationWrapper
 
     if preset is None:
         from baselines.compare.presets import PRESETS
@@ -372,11 +385,7 @@ def oracle_identifier_for(env_id: str, steps: int, stream_seed: int, preset: Pre
         preset = PRESETS["smoke"]
     if isinstance(steps, bool) or int(steps) < 2:
         raise ValueError(f"the oracle needs at least 2 labelled transitions, got steps={steps!r}")
-    # the featurizer and settings the filter preset's wrapper builds (ValueError where the
-    # platform has no such preset)
-    probe = SituationObservationWrapper(gym.make(env_id), preset="filter")
-    feat, cfg, meta = probe.featurizer, dict(probe.identifier.config), probe.identifier.metadata
-    probe.close()
+    feat, cfg, meta = _filter_probe(env_id)
     data = _stream(env_id, int(steps), stream_seed, preset)
     if (data.latents < 0).any():
         raise ValueError(

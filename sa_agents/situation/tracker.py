@@ -112,7 +112,7 @@ class SituationTracker:
     ):
         if not callable(featurizer):
             raise TypeError(f"featurizer must be callable (s_prev, a, s) -> x, got {featurizer!r}")
-        self.featurizer = featurizer
+        self.featurizer = featurizer  # (the setter picks the fast path for a TransitionFeaturizer)
         self.action_space = action_space
         feat_dim = getattr(featurizer, "dim", None)
         if dim is not None and (isinstance(dim, bool) or int(dim) < 1):
@@ -133,12 +133,22 @@ class SituationTracker:
         else:
             self._symbol_dim = symbol_dim_of(identifier_kwargs)
         self._prev: np.ndarray | None = None
-        #: f(s_prev) of the last state seen (a TransitionFeaturizer computes each state's
-        #: features once: a step's f(s) is the next step's f(s_prev))
-        self._prev_features: np.ndarray | None = None
-        self._fast = isinstance(featurizer, TransitionFeaturizer)
         self._box = _BoxAction(action_space) if isinstance(action_space, gym.spaces.Box) else None
         self.current: SituationStep = no_situation(self._none_symbol())
+
+    # ----------------------------------------------------------------- featurizer
+    @property
+    def featurizer(self) -> Featurizer:
+        """``(s_prev, a, s) -> x``; assigning another one (e.g. a recording wrapper) is fine."""
+        return self._featurizer
+
+    @featurizer.setter
+    def featurizer(self, featurizer: Featurizer) -> None:
+        self._featurizer = featurizer
+        #: a TransitionFeaturizer computes each state's features once (a step's f(s) is the
+        #: next step's f(s_prev)); any other featurizer is called as it is
+        self._fast = type(featurizer) is TransitionFeaturizer
+        self._prev_features: np.ndarray | None = None
 
     # ----------------------------------------------------------------- identifier
     @property

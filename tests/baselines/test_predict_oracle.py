@@ -69,3 +69,22 @@ def test_oracle_identifier_for_checks_its_inputs():
         oracle_identifier_for(E3, 1, 0, SMOKE)
     with pytest.raises(ValueError, match="labels must have length"):
         oracle_identifier(np.zeros((10, 4)), np.zeros(9, dtype=int), 4, 2)
+
+
+def test_predict_reports_the_per_target_and_variance_normalized_mse():
+    from baselines.compare.experiments import Job, _delta_variance, predict
+
+    rows = predict(Job("predict", "SA-PETS-oracle", E3, 0), SMOKE)
+    got = {r["metric"]: r["value"] for r in rows}
+    targets = ("x", "y", "z", "roll", "pitch", "yaw", "vx", "vy", "vz", "wx", "wy", "wz")
+    per_dim = np.array([got[f"mse_{t}"] for t in targets])
+    assert got["mse"] == pytest.approx(per_dim.mean(), rel=1e-5)
+    test = _stream(E3, SMOKE.predict_test_steps, 500, SMOKE)
+    layout = sa_envs.platform_for(E3).state_layout
+    d = test.next_states - test.states
+    ang = list(layout.angles)
+    d[:, ang] = np.arctan2(np.sin(d[:, ang]), np.cos(d[:, ang]))
+    var = d.var(axis=0)[layout.indices(*targets)]
+    np.testing.assert_allclose(_delta_variance(layout, targets, test), var, rtol=1e-12)
+    assert got["mse_normalized"] == pytest.approx(np.mean(per_dim / var), rel=1e-9)
+    assert 0 <= got["test_nmi"] <= 1 and got["situations"] >= 1
