@@ -57,7 +57,9 @@ class SituationObservationWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
             identifier at the first step, sized from the first vector.
         state_fn: ``(obs, info) -> state``; default: ``info["state"]``.
         preset: the platform's identifier preset (``env.unwrapped.platform``) a new
-            identifier starts from; ``identifier_kwargs`` override single settings.
+            identifier starts from; default: the platform's ``default_identifier``
+            (``"filter"`` on every ``sa_envs`` platform; ``"paper"`` for the paper's);
+            ``identifier_kwargs`` override single settings.
         dim: the situation vector length, for a featurizer without a ``.dim``.
         library: a file saved by ``SituationIdentifier.save``: its identifier is loaded,
             frozen unless ``training=True`` (test phase).
@@ -74,7 +76,7 @@ class SituationObservationWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         identifier: SituationIdentifier | None = None,
         featurizer: Featurizer | None = None,
         state_fn: StateFn | None = None,
-        preset: str = "paper",
+        preset: str | None = None,
         dim: int | None = None,
         library: str | Path | None = None,
         training: bool | None = None,
@@ -146,7 +148,7 @@ def build_tracker(
     platform: Platform | None = None,
     identifier: SituationIdentifier | None = None,
     featurizer: Featurizer | None = None,
-    preset: str = "paper",
+    preset: str | None = None,
     dim: int | None = None,
     library: str | Path | None = None,
     training: bool | None = None,
@@ -160,39 +162,45 @@ def build_tracker(
     a :class:`TransitionFeaturizer` on ``layout`` (``ValueError`` if there is none).
     Without an identifier or a ``library``, a new one: the platform's ``preset`` settings
     overridden by ``identifier_kwargs`` (for the conditional detector, ``n_inputs``
-    defaults to the featurizer's regressors).
+    defaults to the featurizer's regressors). ``preset=None``: the platform's
+    ``default_identifier``; with a ``library``, the preset it was saved with (its
+    metadata), so its vectors are built as they were.
     """
+    named = preset is not None  # a library without a named preset brings its own
+    if preset is None and platform is not None:
+        preset = platform.default_identifier
     if isinstance(action_space, gym.spaces.Box):
         action_dim = int(np.prod(action_space.shape))
     elif isinstance(action_space, gym.spaces.Discrete):
         action_dim = 1
     else:
         raise TypeError(f"unsupported action space {action_space}")
-    if featurizer is None:
-        if layout is None:
-            raise ValueError(
-                "env.unwrapped has no state_layout: pass featurizer=(s_prev, a, s) -> x"
-            )
-        if platform is not None and identifier is None:  # the preset's columns' featurizer
+    if featurizer is None and layout is None:
+        raise ValueError("env.unwrapped has no state_layout: pass featurizer=(s_prev, a, s) -> x")
+    own_featurizer = featurizer is None
+    if library is not None:
+        if identifier is not None or identifier_kwargs:
+            raise TypeError("identifier settings come from the saved library; drop the kwargs")
+        identifier = load_identifier(
+            library,
+            training=bool(training),
+            platform=getattr(platform, "name", None),
+            state_layout=None if platform is None else list(platform.state_layout.names),
+        )
+        saved = identifier.metadata.get("preset")
+        if not named and platform is not None and saved in platform.identifier:
+            preset = saved  # the featurizer the library's vectors were built with
+    if own_featurizer:  # the one the preset's (or the library's) columns are taken from
+        if platform is not None and (identifier is None or library is not None):
             featurizer = featurizer_for(platform, identifier_defaults(platform, preset), action_dim)
         else:
             featurizer = TransitionFeaturizer(layout, action_dim)
     if library is not None:
-        if identifier is not None or identifier_kwargs:
-            raise TypeError("identifier settings come from the saved library; drop the kwargs")
-        try:
-            identifier = load_identifier(
-                library,
-                training=bool(training),
-                platform=getattr(platform, "name", None),
-                featurizer_dim=getattr(featurizer, "dim", None),
-                state_layout=None if platform is None else list(platform.state_layout.names),
+        if getattr(featurizer, "dim", identifier.dim) != identifier.dim:
+            raise ValueError(
+                f"{library} holds an identifier for {identifier.dim}-D vectors, this env builds "
+                f"{featurizer.dim}-D ones with preset={preset!r}: saved with another preset?"
             )
-        except ValueError as e:
-            if "-D vectors" not in str(e) and "featurizer_dim" not in str(e):
-                raise
-            # a preset's featurizer may carry the platform's regressors: say which was used
-            raise ValueError(f"{e} with preset={preset!r}: saved with another preset?") from e
     elif identifier is not None:
         if identifier_kwargs or training is not None:
             extra = sorted([*identifier_kwargs, *(["training"] if training is not None else [])])
@@ -202,7 +210,7 @@ def build_tracker(
             defaults = identifier_defaults(platform, preset)
             defaults.pop(REGRESSORS_KEY, None)  # said which featurizer; not a setting
             identifier_kwargs = {**defaults, **identifier_kwargs}
-        elif preset != "paper":
+        elif preset not in (None, "paper"):
             raise ValueError(f"preset={preset!r} needs an env with a platform descriptor")
         if training is not None:
             identifier_kwargs["training"] = training
@@ -217,6 +225,7 @@ def build_tracker(
                     "platform": platform.name,
                     "featurizer_dim": getattr(featurizer, "dim", None),
                     "state_layout": list(platform.state_layout.names),
+                    "preset": preset,
                 },
             )
     return SituationTracker(
@@ -224,10 +233,12 @@ def build_tracker(
     )
 
 
-def identifier_defaults(env: gym.Env | str | Platform, preset: str = "paper") -> dict[str, Any]:
+def identifier_defaults(env: gym.Env | str | Platform, preset: str | None = None) -> dict[str, Any]:
     """``SituationIdentifier`` settings for an env (or registered env ID) from its platform
-    descriptor (``env.unwrapped.platform.identifier``): ``preset="paper"`` (the paper's) or
-    ``"dynamics"`` (segment on the entries the hidden condition acts on). A preset naming
+    descriptor (``env.unwrapped.platform.identifier``): ``preset="filter"`` (dynamics models
+    and a filter over them), ``"paper"`` (the paper's), ``"dynamics"`` (segment on the
+    entries the hidden condition acts on); None: the platform's ``default_identifier``
+    (``"filter"`` where it has one). A preset naming
     ``targets`` becomes the identifier's ``select`` / ``n_inputs`` for the platform's
     :class:`TransitionFeaturizer`; one naming ``state_entries`` selects the columns of those
     entries (and every action): the ground robot's paper preset sees the paper's 26-D vector
@@ -271,7 +282,7 @@ def make_situation_env(
     library: str | Path | None = None,
     training: bool | None = None,
     env_kwargs: dict | None = None,
-    preset: str = "paper",
+    preset: str | None = None,
     **identifier_kwargs: Any,
 ) -> SituationObservationWrapper:
     """``gym.make(env_id)`` wrapped with a situation identifier, in one line.

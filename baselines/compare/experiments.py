@@ -350,7 +350,7 @@ def _detector_env(
         ident = _oracle(env_id, steps, seed, preset)
         feat = _filter_probe(env_id)[0]  # the featurizer the oracle's entries read
         return SituationObservationWrapper(gym.make(env_id), identifier=ident, featurizer=feat)
-    return SituationObservationWrapper(gym.make(env_id), detector=detector)
+    return SituationObservationWrapper(gym.make(env_id), preset="paper", detector=detector)
 
 
 def _oracle(env_id: str, steps: int, seed: int, preset: Preset | None):

@@ -144,8 +144,18 @@ class Platform:
     def action_dim(self) -> int:
         return len(self.action_names)
 
-    def identifier_settings(self, preset: str = "paper") -> dict[str, Any]:
-        """A copy of the identifier settings of ``preset``; ``ValueError`` if unknown."""
+    @property
+    def default_identifier(self) -> str:
+        """The identifier preset a wrapper or agent starts from when none is named:
+        ``"filter"`` (dynamics models learned without labels, a filter over them: the one
+        that recovers the hidden condition) where the platform has it, else ``"paper"``."""
+        return "filter" if "filter" in self.identifier else "paper"
+
+    def identifier_settings(self, preset: str | None = None) -> dict[str, Any]:
+        """A copy of the identifier settings of ``preset`` (None: :attr:`default_identifier`);
+        ``ValueError`` if unknown."""
+        if preset is None:
+            preset = self.default_identifier
         if preset not in self.identifier:
             raise ValueError(
                 f"platform {self.name!r} has no identifier preset {preset!r}; "

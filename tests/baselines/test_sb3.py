@@ -20,7 +20,7 @@ from baselines.sb3 import (
     save_situation_library,
     train_sb3,
 )
-from sa_agents.situation import SituationIdentifier
+from sa_agents.situation.dynamics_identifier import DynamicsIdentifier
 from sa_agents.vec_wrapper import SituationVecEnvWrapper
 
 UGV = "sa_envs/UGV-Terrain-D1-v0"
@@ -146,13 +146,18 @@ def test_bad_arguments_raise(kwargs, match):
 
 
 def test_subproc_save_load_and_frozen_library(tmp_path):
-    model = train_sb3("PPO", UGV, situation=True, timesteps=128, seed=0, n_envs=2, vec="subproc")
+    # the default identifier (the filter preset's), its warm-up shortened to fit 128 steps
+    model = train_sb3(
+        "PPO", UGV, situation=True, timesteps=128, seed=0, n_envs=2, vec="subproc",
+        identifier_kwargs={"warmup": 40},
+    )  # fmt: skip
     venv = model.get_env()  # one identifier, in this process, for both workers
     assert isinstance(venv, SituationVecEnvWrapper) and isinstance(venv.venv, SubprocVecEnv)
+    assert isinstance(venv.identifier, DynamicsIdentifier)
     assert venv.identifier.prior is not None  # 128 steps: past the warm-up
     lib = save_situation_library(model, tmp_path / "lib.npz")
-    saved = SituationIdentifier.load(lib)
-    np.testing.assert_array_equal(saved.prior.mu, venv.identifier.prior.mu)
+    saved = DynamicsIdentifier.load(lib)
+    np.testing.assert_array_equal(saved.prior.M, venv.identifier.prior.M)
     assert len(saved.library) == len(venv.identifier.library)
     model.save(tmp_path / "ppo.zip")
     model.get_env().close()

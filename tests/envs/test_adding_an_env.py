@@ -67,8 +67,10 @@ def test_the_readme_env_gets_a_situation_wrapper(my_env):
     assert env.identifier.symbol_dim == 2  # residual means of vx, vy (dynamics preset)
     obs, info = env.reset(seed=0)
     assert obs.shape == (16,) and info["situation"]["id"] == -1
-    gym_check(make_situation_env(ENV_ID, warmup=5), skip_render_check=True)
-    sb3_check(make_situation_env(ENV_ID, warmup=5))
+    # the default (the platform's filter preset) and the paper's, through both checkers
+    for kw in ({}, {"preset": "paper", "warmup": 5}):
+        gym_check(make_situation_env(ENV_ID, **kw), skip_render_check=True)
+        sb3_check(make_situation_env(ENV_ID, **kw))
 
 
 @pytest.mark.parametrize("experiment", ["detect", "predict"])

@@ -37,7 +37,7 @@ def test_state_latent_contract_and_wrapper(env_id):
                 break
     finally:
         env.close()
-    wrapped = SituationObservationWrapper(gym.make(env_id), warmup=3)
+    wrapped = SituationObservationWrapper(gym.make(env_id), preset="paper", warmup=3)
     try:
         obs, info = wrapped.reset(seed=0)
         wrapped.action_space.seed(0)

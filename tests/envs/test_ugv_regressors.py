@@ -210,7 +210,8 @@ def test_inverse_dynamics_models_tell_surfaces_apart_step_by_step():
 def test_filter_library_round_trip_and_wrong_preset_error(tmp_path):
     """A ground-robot library learned with the filter preset (49-D vectors with the
     regressors) reloads frozen with that preset and gives the same situations on the same
-    stream; loading it with the paper preset (34-D vectors) says what went wrong."""
+    stream; without a preset it reloads with its own; loading it with the paper preset (34-D
+    vectors) says what went wrong."""
     from sa_agents.wrappers import make_situation_env
     from sa_envs.core.explorer import GroundExplorer
 
@@ -238,5 +239,9 @@ def test_filter_library_round_trip_and_wrong_preset_error(tmp_path):
     frozen.close()
     np.testing.assert_array_equal(ids_loaded, ids_live)
     np.testing.assert_allclose(post_loaded, post_live, rtol=0, atol=1e-12)
-    with pytest.raises(ValueError, match=r"featurizer_dim=49, this env has 34.*preset='paper'"):
-        make_situation_env(D1, library=path)
+    # no preset named: the library's own (saved in its metadata) builds its vectors
+    again = make_situation_env(D1, library=path)
+    assert again.identifier.dim == 49 and isinstance(again.tracker.featurizer, RegressorFeaturizer)
+    again.close()
+    with pytest.raises(ValueError, match=r"49-D vectors, this env builds 34-D.*preset='paper'"):
+        make_situation_env(D1, library=path, preset="paper")

@@ -14,6 +14,7 @@ from sa_agents.pets.agent import AgentConfig, SAPETSAgent
 from sa_agents.pets.buffer import TransitionDataset
 from sa_agents.pets.model import ModelSpec
 from sa_agents.pets.mppi import MPPIConfig
+from sa_agents.wrappers import identifier_defaults
 from sa_envs.core.state import GROUND_STATE_LAYOUT, UGV_STATE_LAYOUT
 
 UGV = "sa_envs/UGV-Terrain-D1-v0"
@@ -22,6 +23,7 @@ UGV = "sa_envs/UGV-Terrain-D1-v0"
 def tiny_config(**kw) -> AgentConfig:
     spec = ModelSpec.ground_sa(hidden=32, members=3, max_epochs=4, patience=2)
     planner = MPPIConfig(horizon=5, population=64, iterations=2)
+    kw.setdefault("identifier", identifier_defaults(UGV, "paper"))  # the paper's, pinned
     return AgentConfig(model=spec, planner=planner, **kw)
 
 
@@ -160,14 +162,14 @@ def test_corrupt_or_foreign_file_is_a_clear_error(env, tmp_path):
 
 
 def test_uses_the_wrappers_identifier(tmp_path):
-    wrapped = SituationObservationWrapper(gym.make(UGV))
+    wrapped = SituationObservationWrapper(gym.make(UGV), preset="paper")
     agent = SAPETSAgent(wrapped, tiny_config())
     assert agent.identifier is wrapped.identifier
     agent.train(1, max_steps=60)  # past the warm-up: the wrapper's detector exists
     assert wrapped.identifier.detector is not None
     assert agent.buffer.symbol_dim == wrapped.identifier.symbol_dim
     path = agent.save(tmp_path / "agent.npz")
-    other = SituationObservationWrapper(gym.make(UGV))
+    other = SituationObservationWrapper(gym.make(UGV), preset="paper")
     clone = SAPETSAgent.load(path, other)
     assert other.identifier is clone.identifier  # the saved library replaced the wrapper's
     np.testing.assert_array_equal(clone.identifier.prior.mu, agent.identifier.prior.mu)

@@ -133,6 +133,9 @@ def test_collect_records_latents_and_symbols():
         def __call__(self, obs, info, rng):
             return np.array([0.5, 0.0])
 
-    ds = collect("sa_envs/UGV-Terrain-D1-v0", 12, policy=Hold(), situation=True, seed=0)
+    ds = collect(
+        "sa_envs/UGV-Terrain-D1-v0", 12, policy=Hold(), situation=True, seed=0,
+        identifier_kwargs={"preset": "paper"},
+    )  # fmt: skip
     assert ds.symbol_dim == 1 and np.all(ds.actions == [0.5, 0.0]) and calls == ["reset"]
     assert np.all(ds.situation_ids == -1)  # 12 steps: still in the identifier's warm-up

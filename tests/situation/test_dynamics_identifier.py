@@ -5,6 +5,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+import sa_envs
 from sa_agents.situation import SituationIdentifier, SituationLibrary, TransitionFeaturizer
 from sa_agents.situation.metrics import normalized_mutual_information as nmi
 from sa_agents.situation.regression import MatrixNormalInverseWishart as MNIW
@@ -161,14 +162,16 @@ def test_dynamics_preset_selects_the_velocities_of_the_quadrotor():
     assert cfg["select"][: cfg["n_inputs"]] == list(range(feat.input_dim))
     ident = SituationIdentifier(feat.dim, **cfg)
     assert ident.model_dim == feat.input_dim + 3 and ident.symbol_dim == 3
-    ugv = identifier_defaults("sa_envs/UGV-Terrain-D4-v0")
+    ugv = identifier_defaults("sa_envs/UGV-Terrain-D4-v0", "paper")
     assert len(ugv.pop("select")) == 26  # the paper's 26-D vector of the 12 state entries
     assert ugv == {"hazard_lambda": 60.0, "tau": 80.0, "min_support": 60}  # the paper's table
-    assert identifier_defaults("sa_envs/QuadX-GatesWind-E1-v0") == {
+    assert identifier_defaults("sa_envs/QuadX-GatesWind-E1-v0", "paper") == {
         "hazard_lambda": 60.0,
         "tau": 200.0,
         "min_support": 40,
     }
+    for env_id in sa_envs.ENV_IDS:  # no preset named: the filter, on every platform
+        assert identifier_defaults(env_id) == identifier_defaults(env_id, "filter")
     with pytest.raises(TypeError, match="platform descriptor"):
         identifier_defaults(gym.make("CartPole-v1"))
     with pytest.raises(ValueError, match="preset"):
@@ -179,7 +182,7 @@ def test_dynamics_preset_runs_in_the_wrapper():
     from sa_agents import make_situation_env
 
     env_id = "sa_envs/UGV-Terrain-D1-v0"
-    env = make_situation_env(env_id, **identifier_defaults(env_id, "dynamics"))
+    env = make_situation_env(env_id, preset="dynamics")
     try:
         obs, _ = env.reset(seed=0)
         env.action_space.seed(0)

@@ -124,8 +124,12 @@ def test_tracker_stream_reset_restore_and_identifier_swap():
 def test_wrapper_agent_and_annotator_give_identical_situations():
     """One stream through the three consumers: the same ids and symbols, bit for bit."""
     env_id = "sa_envs/ASV-LakeWaves-v0"
-    cfg = {**identifier_defaults(env_id), "tau": 1e-9, "min_support": 20}  # runs -> entries
-    wrapped = SituationObservationWrapper(gym.make(env_id), **cfg)
+    cfg = {
+        **identifier_defaults(env_id, "paper"),
+        "tau": 1e-9,
+        "min_support": 20,
+    }  # runs -> entries
+    wrapped = SituationObservationWrapper(gym.make(env_id), preset="paper", **cfg)
     agent = SAPETSAgent(gym.make(env_id), AgentConfig(identifier=cfg))
     space = wrapped.action_space
     layout = wrapped.unwrapped.state_layout

@@ -106,8 +106,8 @@ def test_vec_wrapper_on_a_registered_env_and_its_errors():
     import sa_envs  # noqa: F401
 
     env_id = "sa_envs/ASV-LakeWaves-v0"
-    venv = SituationVecEnvWrapper(DummyVecEnv([lambda: gym.make(env_id)]), warmup=5)
-    single = SituationObservationWrapper(gym.make(env_id))
+    venv = SituationVecEnvWrapper(DummyVecEnv([lambda: gym.make(env_id)]), preset="paper", warmup=5)
+    single = SituationObservationWrapper(gym.make(env_id), preset="paper")
     try:
         assert venv.identifier.config == single.identifier.config | {"warmup": 5}
         assert venv.observation_space.shape == single.observation_space.shape

@@ -26,7 +26,7 @@ def _wrapper(env: gym.Env) -> SituationObservationWrapper:
 
 @pytest.mark.parametrize("env_id", sa_envs.ENV_IDS)
 def test_wrapped_env_passes_both_checkers_and_recreates_from_its_spec(env_id):
-    env = make_situation_env(env_id, warmup=WARMUP)
+    env = make_situation_env(env_id, preset="paper", warmup=WARMUP)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # unbounded symbol, asymmetric action boxes
         gym_check_env(env, skip_render_check=True, skip_close_check=True)  # spec: below
@@ -44,8 +44,31 @@ def test_wrapped_env_passes_both_checkers_and_recreates_from_its_spec(env_id):
         env.close()
 
 
+@pytest.mark.parametrize("env_id", sa_envs.ENV_IDS)
+def test_default_wrapper_is_the_filter_identifier_and_passes_both_checkers(env_id):
+    """``make_situation_env(id)`` with nothing named: the identifier that recovers the hidden
+    condition (dynamics models, a filter over them), with a fixed observation space."""
+    from sa_agents.situation.dynamics_identifier import DynamicsIdentifier
+
+    env = make_situation_env(env_id)
+    wrapper = _wrapper(env)
+    assert isinstance(wrapper.identifier, DynamicsIdentifier)
+    assert wrapper.identifier.metadata["preset"] == "filter"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        gym_check_env(env, skip_render_check=True, skip_close_check=True)
+        sb3_check_env(env, warn=False)
+    clone = gym.make(env.spec)
+    try:
+        assert clone.observation_space == env.observation_space
+        assert _wrapper(clone).identifier.config == wrapper.identifier.config
+    finally:
+        clone.close()
+        env.close()
+
+
 def test_spec_make_rebuilds_the_same_wrapped_env():
-    env = make_situation_env("sa_envs/ASV-LakeWaves-v0", tau=3.0)
+    env = make_situation_env("sa_envs/ASV-LakeWaves-v0", preset="paper", tau=3.0)
     clone = env.spec.make()
     try:
         assert _wrapper(clone).identifier.config["tau"] == 3.0
@@ -60,7 +83,7 @@ def test_spec_make_rebuilds_the_same_wrapped_env():
 
 
 def test_spec_of_a_library_env_loads_the_library_again(tmp_path):
-    env = make_situation_env("sa_envs/ASV-LakeWaves-v0", warmup=WARMUP)
+    env = make_situation_env("sa_envs/ASV-LakeWaves-v0", preset="paper", warmup=WARMUP)
     env.reset(seed=0)
     for _ in range(WARMUP + 1):
         env.step(np.zeros(2, dtype=np.float32))
