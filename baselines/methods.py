@@ -161,8 +161,10 @@ def _agent_config(
     return AgentConfig(model=spec, planner=planner, identifier=identifier, cost=cost, seed=seed)
 
 
-def _spec_method(role: str, identifier: str = "paper") -> Callable[..., PlanningMethod]:
-    """A method planning with the platform's ``role`` model (``platform.models``)."""
+def _spec_method(role: str, identifier: str | None = "paper") -> Callable[..., PlanningMethod]:
+    """A method planning with the platform's ``role`` model (``platform.models``) and the
+    ``identifier`` preset (None: the platform's default, the filter on every ``sa_envs``
+    platform)."""
 
     def build(env: gym.Env, env_id: str, seed: int, preset: Preset) -> PlanningMethod:
         from sa_agents.wrappers import identifier_defaults
@@ -175,11 +177,11 @@ def _spec_method(role: str, identifier: str = "paper") -> Callable[..., Planning
 
 
 def _oracle_method(env: gym.Env, env_id: str, seed: int, preset: Preset) -> PlanningMethod:
-    """SA-PETS-filter with the oracle identifier: the filter preset's entries fitted on the
+    """SA-PETS with the oracle identifier: the filter preset's entries fitted on the
     true labels (``info["latent"]``) of the preset's prediction training stream of this seed
     (``preset.predict_train_steps`` exploratory transitions from env seeds ``1000 seed + 1``:
     in ``sa-compare predict``, the very stream the model then trains on), frozen throughout.
-    The ceiling of the symbol beside the unsupervised SA-PETS-filter."""
+    The ceiling of the symbol beside the unsupervised SA-PETS."""
     from baselines.compare.experiments import oracle_identifier_for
     from sa_agents.wrappers import identifier_defaults
 
@@ -239,16 +241,18 @@ class MethodInfo:
 METHODS: dict[str, MethodInfo] = {
     m.name: m
     for m in (
-        MethodInfo("SA-PETS", _spec_method("sa"), "model-based",
-                   "ensemble + situation symbol, MPPI (this package)"),
+        MethodInfo("SA-PETS", _spec_method("sa", None), "model-based",
+                   "ensemble + situation symbol from the platform's default identifier (the "
+                   "filter: dynamics models + sticky HMM filter, posterior-weighted one-hot "
+                   "symbol), MPPI (this package)"),
+        MethodInfo("SA-PETS-paper", _spec_method("sa", "paper"), "model-based",
+                   "SA-PETS with the paper's identifier (joint BOCD, log-MGF symbol; "
+                   "'SA-PETS' in tables made before the filter became the default)"),
         MethodInfo("SA-PETS-dyn", _spec_method("sa", "dynamics"), "model-based",
                    "SA-PETS with the identifier segmenting on the dynamics "
                    "(identifier_defaults(env, 'dynamics'))"),
-        MethodInfo("SA-PETS-filter", _spec_method("sa", "filter"), "model-based",
-                   "SA-PETS with the dynamics-filter identifier (dynamics models + sticky "
-                   "HMM filter; posterior-weighted one-hot symbol)"),
         MethodInfo("SA-PETS-oracle", _oracle_method, "model-based",
-                   "SA-PETS-filter with the oracle identifier: the same entries fitted on the "
+                   "SA-PETS with the oracle identifier: the filter's entries fitted on the "
                    "true labels (info['latent']) of the training stream, the same filter"),
         MethodInfo("PETS", _spec_method("pets"), "model-based",
                    "same ensemble without the symbol (PE-RPY inputs on the ground robot)"),

@@ -1,4 +1,4 @@
-"""``SA-PETS-oracle``: SA-PETS-filter with the label-fitted filter, frozen, in ``predict``."""
+"""``SA-PETS-oracle``: SA-PETS with the label-fitted filter, frozen, in ``predict``."""
 
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ SMOKE = PRESETS["smoke"]
 
 def test_oracle_method_is_listed_and_predict_accepts_it():
     assert METHODS["SA-PETS-oracle"].family == "model-based"
-    check_methods("predict", ["SA-PETS-oracle", "SA-PETS-filter", "PETS"])
+    check_methods("predict", ["SA-PETS-oracle", "SA-PETS", "PETS"])
 
 
 def test_oracle_symbols_are_the_label_fitted_filters_posterior_and_stay_frozen():
