@@ -454,7 +454,6 @@ class MultivariateBOCD(RunLengthDetector):
     def _alloc_stats(self, cap: int) -> None:
         self._mu = np.tile(self.prior.mu, (cap, 1))
         self._tinv = np.tile(self._prior_tinv, (cap, 1, 1))
-        self._tinv_t = torch.from_numpy(self._tinv)  # shares memory with _tinv
         self._logdet = np.full(cap, self._prior_logdet)
         self._tables(cap)
 
@@ -502,7 +501,9 @@ class MultivariateBOCD(RunLengthDetector):
         mu += D * self._inv_kp1[rl][:, None]
         us = u * np.sqrt(self._c[rl] / (1.0 + cq))[:, None]
         with single_thread():  # in-place batched rank-one update, no (n, d, d) temporary
-            self._tinv_t[:n].baddbmm_(
+            # a torch view of _tinv made here, not kept: a kept view would stop sharing
+            # memory with _tinv in a deep copy or a pickle (the copy would update the view)
+            torch.from_numpy(self._tinv)[:n].baddbmm_(
                 torch.from_numpy(us[:, :, None]), torch.from_numpy(us[:, None, :]), alpha=-1.0
             )
         logdet += np.log1p(cq)
