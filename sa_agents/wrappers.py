@@ -190,9 +190,14 @@ def build_tracker(
         saved = identifier.metadata.get("preset")
         if not named and platform is not None and saved in platform.identifier:
             preset = saved  # the featurizer the library's vectors were built with
-    if own_featurizer:  # the one the preset's (or the library's) columns are taken from
-        if platform is not None and (identifier is None or library is not None):
-            featurizer = featurizer_for(platform, identifier_defaults(platform, preset), action_dim)
+    # the platform's settings of the preset: a new identifier's, and the columns the
+    # featurizer must build (for a library, those of the preset it was saved with)
+    defaults = None
+    if platform is not None and (identifier is None or library is not None):
+        defaults = identifier_defaults(platform, preset)
+    if own_featurizer:
+        if defaults is not None:
+            featurizer = featurizer_for(platform, defaults, action_dim)
         else:
             featurizer = TransitionFeaturizer(layout, action_dim)
     if library is not None:
@@ -206,10 +211,9 @@ def build_tracker(
             extra = sorted([*identifier_kwargs, *(["training"] if training is not None else [])])
             raise TypeError(f"identifier given, so these are not used: {extra}")
     else:
-        if platform is not None:
-            defaults = identifier_defaults(platform, preset)
-            defaults.pop(REGRESSORS_KEY, None)  # said which featurizer; not a setting
-            identifier_kwargs = {**defaults, **identifier_kwargs}
+        if defaults is not None:  # REGRESSORS_KEY said which featurizer; not a setting
+            settings = {k: v for k, v in defaults.items() if k != REGRESSORS_KEY}
+            identifier_kwargs = {**settings, **identifier_kwargs}
         elif preset not in (None, "paper"):
             raise ValueError(f"preset={preset!r} needs an env with a platform descriptor")
         if training is not None:

@@ -74,9 +74,9 @@ class RegressorFeaturizer:
 
     def __call__(self, s_prev: np.ndarray, action: np.ndarray, s: np.ndarray) -> np.ndarray:
         a = as_vector(np.asarray(action, dtype=np.float64).reshape(-1), "action", self.action_dim)
-        sp, sn = self.layout.check(s_prev), self.layout.check(s)
-        ni = self.base.input_dim
-        x = self.base(sp, a, sn)
+        sp, sn = self.layout.check(s_prev), self.layout.check(s)  # each state checked once
+        base, ni = self.base, self.base.input_dim
+        x = base.assemble(base._features(sp), a, base._features(sn))
         return np.concatenate([x[:ni], self.regressors(sp, a, sn), x[ni:]])
 
 

@@ -12,18 +12,9 @@ from sa_agents.pets.model import ModelSpec
 from sa_agents.pets.mppi import MPPIConfig
 from sa_agents.situation.regressor_features import REGRESSORS_KEY, RegressorFeaturizer
 from sa_agents.wrappers import identifier_defaults
+from tests.pets.test_agent import _actions
 
 UGV = "sa_envs/UGV-Terrain-D1-v0"
-
-
-def _actions(agent, env, steps=4):
-    _, info = env.reset(seed=5)
-    out = []
-    for _ in range(steps):
-        a = agent.act(info["state"], info)
-        out.append(a)
-        _, _, _, _, info = env.step(a.astype(np.float32))
-    return np.array(out)
 
 
 def test_filter_preset_agent_uses_regressor_vectors_and_round_trips(tmp_path):
