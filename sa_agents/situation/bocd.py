@@ -152,9 +152,12 @@ class RunLengthDetector:
     def _set_prior(self, slot: int) -> None:
         raise NotImplementedError
 
-    def _predict_and_update(self, x: np.ndarray, n: int, rl: np.ndarray) -> np.ndarray:
-        """Log predictive density of ``x`` under the runs in slots ``0..n-1`` (run lengths
-        ``rl``), then fold ``x`` into each of them. Must be O(n * cost of one rank-one step)."""
+    def _predict_and_update(
+        self, x: np.ndarray, live: slice | np.ndarray, rl: np.ndarray
+    ) -> np.ndarray:
+        """Log predictive density of ``x`` under the runs in slots ``live`` (a slice, or an
+        index array when pruning has dropped runs between them; run lengths ``rl``), then
+        fold ``x`` into each of them. Must be O(runs * cost of one rank-one step)."""
         raise NotImplementedError
 
     def _refactor(self) -> None:
@@ -209,13 +212,30 @@ class RunLengthDetector:
             new[:n] = values
         self._head = n - 1
 
+    def _live(self, n: int) -> slice | np.ndarray:
+        """Slots (of ``0..n-1``) whose run is still held: all of them (a slice) unless
+        pruning dropped some between the live ones (their log mass is ``-inf``)."""
+        if self.prune_mass is None:
+            return slice(0, n)
+        held = self._logp[:n] > -np.inf
+        if self._vit is not None:
+            held |= self._vit[:n] > -np.inf
+        return slice(0, n) if held.all() else np.flatnonzero(held)
+
     def _prune(self, post: np.ndarray) -> None:
-        """Drop the tail of run lengths with negligible mass (and Viterbi score); keeps at
-        least the runs the change criterion looks at."""
+        """Drop the run lengths with negligible mass (and Viterbi score): the tail is cut
+        off (keeping at least the runs the change criterion looks at); a dropped run between
+        live ones gets log mass ``-inf`` and is no longer scored or updated. In a long
+        segment only the few shortest runs and those near the segment's length hold mass, so
+        a step costs what those cost instead of one rank-one update per step of the run."""
         keep_mask = post >= self.prune_mass
         if self._vit is not None:
             v = self._vit[self._slots()]
             keep_mask |= v - v.max() >= math.log(self.prune_mass)
+        slots = self._slots()
+        self._logp[slots[~keep_mask]] = -np.inf
+        if self._vit is not None:
+            self._vit[slots[~keep_mask]] = -np.inf
         keep = int(np.flatnonzero(keep_mask)[-1]) + 1 if keep_mask.any() else 1
         keep = max(keep, self.confirm + self.start_tolerance + 2)
         if self._n - keep < 8:  # compaction copies every run: only when it pays
@@ -241,8 +261,14 @@ class RunLengthDetector:
         cap, head, n = self._cap, self._head, self._n
         # active slots are always 0..n-1 (the ring only wraps once it is full)
         rl = (head - np.arange(n)) % cap  # run length held by each slot
-        logpdf = self._predict_and_update(x, n, rl)
-        if not np.all(np.isfinite(logpdf)):
+        live = self._live(n)
+        if isinstance(live, slice):
+            lp = logpdf = self._predict_and_update(x, live, rl)
+        else:  # pruning dropped runs between the live ones: only those are scored
+            lp = self._predict_and_update(x, live, rl[live])
+            logpdf = np.full(n, -np.inf)
+            logpdf[live] = lp
+        if not np.all(np.isfinite(lp)):
             raise FloatingPointError(
                 f"observation {self.t}: a run's predictive density is not finite "
                 f"(largest |x| entry {float(np.max(np.abs(x))):.3g})"
@@ -490,8 +516,11 @@ class MultivariateBOCD(RunLengthDetector):
         self._tinv[slot] = self._prior_tinv
         self._logdet[slot] = self._prior_logdet
 
-    def _predict_and_update(self, x: np.ndarray, n: int, rl: np.ndarray) -> np.ndarray:
-        mu, tinv, logdet = self._mu[:n], self._tinv[:n], self._logdet[:n]
+    def _predict_and_update(
+        self, x: np.ndarray, live: slice | np.ndarray, rl: np.ndarray
+    ) -> np.ndarray:
+        # a slice gives views (updated in place); an index array gives copies, written back
+        mu, tinv, logdet = self._mu[live], self._tinv[live], self._logdet[live]
         # predictive log density of x under every hypothesis: O(n d^2)
         D = x - mu
         u = np.matmul(tinv, D[:, :, None])[:, :, 0]
@@ -501,12 +530,14 @@ class MultivariateBOCD(RunLengthDetector):
         mu += D * self._inv_kp1[rl][:, None]
         us = u * np.sqrt(self._c[rl] / (1.0 + cq))[:, None]
         with single_thread():  # in-place batched rank-one update, no (n, d, d) temporary
-            # a torch view of _tinv made here, not kept: a kept view would stop sharing
-            # memory with _tinv in a deep copy or a pickle (the copy would update the view)
-            torch.from_numpy(self._tinv)[:n].baddbmm_(
+            # a torch view made here, not kept: a kept view would stop sharing memory
+            # with the array in a deep copy or a pickle (the copy would update the view)
+            torch.from_numpy(tinv).baddbmm_(
                 torch.from_numpy(us[:, :, None]), torch.from_numpy(us[:, None, :]), alpha=-1.0
             )
         logdet += np.log1p(cq)
+        if not isinstance(live, slice):
+            self._mu[live], self._tinv[live], self._logdet[live] = mu, tinv, logdet
         return logpdf
 
     def _refactor(self) -> None:
@@ -578,7 +609,6 @@ class RegressionBOCD(RunLengthDetector):
         self._M = np.tile(p.M, (cap, 1, 1))
         self._pinv = np.tile(self._prior_pinv, (cap, 1, 1))
         self._logdet = np.full(cap, self._prior_logdet)
-        self._V_t, self._M_t, self._pinv_t = (torch.from_numpy(a) for a in self._stats()[:3])
         q = p.n_outputs
         df = p.nu + np.arange(cap + 1, dtype=np.float64) - q + 1.0
         self._const = (
@@ -598,11 +628,14 @@ class RegressionBOCD(RunLengthDetector):
         self._pinv[slot] = self._prior_pinv
         self._logdet[slot] = self._prior_logdet
 
-    def _predict_and_update(self, x: np.ndarray, n: int, rl: np.ndarray) -> np.ndarray:
+    def _predict_and_update(
+        self, x: np.ndarray, live: slice | np.ndarray, rl: np.ndarray
+    ) -> np.ndarray:
         q = self.prior.n_outputs
         z = np.append(x[: self._ni], 1.0)
         y = x[self._ni :]
-        V, M, pinv, logdet = self._V[:n], self._M[:n], self._pinv[:n], self._logdet[:n]
+        # a slice gives views (updated in place); an index array gives copies, written back
+        V, M, pinv, logdet = self._V[live], self._M[live], self._pinv[live], self._logdet[live]
         Vz = V @ z  # (n, p)
         s = 1.0 + Vz @ z  # 1 + h
         e = y - np.einsum("rpq,p->rq", M, z)  # residuals (n, q)
@@ -612,13 +645,18 @@ class RegressionBOCD(RunLengthDetector):
             self._const[rl] - 0.5 * (logdet + q * np.log(s)) - self._half_df_q[rl] * np.log1p(g / s)
         )
         a = Vz / s[:, None]
-        with single_thread():
-            self._M_t[:n].baddbmm_(torch.from_numpy(a[:, :, None]), torch.from_numpy(e[:, None, :]))
+        with single_thread():  # torch views made here, not kept (see MultivariateBOCD)
+            torch.from_numpy(M).baddbmm_(
+                torch.from_numpy(a[:, :, None]), torch.from_numpy(e[:, None, :])
+            )
             b = torch.from_numpy(Vz / np.sqrt(s)[:, None])
-            self._V_t[:n].baddbmm_(b[:, :, None], b[:, None, :], alpha=-1.0)
+            torch.from_numpy(V).baddbmm_(b[:, :, None], b[:, None, :], alpha=-1.0)
             c = torch.from_numpy(Pe / np.sqrt(s + g)[:, None])
-            self._pinv_t[:n].baddbmm_(c[:, :, None], c[:, None, :], alpha=-1.0)
+            torch.from_numpy(pinv).baddbmm_(c[:, :, None], c[:, None, :], alpha=-1.0)
         logdet += np.log1p(g / s)
+        if not isinstance(live, slice):
+            self._V[live], self._M[live], self._pinv[live] = V, M, pinv
+            self._logdet[live] = logdet
         return logpdf
 
     def _refactor(self) -> None:

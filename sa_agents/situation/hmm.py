@@ -141,24 +141,35 @@ def forward_backward(
     T, K = L.shape
     A, pi = np.exp(logA), np.exp(logpi)
     lik, m = _scaled_likelihoods(L)
-    alpha = np.zeros((T, K))
-    c = np.zeros(T)
+    alpha = np.empty((T, K))
+    c = np.empty(T)
+    dot, mul, a = np.dot, np.multiply, pi
+    fresh = starts.tolist()
+    # the recursions are sequential: per step only the few small operations they need
     for t in range(T):
-        prior = pi if starts[t] else alpha[t - 1] @ A
-        joint = prior * lik[t]
-        c[t] = joint.sum()
-        if not c[t] > 0.0:
+        lt = lik[t]
+        prior = pi if fresh[t] else dot(a, A)
+        ct = float(dot(prior, lt))
+        if not ct > 0.0:
             raise FloatingPointError(f"step {t}: the data has zero likelihood under the belief")
-        alpha[t] = joint / c[t]
+        a = mul(prior, lt, out=alpha[t])
+        a /= ct
+        c[t] = ct
     evidence = float(np.sum(np.log(c)) + np.sum(m))
     beta = np.ones((T, K))
-    xi = np.zeros((K, K))
+    # W[t] = lik[t+1] beta[t+1] / c[t+1], so that beta[t] = A W[t] inside an episode
+    W = np.zeros((max(T - 1, 0), K))
+    b = beta[T - 1] if T else None
     for t in range(T - 2, -1, -1):
-        if starts[t + 1]:
+        if fresh[t + 1]:
+            b = beta[t]  # ones: an episode ends at t
             continue
-        w = lik[t + 1] * beta[t + 1]
-        xi += np.outer(alpha[t], w) * A / c[t + 1]
-        beta[t] = (A @ w) / c[t + 1]
+        w = mul(lik[t + 1], b, out=W[t])
+        w /= c[t + 1]
+        b = dot(A, w, out=beta[t])
+    # expected transition counts within episodes: sum_t alpha[t]^T W[t], times A
+    inside = ~starts[1:]
+    xi = A * (alpha[:-1][inside].T @ W[inside]) if T > 1 else np.zeros((K, K))
     g = alpha * beta
     g /= g.sum(axis=1, keepdims=True)
     return g, xi, evidence

@@ -57,14 +57,17 @@ def test_pruning_keeps_the_posterior_and_the_decisions():
     prior = NormalWishart.from_data(s.X[:60])
     full = MultivariateBOCD(prior, 60.0, max_run_length=300)
     pruned = MultivariateBOCD(prior, 60.0, max_run_length=300, prune_mass=1e-8)
-    sizes = []
+    sizes, live = [], []
     for x in s.X:
         a, b = full.update(x), pruned.update(x)
         assert a.changepoint == b.changepoint and a.map_run_length == b.map_run_length
         k = len(b.run_length_posterior)
-        np.testing.assert_allclose(b.run_length_posterior, a.run_length_posterior[:k], atol=1e-7)
+        # a dropped run's mass in the full detector may regrow a little (to 1.5e-6 here)
+        np.testing.assert_allclose(b.run_length_posterior, a.run_length_posterior[:k], atol=1e-5)
         sizes.append(k)
+        live.append(int(np.count_nonzero(b.run_length_posterior)))
     assert np.mean(sizes) < 0.5 * np.mean([min(t + 2, 301) for t in range(len(s.X))])
+    assert np.mean(live) < 0.85 * np.mean(sizes)  # runs dropped between the live ones
     with pytest.raises(ValueError, match="prune_mass"):
         MultivariateBOCD(prior, 60.0, prune_mass=0.5)
 

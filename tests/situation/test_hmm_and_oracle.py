@@ -185,3 +185,28 @@ def test_oracle_identifier_takes_a_preset_with_more_situations_than_labels():
         train.X, train.labels, train.X.shape[1], train.n_inputs, n_situations=4
     )
     assert len(ident) == 2 and ident.symbol_dim == 8
+
+
+@pytest.mark.parametrize("start_rows", [(0,), (0, 1), (0, 4), (0, 2, 3), (0, 1, 2, 3, 4)])
+def test_smoother_equals_brute_force_for_any_episode_boundaries(start_rows):
+    """Boundaries next to each other, at the last row, every row a start (no transitions)."""
+    rng = np.random.default_rng(len(start_rows))
+    T, K = 5, 2
+    L = rng.normal(scale=2.0, size=(T, K))
+    A = rng.dirichlet(np.ones(K), size=K)
+    pi = rng.dirichlet(np.ones(K))
+    starts = np.zeros(T, dtype=bool)
+    starts[list(start_rows)] = True
+    gamma, xi, ev = forward_backward(L, A, starts, pi)
+    paths = list(itertools.product(range(K), repeat=T))
+    full = np.array([_path_logp(p, L, A, pi, starts) for p in paths])
+    w = np.exp(full - logsumexp(full))
+    assert ev == pytest.approx(logsumexp(full), abs=1e-10)
+    want_g, want_xi = np.zeros((T, K)), np.zeros((K, K))
+    for p, wp in zip(paths, w, strict=True):
+        want_g[np.arange(T), p] += wp
+        for t in range(T - 1):
+            if not starts[t + 1]:
+                want_xi[p[t], p[t + 1]] += wp
+    np.testing.assert_allclose(gamma, want_g, atol=1e-12)
+    np.testing.assert_allclose(xi, want_xi, atol=1e-12)

@@ -1,0 +1,111 @@
+"""Pruned BOCD scores and updates only the live runs; copies of a regression detector (and of
+the default identifier built on it) step exactly as the original."""
+
+from __future__ import annotations
+
+import copy
+import pickle
+
+import numpy as np
+import pytest
+
+from sa_agents.situation import MultivariateBOCD, NormalWishart, RegressionBOCD
+from sa_agents.situation.dynamics_identifier import DynamicsIdentifier
+from sa_agents.situation.regression import MatrixNormalInverseWishart as MNIW
+
+
+def _regression_stream(n=400, seed=0):
+    rng = np.random.default_rng(seed)
+    Z = rng.normal(size=(n, 3))
+    Y = Z @ rng.normal(size=(3, 2)) + 0.1 * rng.normal(size=(n, 2))
+    Y[n // 2 :] += 1.0  # the dynamics' offset changes half-way
+    return np.hstack([Z, Y])
+
+
+def _detectors(seed=0):
+    X = _regression_stream(seed=seed)
+    reg = RegressionBOCD(MNIW.from_data(X[:100], 3), 30.0)
+    nw = MultivariateBOCD(NormalWishart.from_data(X[:100]), 30.0)
+    return X, (reg, nw)
+
+
+@pytest.mark.parametrize("which", [0, 1])
+def test_an_index_array_of_every_slot_updates_exactly_as_the_slice(which):
+    X, dets = _detectors()
+    det = dets[which]
+    for x in X[:60]:
+        det.update(x)
+    other = copy.deepcopy(det)
+    n, rl = det._n, (det._head - np.arange(det._n)) % det._cap
+    a = det._predict_and_update(X[60], slice(0, n), rl)
+    b = other._predict_and_update(X[60], np.arange(n), rl)
+    np.testing.assert_array_equal(a, b)
+    for s1, s2 in zip(det._stats(), other._stats(), strict=True):
+        np.testing.assert_array_equal(s1, s2)
+
+
+@pytest.mark.parametrize("which", [0, 1])
+def test_a_subset_updates_only_its_slots(which):
+    X, dets = _detectors(seed=1)
+    det = dets[which]
+    for x in X[:60]:
+        det.update(x)
+    full = copy.deepcopy(det)
+    before = [s.copy() for s in det._stats()]
+    n, rl = det._n, (det._head - np.arange(det._n)) % det._cap
+    live = np.array([0, 3, 7, n - 1])
+    lp = det._predict_and_update(X[60], live, rl[live])
+    lp_full = full._predict_and_update(X[60], slice(0, n), rl)
+    np.testing.assert_allclose(lp, lp_full[live], rtol=1e-12)
+    dead = np.setdiff1d(np.arange(det._cap), live)
+    for s, s_full, s0 in zip(det._stats(), full._stats(), before, strict=True):
+        np.testing.assert_allclose(s[live], s_full[live], rtol=1e-12, atol=1e-14)
+        np.testing.assert_array_equal(s[dead], s0[dead])  # untouched
+
+
+def test_dropped_runs_have_no_mass_and_are_not_updated():
+    X = _regression_stream(n=600, seed=2)
+    X[300:, 3:] -= 1.0  # undo the offset change: one long segment
+    det = RegressionBOCD(MNIW.from_data(X[:100], 3), 30.0, max_run_length=1000, prune_mass=1e-6)
+    for x in X:
+        det.update(x)
+    post = det.run_length_posterior
+    assert len(post) > 400  # the long run is held (the ring has not wrapped)
+    assert np.count_nonzero(post) < 0.5 * len(post)  # 223 of 601 live here
+    dead = det._slots()[post == 0]
+    assert np.all(det._logp[dead] == -np.inf)
+    frozen = [s[dead].copy() for s in det._stats()]
+    det.update(X[-1])
+    assert np.all(det._logp[dead] == -np.inf)
+    for s, s0 in zip(det._stats(), frozen, strict=True):
+        np.testing.assert_array_equal(s[dead], s0)  # neither scored nor updated
+
+
+def test_copies_of_a_regression_detector_step_as_the_original():
+    """A kept torch view of the statistics would stop sharing memory in a copy (the copy
+    then updated the original's view): it diverged on 685 of 750 checks before."""
+    X = _regression_stream()
+    det = RegressionBOCD(MNIW.from_data(X[:100], 3), 30.0, prune_mass=1e-6)
+    for x in X[:150]:
+        det.update(x)
+    clones = [copy.deepcopy(det), pickle.loads(pickle.dumps(det))]
+    for x in X[150:]:
+        ref = det.update(x)
+        for c in clones:
+            got = c.update(x)
+            assert (got.map_run_length, got.changepoint) == (ref.map_run_length, ref.changepoint)
+            np.testing.assert_array_equal(got.run_length_posterior, ref.run_length_posterior)
+
+
+def test_copies_of_the_dynamics_identifier_step_as_the_original():
+    X = _regression_stream(n=700, seed=3)
+    ident = DynamicsIdentifier(5, 3, warmup=100, refit_every=0, min_support=10)
+    for x in X[:250]:
+        ident.step(x)
+    clones = [copy.deepcopy(ident), pickle.loads(pickle.dumps(ident))]
+    for x in X[250:]:
+        ref = ident.step(x)
+        for c in clones:
+            got = c.step(x)
+            assert (got.id, got.changepoint, got.created) == (ref.id, ref.changepoint, ref.created)
+            np.testing.assert_array_equal(got.posterior, ref.posterior)
