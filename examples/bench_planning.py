@@ -13,23 +13,36 @@ The reference, :func:`reference_plan`, is MPPI written the straightforward way i
 torch: per step, the candidates are grouped by ensemble member into a padded batch, run
 through ``model.net``, ungrouped, sampled and advanced (what ``DynamicsModel.step`` does),
 and the states stacked. It draws the same random numbers in the same order as the library's
-planner, so both must return the same plan (checked, printed as ``same``). The library's plan
-step (:class:`~sa_agents.pets.mppi.MPPI` with the fused
-:meth:`~sa_agents.pets.dynamics.EnsembleDynamics.rollout`) and the reference alternate within
-every repeat, one torch thread; the ratio is library / reference of the medians. ``bf16``:
-the library with ``EnsembleDynamics(matmul_dtype=torch.bfloat16)`` on the "mlp" networks, and
-``bf16 dev`` the largest difference of its first action from the float32 plan, in normalized
-action units (the action box mapped to [-1, 1]).
+planner, so both must return the same plan (checked, printed as ``same``: equal to the bit).
+The library's plan step (:class:`~sa_agents.pets.mppi.MPPI` with the fused
+:meth:`~sa_agents.pets.dynamics.EnsembleDynamics.rollout`: population kept in member order,
+no padded batch in the hidden layers (:class:`~sa_agents.pets.ensemble.GroupedForward`),
+buffers allocated once per rollout, only the predicted entries' input columns computed per
+step) and the reference alternate within every repeat, one torch thread; ``ratio`` is
+library / reference of the medians, ``paired`` the median of the per-repeat ratios (less
+sensitive to the load drifting during the run). ``bf16``: the library with
+``EnsembleDynamics(matmul_dtype=torch.bfloat16)`` on the "mlp" networks, and ``bf16 dev`` the
+largest difference of its first action from the float32 plan, in normalized action units
+(the action box mapped to [-1, 1]).
 
-Usage: ``python examples/bench_planning.py [--repeats 7] [--device cpu|cuda]``. Timings are
-noisy on a shared machine: compare the ratio, not the absolute numbers, across runs.
+Usage: ``python examples/bench_planning.py [--repeats 7] [--device cpu cuda] [--before COMMIT]``
+(default: the CPU, and CUDA too when there is a device; ``--before`` also times the library's
+``EnsembleDynamics`` as it was at a git commit, in the same run: before/after a change).
+Timings are noisy on a shared machine: compare the ratio, not the absolute numbers, across
+runs; the load average is printed before and after.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
+import os
+import platform
 import statistics
+import subprocess
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -144,21 +157,38 @@ def reference_plan(model, cfg, low, high, state, cost, generator, symbol, device
     return (centre + half * mean[0]).cpu().numpy().astype(np.float64)
 
 
-def _library_plan(model, spec, cfg, low, high, state, cost, seed, device, dtype) -> np.ndarray:
+def _library_plan(model, spec, cfg, low, high, state, cost, seed, device, dtype,
+                  dynamics_cls=EnsembleDynamics) -> np.ndarray:  # fmt: skip
     planner = MPPI(low, high, cfg, seed=seed, device=device)  # cold start, like the reference
     gen = planner.generator
-    dyn = EnsembleDynamics(
-        model, spec.members, np.array([0.3]), generator=gen, device=device, matmul_dtype=dtype
-    )
+    kw = {} if dtype == torch.float32 else {"matmul_dtype": dtype}
+    dyn = dynamics_cls(model, spec.members, np.array([0.3]), generator=gen, device=device, **kw)
     return planner.plan(state, dyn, cost)
 
 
-def bench(arch: str, preset_name: str, repeats: int, device: str) -> dict:
+def dynamics_at(commit: str):
+    """``sa_agents/pets/dynamics.py`` as it was at ``commit`` (from git), as a module: the
+    library's rollout before a change, timed in the same run as after it (``--before``)."""
+    src = subprocess.run(["git", "show", f"{commit}:sa_agents/pets/dynamics.py"],
+                         cwd=Path(__file__).resolve().parents[1], check=True,
+                         capture_output=True, text=True).stdout  # fmt: skip
+    path = Path(tempfile.mkdtemp()) / f"dynamics_{commit}.py"
+    path.write_text(src)
+    spec = importlib.util.spec_from_file_location(f"dynamics_{commit}", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def bench(arch: str, preset_name: str, repeats: int, device: str, before=None) -> dict:
     """Seconds per plan step: the library (float32, and its bf16 option on the "mlp"
-    networks) and the reference, alternating within each repeat (after one warm-up)."""
+    networks), the reference and, with ``before`` (a module from :func:`dynamics_at`), the
+    library's plan with that module's ``EnsembleDynamics``, alternating within each repeat
+    (after one warm-up)."""
     spec, model, cfg, low, high, state, cost = _setup(arch, preset_name, device)
     half = (high - low) / 2
-    kinds = ["lib", "ref"] + (["bf16"] if spec.arch == "mlp" else [])
+    kinds = ["lib", "ref"] + (["before"] if before else [])
+    kinds += ["bf16"] if spec.arch == "mlp" else []
     times: dict[str, list[float]] = {k: [] for k in kinds}
     same, bf16_dev = True, 0.0
     for i in range(repeats + 1):
@@ -172,42 +202,73 @@ def bench(arch: str, preset_name: str, repeats: int, device: str) -> dict:
                                              np.array([0.3]), device)  # fmt: skip
             else:
                 dtype = torch.bfloat16 if kind == "bf16" else torch.float32
+                cls = before.EnsembleDynamics if kind == "before" else EnsembleDynamics
                 plans[kind] = _library_plan(model, spec, cfg, low, high, state, cost, i,
-                                            device, dtype)  # fmt: skip
+                                            device, dtype, cls)  # fmt: skip
             _sync(device)
             if i > 0:  # the first call pays one-off allocation costs
                 times[kind].append(time.perf_counter() - t0)
-        same &= bool(np.array_equal(plans["lib"], plans["ref"]))
+        same &= all(np.array_equal(plans[k], plans["ref"]) for k in ("lib", "before") if k in plans)
         if "bf16" in plans:  # normalized action units ([-1, 1] per entry)
             bf16_dev = max(bf16_dev, float(np.max(np.abs(plans["bf16"] - plans["lib"]) / half)))
     return {**times, "same": same, "bf16_dev": bf16_dev, "cfg": cfg}
 
 
+def _load() -> str:
+    return "load average " + " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--repeats", type=int, default=7)
-    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--device", nargs="+", default=None,
+                    help="devices to time on (default: cpu, and cuda when available)")  # fmt: skip
     ap.add_argument("--archs", nargs="+", default=list(ARCHS), choices=list(ARCHS))
     ap.add_argument("--presets", nargs="+", default=["paper", "cpu"])
+    ap.add_argument("--before", metavar="COMMIT", default=None,
+                    help="also time the library's rollout as it was at COMMIT (git)")  # fmt: skip
     args = ap.parse_args()
     if args.repeats < 1:
         ap.error("--repeats must be >= 1")
+    devices = args.device or (["cpu", "cuda"] if torch.cuda.is_available() else ["cpu"])
+    before = dynamics_at(args.before) if args.before else None
     torch.set_num_threads(1)
-    print(f"device {args.device}, 1 torch thread, {args.repeats} repeats (medians, ms)")
-    print(f"{'arch':9} {'preset':6} {'H':>3} {'N':>5} {'it':>3} {'library':>8} {'reference':>9} "
-          f"{'ratio':>6} {'same':>5} {'bf16':>7} {'ratio':>6} {'bf16 dev':>8}")  # fmt: skip
-    for arch in args.archs:
-        for name in args.presets:
-            r = bench(arch, name, args.repeats, args.device)
-            cfg, lib, ref = r["cfg"], statistics.median(r["lib"]), statistics.median(r["ref"])
-            line = (
-                f"{arch:9} {name:6} {cfg.horizon:>3} {cfg.population:>5} {cfg.iterations:>3} "
-                f"{1e3 * lib:>8.1f} {1e3 * ref:>9.1f} {lib / ref:>6.2f} {r['same']!s:>5}"
-            )
-            if r.get("bf16"):
-                bf = statistics.median(r["bf16"])
-                line += f" {1e3 * bf:>7.1f} {bf / ref:>6.2f} {r['bf16_dev']:>8.3f}"
-            print(line, flush=True)
+    print(f"torch {torch.__version__}, {platform.processor() or platform.machine()}, "
+          f"{os.cpu_count()} cpus, {_load()}")  # fmt: skip
+    for device in devices:
+        name = torch.cuda.get_device_name(device) if device.startswith("cuda") else "cpu"
+        print(f"device {device} ({name}), 1 torch thread, {args.repeats} repeats (medians, ms)")
+        print(f"{'arch':9} {'preset':6} {'H':>3} {'N':>5} {'it':>3} {'library':>8} "
+              f"{'reference':>9} {'ratio':>6} {'paired':>6} {'same':>5} "
+              + (f"{'before':>7} {'ratio':>6} {'paired':>6} " if before else "")
+              + f"{'bf16':>7} {'ratio':>6} {'bf16 dev':>8}")  # fmt: skip
+        for arch in args.archs:
+            for preset_name in args.presets:
+                r = bench(arch, preset_name, args.repeats, device, before)
+                _print_row(arch, preset_name, r)
+    print(_load())
+
+
+def _print_row(arch: str, preset_name: str, r: dict) -> None:
+    cfg, ref = r["cfg"], statistics.median(r["ref"])
+
+    def cols(kind: str) -> str:
+        t = statistics.median(r[kind])
+        paired = statistics.median(a / b for a, b in zip(r[kind], r["ref"], strict=True))
+        return f"{1e3 * t:>7.1f} {t / ref:>6.2f} {paired:>6.2f}"
+
+    lib = statistics.median(r["lib"])
+    paired = statistics.median(a / b for a, b in zip(r["lib"], r["ref"], strict=True))
+    line = (
+        f"{arch:9} {preset_name:6} {cfg.horizon:>3} {cfg.population:>5} {cfg.iterations:>3} "
+        f"{1e3 * lib:>8.1f} {1e3 * ref:>9.1f} {lib / ref:>6.2f} {paired:>6.2f} {r['same']!s:>5}"
+    )
+    if r.get("before"):
+        line += " " + cols("before")
+    if r.get("bf16"):
+        bf = statistics.median(r["bf16"])
+        line += f" {1e3 * bf:>7.1f} {bf / ref:>6.2f} {r['bf16_dev']:>8.3f}"
+    print(line, flush=True)
 
 
 if __name__ == "__main__":

@@ -14,8 +14,9 @@ from typing import Protocol
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 
+from sa_agents.pets.ensemble import GroupedForward
+from sa_agents.pets.inputs import wrap_angle
 from sa_agents.util import single_thread
 from sa_envs.core.state import GROUND_STATE_LAYOUT, StateLayout
 
@@ -113,50 +114,114 @@ class EnsembleDynamics:
 
     def _fused(self, s0, actions, b: int, h: int, dtype: torch.dtype) -> torch.Tensor:
         model, dev = self.model, self.device
-        m = model.spec.members
-        perm = torch.argsort(self.members, stable=True)
-        sorted_m = self.members[perm]
-        counts = torch.bincount(self.members, minlength=m)
-        offsets = torch.cumsum(counts, 0) - counts
-        pos = torch.arange(b, device=dev) - offsets[sorted_m]
-        c = int(counts.max())
-        flat = sorted_m * c + pos  # row of each (sorted) candidate in the [M * C] batch
-        a32 = actions[perm].to(torch.float32)
         sym = None
         if model.spec.uses_symbol:
             if self.symbol is None:
                 raise ValueError("this model reads the situation symbol: pass symbols")
-            sym = self.symbol.reshape(1, -1).expand(b, -1)
-        xp = torch.zeros(m * c, model.features.dim, device=dev)
-        if model.net.arch == "mlp":
-            forward = _BufferedMLP(model.net, m, c, dev, self.matmul_dtype)
-        elif self.matmul_dtype == torch.float32:
-            forward = model.net
-        else:
-            raise ValueError(f"matmul_dtype {self.matmul_dtype} needs the 'mlp' network")
-        idx = model.deltas.index
-        out = torch.empty(b, h + 1, s0.shape[1], dtype=dtype, device=dev)
-        out[:, 0] = s0
-        s = s0.expand(b, -1)
+            sym = self.symbol.reshape(1, -1)
+        perm = torch.argsort(self.members, stable=True)  # the population in member order
+        counts = torch.bincount(self.members, minlength=model.spec.members).tolist()
+        forward = GroupedForward(model.net, counts, dev, self.matmul_dtype)
+        feats = _StepFeatures(model, s0, sym, actions[perm], forward.input)
+        idx, is_angle = model.deltas.index, model.deltas.is_angle
+        out_std, out_mean = model.out_std, model.out_mean
+        targets = torch.empty(h + 1, b, idx.numel(), device=dev)  # the predicted entries
+        targets[0] = s0[:, idx].to(torch.float32)
         model.net.eval()
         for t in range(h):
-            s32 = s.to(torch.float32)
-            x = (model.features(s32, a32[:, t], sym) - model.in_mean) / model.in_std
-            xp.index_copy_(0, flat, x)  # the padded [M, C, in] batch of DynamicsModel.step
-            mean, logvar = forward(xp.view(m, c, -1))
-            mean = mean.reshape(m * c, -1).index_select(0, flat)
-            logvar = logvar.reshape(m * c, -1).index_select(0, flat)
+            cur = targets[t]
+            feats.write(cur, t)
+            mean, logvar = forward()
             if self.sample:
                 noise = torch.randn(mean.shape, generator=self.generator, device=dev)
                 mean = mean + torch.exp(0.5 * logvar) * noise
-            delta = mean * model.out_std + model.out_mean
-            nxt = out[:, t + 1]
-            nxt.copy_(s)
-            nxt[:, idx] = model.deltas.advance(s32, delta).to(dtype)
-            s = nxt
+            new = cur + (mean * out_std + out_mean)  # StateDeltas.advance, in place
+            torch.where(is_angle, wrap_angle(new), new, out=targets[t + 1])
+        out = s0.expand(b, h + 1, -1).clone()  # the entries not predicted are held
+        out[:, 1:, idx] = targets[1:].transpose(0, 1).to(dtype)
         result = torch.empty_like(out)
         result[perm] = out
         return result
+
+
+class _StepFeatures:
+    """Writes the network inputs of one fused rollout step into ``GroupedForward.input``.
+
+    The columns that do not change over the rollout (the symbol, state entries the model
+    does not predict) are normalized and written once, the actions' columns for every step
+    at once; per step only the predicted state entries' columns are computed (angles as
+    ``sin, cos``). Each value is the one :class:`~sa_agents.pets.inputs.InputFeatures` and
+    the input normalization give (the same elementwise operations, to the bit).
+    """
+
+    def __init__(self, model, s0, sym, actions, buf):
+        feats, targets = model.features, model.deltas.index.tolist()
+        dev, b = buf.device, buf.shape[0]
+        first = (feats(s0.to(torch.float32), actions[:1, 0].to(torch.float32),
+                       sym) - model.in_mean) / model.in_std  # fmt: skip
+        buf.copy_(first.expand_as(buf))  # the constant columns (and placeholders)
+        raw_p, raw_c, ang_p, sin_c, act_c, col = [], [], [], [], [], 0
+        for kind, arg in feats.parts:
+            if kind == "raw":
+                for i in arg.tolist():
+                    if i in targets:
+                        raw_p.append(targets.index(i))
+                        raw_c.append(col)
+                    col += 1
+            elif kind == "angle":
+                if arg in targets:
+                    ang_p.append(targets.index(arg))
+                    sin_c.append(col)
+                col += 2
+            elif kind == "action":
+                act_c.extend(range(col, col + actions.shape[2]))
+                col += actions.shape[2]
+            else:
+                col += sym.shape[1]
+        cols = raw_c + sin_c + [c + 1 for c in sin_c]  # the order of _compute's columns
+        self.cols = torch.tensor(cols, dtype=torch.long, device=dev)
+        self.mu, self.sd = model.in_mean[self.cols], model.in_std[self.cols]
+        self.raw_p, self.ang_p = _columns(raw_p, dev), _columns(ang_p, dev)
+        self.act = None
+        if act_c:
+            ac = torch.tensor(act_c, dtype=torch.long, device=dev)
+            a32 = actions.to(torch.float32).transpose(0, 1)  # [H, B, a]
+            run = _columns(act_c, dev)
+            view = buf[:, run] if isinstance(run, slice) else None
+            self.act = ((a32 - model.in_mean[ac]) / model.in_std[ac]).contiguous(), ac, view
+        self.buf, self.tmp = buf, torch.empty(b, len(cols), device=dev)
+
+    def write(self, cur: torch.Tensor, t: int) -> None:
+        """The inputs of step ``t`` from the predicted entries ``cur`` ``[B, n_targets]``."""
+        if self.cols.numel():
+            parts = [] if self.raw_p is None else [_take(cur, self.raw_p)]
+            if self.ang_p is not None:
+                ang = _take(cur, self.ang_p)
+                parts += [torch.sin(ang), torch.cos(ang)]
+            torch.sub(
+                torch.cat(parts, dim=1) if len(parts) > 1 else parts[0], self.mu, out=self.tmp
+            )
+            self.buf.index_copy_(1, self.cols, self.tmp.div_(self.sd))
+        if self.act is not None:
+            an, ac, view = self.act
+            if view is None:
+                self.buf.index_copy_(1, ac, an[t])
+            else:
+                view.copy_(an[t])
+
+
+def _columns(positions: list[int], device) -> slice | torch.Tensor | None:
+    """Column positions as a slice when they are a contiguous run (a view, no copy), else
+    an index tensor; ``None`` when empty."""
+    if not positions:
+        return None
+    if positions == list(range(positions[0], positions[0] + len(positions))):
+        return slice(positions[0], positions[0] + len(positions))
+    return torch.tensor(positions, dtype=torch.long, device=device)
+
+
+def _take(x: torch.Tensor, cols: slice | torch.Tensor) -> torch.Tensor:
+    return x[:, cols] if isinstance(cols, slice) else x.index_select(1, cols)
 
 
 #: What :meth:`EnsembleDynamics.rollout` reads of a model to fuse the rollout.
@@ -173,44 +238,6 @@ def rollout_steps(dynamics, state: torch.Tensor, actions: torch.Tensor) -> torch
         s = dynamics(s, actions[:, t], t)
         states.append(s)
     return torch.stack(states, dim=1)
-
-
-class _BufferedMLP:
-    """The ``"mlp"`` ensemble's forward with its activations in buffers allocated once.
-
-    In ``float32`` the same operations as :meth:`ProbabilisticEnsemble.forward`
-    (``baddbmm``, LeakyReLU, soft-bounded log-variance) on the same padded batch, so the
-    numbers are the same to the bit (tested); only the per-step allocations are gone. In
-    ``bfloat16`` the wide layers (both sides >= 64, e.g. the 200 x 200 ones) are cast once
-    per rollout and run in bf16 (the input layer and the head stay float32): ~2.4x faster
-    matmuls on a CPU with bf16 units, plans that differ from float32 by the rounding
-    (measured in ``examples/bench_planning.py``).
-    """
-
-    def __init__(self, net, members: int, rows: int, device: torch.device, dtype: torch.dtype):
-        self.net = net
-        self.layers = []
-        for layer in (*net.body, net.head):
-            # bf16 only pays on the wide layers (small ones take slow bf16 kernels)
-            dt = dtype if min(layer.in_dim, layer.out_dim) >= _BF16_MIN_WIDTH else torch.float32
-            w, b = layer.weight.detach().to(dt), layer.bias.detach().to(dt)
-            buf = torch.empty(members, rows, layer.out_dim, dtype=dt, device=device)
-            self.layers.append((w, b, buf))
-
-    def __call__(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        net, h = self.net, x
-        last = len(self.layers) - 1
-        for i, (w, b, buf) in enumerate(self.layers):
-            torch.baddbmm(b, h.to(w.dtype), w, out=buf)
-            h = buf if i == last else F.leaky_relu_(buf)
-        mean, raw = h[..., : net.out_dim], h[..., net.out_dim :]
-        logvar = net.max_logvar - F.softplus(net.max_logvar - raw)
-        logvar = net.min_logvar + F.softplus(logvar - net.min_logvar)
-        return mean, logvar
-
-
-#: Layers narrower than this stay float32 under ``matmul_dtype=torch.bfloat16``.
-_BF16_MIN_WIDTH = 64
 
 
 class DubinsDynamics:

@@ -132,7 +132,10 @@ class ProbabilisticEnsemble(nn.Module):
             h = F.mish(self.inp_norm(self.inp(x)))
             for block in self.blocks:
                 h = block(h)
-        out = self.head(h)
+        return self.split_head(self.head(h))
+
+    def split_head(self, out: Tensor) -> tuple[Tensor, Tensor]:
+        """The head's output ``[..., 2 out]`` -> mean and soft-bounded log-variance."""
         mean, raw = out[..., : self.out_dim], out[..., self.out_dim :]
         logvar = self.max_logvar - F.softplus(self.max_logvar - raw)
         logvar = self.min_logvar + F.softplus(logvar - self.min_logvar)
@@ -141,3 +144,141 @@ class ProbabilisticEnsemble(nn.Module):
     def bound_penalty(self) -> Tensor:
         """``sum(max_logvar) - sum(min_logvar)``: added (times a small coefficient) to the loss."""
         return self.max_logvar.sum() - self.min_logvar.sum()
+
+
+class GroupedForward:
+    """:meth:`ProbabilisticEnsemble.forward` on rows grouped by member, without padding.
+
+    Row block ``k`` (``counts[k]`` consecutive rows) goes through member ``k``: each layer is
+    one ``addmm`` per member on its own rows, into buffers allocated (and sliced) once, so the
+    hidden layers run on the rows there are, not on a padded ``[members, max_count, in]``
+    batch (~10 % wasted rows at a population of 500), and nothing is gathered or scattered
+    per call. The caller writes the inputs into :attr:`input` ``[rows, in]`` and calls the
+    object. Only the head writes into a padded ``[members, max_count, 2 out]`` buffer: the
+    soft-bounded log-variance is then computed on the memory layout of
+    :meth:`ProbabilisticEnsemble.forward` on the padded batch (a vectorized ``softplus``
+    rounds differently from its scalar tail, so the layout matters to the last bit). Weights
+    and the row split are fixed at construction (once per rollout).
+
+    In ``float32`` the numbers are those of :meth:`ProbabilisticEnsemble.forward` on the
+    padded batch to the bit (tested; for ``"resmlp"`` when ``hidden`` is a multiple of 32,
+    else to the rounding of ``mish``). ``matmul_dtype=torch.bfloat16`` (``"mlp"`` only) runs
+    the wide layers (both sides >= :data:`BF16_MIN_WIDTH`) in bf16: faster on a CPU with
+    bf16 units, numbers that differ by the rounding.
+    """
+
+    def __init__(
+        self,
+        net: ProbabilisticEnsemble,
+        counts: list[int],
+        device: torch.device | str = "cpu",
+        matmul_dtype: torch.dtype = torch.float32,
+    ):
+        if len(counts) != net.members or min(counts) < 0 or sum(counts) < 1:
+            raise ValueError(f"need {net.members} non-negative counts, got {counts}")
+        if matmul_dtype not in (torch.float32, torch.bfloat16):
+            raise ValueError(f"matmul_dtype must be float32 or bfloat16, got {matmul_dtype}")
+        if matmul_dtype != torch.float32 and net.arch != "mlp":
+            raise ValueError(f"matmul_dtype {matmul_dtype} needs the 'mlp' network")
+        self.net, self.rows = net, int(sum(counts))
+        self.blocks: list[tuple[int, int, int]] = []  # (member, first row, end row)
+        start = 0
+        for k, c in enumerate(counts):
+            if c:
+                self.blocks.append((k, start, start + int(c)))
+            start += int(c)
+        self.input = torch.zeros(self.rows, net.in_dim, device=device)
+        m, c_max = net.members, max(counts)
+        self.head_buf = torch.empty(m, c_max, 2 * net.out_dim, device=device)
+        member = torch.repeat_interleave(  # the member of each row
+            torch.arange(m, device=device), torch.tensor(counts, device=device)
+        )
+        # per layer: its input, that input cast to the layer's dtype, the output, each
+        # output row's bias (copied in before the matmuls: what addmm(bias, x, w) does
+        # first, here once for all members) and per member (bias, x, w, out) views
+        self.layers: list[tuple[Tensor, Tensor, Tensor, Tensor, list]] = []
+        h = (
+            self.input
+            if net.arch == "mlp"
+            else torch.empty(self.rows, net.head.in_dim, device=device)
+        )
+        layers = (*net.body, net.head) if net.arch == "mlp" else (net.head,)
+        for i, layer in enumerate(layers):
+            last = i == len(layers) - 1
+            wide = min(layer.in_dim, layer.out_dim) >= BF16_MIN_WIDTH
+            dt = matmul_dtype if wide else torch.float32
+            w, b = layer.weight.detach().to(dt), layer.bias.detach().to(dt)[:, 0]
+            x = (
+                h
+                if h.dtype == dt
+                else torch.empty(self.rows, layer.in_dim, dtype=dt, device=device)
+            )
+            if last:  # the padded head batch
+                out, bias = self.head_buf, b[:, None].expand(m, c_max, -1).contiguous()
+            else:
+                out = torch.empty(self.rows, layer.out_dim, dtype=dt, device=device)
+                bias = b.index_select(0, member)
+            views = [
+                (b[k], x[a:e], w[k], out[k, : e - a] if last else out[a:e])
+                for k, a, e in self.blocks
+            ]
+            self.layers.append((h, x, out, bias, views))
+            h = out
+        self.gather = torch.cat(  # row of each (grouped) candidate in the padded head batch
+            [k * self.head_buf.shape[1] + torch.arange(e - a) for k, a, e in self.blocks]
+        ).to(device)
+
+    @torch.no_grad()
+    def __call__(self) -> tuple[Tensor, Tensor]:
+        """Mean and log-variance ``[rows, out]`` of the rows in :attr:`input` (no autograd)."""
+        if self.net.arch != "mlp":
+            for k, a, e in self.blocks:
+                self.layers[-1][1][a:e] = self._resmlp_body(k, self.input[a:e])
+        last = len(self.layers) - 1
+        for i, (h, x, out, bias, views) in enumerate(self.layers):
+            if x is not h:
+                x.copy_(h)
+            out.copy_(bias)
+            for bk, xk, wk, ok in views:
+                if xk.shape[0] > 1:
+                    ok.addmm_(xk, wk)
+                else:  # one row takes a matrix-vector kernel that rounds differently
+                    ok.copy_(torch.addmm(bk, xk.expand(2, -1), wk)[:1])
+            if i < last:
+                F.leaky_relu_(out)
+        mean, logvar = self.net.split_head(self.head_buf)
+        n = self.net.out_dim
+        mean = mean.reshape(-1, n).index_select(0, self.gather)
+        logvar = logvar.reshape(-1, n).index_select(0, self.gather)
+        return mean, logvar
+
+    def _resmlp_body(self, k: int, x: Tensor) -> Tensor:
+        """Member ``k``'s hidden layers of the ``"resmlp"`` network on its rows ``x``."""
+        net = self.net
+
+        def lin(layer: BatchedLinear, h: Tensor) -> Tensor:
+            out = torch.empty(h.shape[0], layer.out_dim, dtype=h.dtype, device=h.device)
+            return _addmm(layer.bias[k, 0], h, layer.weight[k], out)
+
+        def norm(layer: BatchedLayerNorm, h: Tensor) -> Tensor:
+            return F.layer_norm(h, (layer.dim,), eps=layer.eps) * layer.weight[k] + layer.bias[k]
+
+        h = F.mish(norm(net.inp_norm, lin(net.inp, x)))
+        for blk in net.blocks:
+            z = lin(blk.fc1, F.mish(norm(blk.norm1, h)))
+            h = h + lin(blk.fc2, F.mish(norm(blk.norm2, z)))
+        return h
+
+
+def _addmm(bias: Tensor, x: Tensor, w: Tensor, out: Tensor) -> Tensor:
+    """``out = bias + x @ w`` with the rounding of a batched matmul of many rows (one row
+    alone takes a matrix-vector kernel that rounds differently: it is computed as two)."""
+    if x.shape[0] > 1:
+        return torch.addmm(bias, x, w, out=out)
+    out.copy_(torch.addmm(bias, x.expand(2, -1), w)[:1])
+    return out
+
+
+#: Layers narrower than this stay float32 under ``matmul_dtype=torch.bfloat16`` (small
+#: ones take slow bf16 kernels).
+BF16_MIN_WIDTH = 64
