@@ -28,8 +28,11 @@ largest difference of its first action from the float32 plan, in normalized acti
 Usage: ``python examples/bench_planning.py [--repeats 7] [--device cpu cuda] [--before COMMIT]``
 (default: the CPU, and CUDA too when there is a device; ``--before`` also times the library's
 ``EnsembleDynamics`` as it was at a git commit, in the same run: before/after a change).
-Timings are noisy on a shared machine: compare the ratio, not the absolute numbers, across
-runs; the load average is printed before and after.
+On the CPU the default clock is the thread's CPU time (``--clock cpu``: one thread does the
+work, and the time other processes hold the core on a shared machine is not counted);
+``--clock wall`` for the wall clock (the default on CUDA). Timings are still noisy on a
+shared machine (caches, memory bandwidth): compare the ratio, not the absolute numbers,
+across runs; the load average is printed before and after.
 """
 
 from __future__ import annotations
@@ -180,11 +183,16 @@ def dynamics_at(commit: str):
     return module
 
 
-def bench(arch: str, preset_name: str, repeats: int, device: str, before=None) -> dict:
+def bench(
+    arch: str, preset_name: str, repeats: int, device: str, before=None, clock: str = "wall"
+) -> dict:
     """Seconds per plan step: the library (float32, and its bf16 option on the "mlp"
     networks), the reference and, with ``before`` (a module from :func:`dynamics_at`), the
     library's plan with that module's ``EnsembleDynamics``, alternating within each repeat
-    (after one warm-up)."""
+    (after one warm-up). ``clock``: ``"wall"`` (``time.perf_counter``) or ``"cpu"`` (this
+    thread's CPU time, ``time.thread_time``: on one thread the same work, without the time
+    other processes hold the core on a loaded machine)."""
+    now = time.thread_time if clock == "cpu" else time.perf_counter
     spec, model, cfg, low, high, state, cost = _setup(arch, preset_name, device)
     half = (high - low) / 2
     kinds = ["lib", "ref"] + (["before"] if before else [])
@@ -195,7 +203,7 @@ def bench(arch: str, preset_name: str, repeats: int, device: str, before=None) -
         plans = {}
         for kind in kinds:
             _sync(device)
-            t0 = time.perf_counter()
+            t0 = now()
             if kind == "ref":
                 gen = torch.Generator(device=device).manual_seed(i)
                 plans[kind] = reference_plan(model, cfg, low, high, state, cost, gen,
@@ -207,7 +215,7 @@ def bench(arch: str, preset_name: str, repeats: int, device: str, before=None) -
                                             device, dtype, cls)  # fmt: skip
             _sync(device)
             if i > 0:  # the first call pays one-off allocation costs
-                times[kind].append(time.perf_counter() - t0)
+                times[kind].append(now() - t0)
         same &= all(np.array_equal(plans[k], plans["ref"]) for k in ("lib", "before") if k in plans)
         if "bf16" in plans:  # normalized action units ([-1, 1] per entry)
             bf16_dev = max(bf16_dev, float(np.max(np.abs(plans["bf16"] - plans["lib"]) / half)))
@@ -225,6 +233,9 @@ def main() -> None:
                     help="devices to time on (default: cpu, and cuda when available)")  # fmt: skip
     ap.add_argument("--archs", nargs="+", default=list(ARCHS), choices=list(ARCHS))
     ap.add_argument("--presets", nargs="+", default=["paper", "cpu"])
+    ap.add_argument("--clock", choices=["auto", "cpu", "wall"], default="auto",
+                    help="cpu: thread CPU time (default on the CPU), wall: wall clock "
+                         "(default on CUDA)")  # fmt: skip
     ap.add_argument("--before", metavar="COMMIT", default=None,
                     help="also time the library's rollout as it was at COMMIT (git)")  # fmt: skip
     args = ap.parse_args()
@@ -237,14 +248,16 @@ def main() -> None:
           f"{os.cpu_count()} cpus, {_load()}")  # fmt: skip
     for device in devices:
         name = torch.cuda.get_device_name(device) if device.startswith("cuda") else "cpu"
-        print(f"device {device} ({name}), 1 torch thread, {args.repeats} repeats (medians, ms)")
+        clock = args.clock if args.clock != "auto" else ("wall" if device != "cpu" else "cpu")
+        print(f"device {device} ({name}), 1 torch thread, {args.repeats} repeats, {clock} "
+              "clock (medians, ms)")  # fmt: skip
         print(f"{'arch':9} {'preset':6} {'H':>3} {'N':>5} {'it':>3} {'library':>8} "
               f"{'reference':>9} {'ratio':>6} {'paired':>6} {'same':>5} "
               + (f"{'before':>7} {'ratio':>6} {'paired':>6} " if before else "")
               + f"{'bf16':>7} {'ratio':>6} {'bf16 dev':>8}")  # fmt: skip
         for arch in args.archs:
             for preset_name in args.presets:
-                r = bench(arch, preset_name, args.repeats, device, before)
+                r = bench(arch, preset_name, args.repeats, device, before, clock)
                 _print_row(arch, preset_name, r)
     print(_load())
 

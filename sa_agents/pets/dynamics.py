@@ -131,17 +131,20 @@ class EnsembleDynamics:
         for t in range(h):
             cur = targets[t]
             feats.write(cur, t)
-            mean, logvar = forward()
+            mean, logvar = forward()  # fresh tensors: updated in place below
             if self.sample:
                 noise = torch.randn(mean.shape, generator=self.generator, device=dev)
-                mean = mean + torch.exp(0.5 * logvar) * noise
-            new = cur + (mean * out_std + out_mean)  # StateDeltas.advance, in place
+                mean += logvar.mul_(0.5).exp_().mul_(noise)
+            new = mean.mul_(out_std).add_(out_mean).add_(cur)  # StateDeltas.advance
             torch.where(is_angle, wrap_angle(new), new, out=targets[t + 1])
         out = s0.expand(b, h + 1, -1).clone()  # the entries not predicted are held
-        out[:, 1:, idx] = targets[1:].transpose(0, 1).to(dtype)
-        result = torch.empty_like(out)
-        result[perm] = out
-        return result
+        pred = targets[1:].index_select(1, torch.argsort(perm)).transpose(0, 1).to(dtype)
+        cols = _columns(idx.tolist(), dev)
+        if isinstance(cols, slice):
+            out[:, 1:, cols] = pred
+        else:
+            out[:, 1:].index_copy_(2, cols, pred)
+        return out
 
 
 class _StepFeatures:
@@ -196,7 +199,7 @@ class _StepFeatures:
         if self.cols.numel():
             parts = [] if self.raw_p is None else [_take(cur, self.raw_p)]
             if self.ang_p is not None:
-                ang = _take(cur, self.ang_p)
+                ang = _take(cur, self.ang_p).contiguous()  # sin / cos are 3x faster on it
                 parts += [torch.sin(ang), torch.cos(ang)]
             torch.sub(
                 torch.cat(parts, dim=1) if len(parts) > 1 else parts[0], self.mu, out=self.tmp

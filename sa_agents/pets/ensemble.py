@@ -187,16 +187,20 @@ class GroupedForward:
             if c:
                 self.blocks.append((k, start, start + int(c)))
             start += int(c)
-        self.input = torch.zeros(self.rows, net.in_dim, device=device)
+        self.input = torch.empty(self.rows, net.in_dim, device=device)
         m, c_max = net.members, max(counts)
         self.head_buf = torch.empty(m, c_max, 2 * net.out_dim, device=device)
+        sizes = [int(c) for c in counts]
+        used = [k for k, c in enumerate(sizes) if c]
+        # member k's rows of the padded head batch: every other piece of this split
+        padded = [n for c in sizes for n in (c, c_max - c)]
         member = torch.repeat_interleave(  # the member of each row
-            torch.arange(m, device=device), torch.tensor(counts, device=device)
+            torch.arange(m, device=device), torch.tensor(sizes, device=device)
         )
         # per layer: its input, that input cast to the layer's dtype, the output, each
         # output row's bias (copied in before the matmuls: what addmm(bias, x, w) does
-        # first, here once for all members) and per member (bias, x, w, out) views
-        self.layers: list[tuple[Tensor, Tensor, Tensor, Tensor, list]] = []
+        # first, here once for all members), the bias and per member (k, x, w, out) views
+        self.layers: list[tuple[Tensor, Tensor, Tensor, Tensor, Tensor, list]] = []
         h = (
             self.input
             if net.arch == "mlp"
@@ -215,17 +219,17 @@ class GroupedForward:
             )
             if last:  # the padded head batch
                 out, bias = self.head_buf, b[:, None].expand(m, c_max, -1).contiguous()
+                outs = out.view(m * c_max, -1).split(padded)[::2]
             else:
                 out = torch.empty(self.rows, layer.out_dim, dtype=dt, device=device)
                 bias = b.index_select(0, member)
-            views = [
-                (b[k], x[a:e], w[k], out[k, : e - a] if last else out[a:e])
-                for k, a, e in self.blocks
-            ]
-            self.layers.append((h, x, out, bias, views))
+                outs = out.split(sizes)
+            xs, ws = x.split(sizes), w.unbind(0)
+            views = [(k, xs[k], ws[k], outs[k]) for k in used]
+            self.layers.append((h, x, out, bias, b, views))
             h = out
         self.gather = torch.cat(  # row of each (grouped) candidate in the padded head batch
-            [k * self.head_buf.shape[1] + torch.arange(e - a) for k, a, e in self.blocks]
+            [k * c_max + torch.arange(sizes[k]) for k in used]
         ).to(device)
 
     @torch.no_grad()
@@ -235,15 +239,15 @@ class GroupedForward:
             for k, a, e in self.blocks:
                 self.layers[-1][1][a:e] = self._resmlp_body(k, self.input[a:e])
         last = len(self.layers) - 1
-        for i, (h, x, out, bias, views) in enumerate(self.layers):
+        for i, (h, x, out, bias, b, views) in enumerate(self.layers):
             if x is not h:
                 x.copy_(h)
             out.copy_(bias)
-            for bk, xk, wk, ok in views:
+            for k, xk, wk, ok in views:
                 if xk.shape[0] > 1:
                     ok.addmm_(xk, wk)
                 else:  # one row takes a matrix-vector kernel that rounds differently
-                    ok.copy_(torch.addmm(bk, xk.expand(2, -1), wk)[:1])
+                    ok.copy_(torch.addmm(b[k], xk.expand(2, -1), wk)[:1])
             if i < last:
                 F.leaky_relu_(out)
         mean, logvar = self.net.split_head(self.head_buf)

@@ -159,11 +159,11 @@ class MPPI:
         raw = (self.mean + cfg.sigma * eps).clamp_(-1.0, 1.0)
         if cfg.beta == 1.0:
             return raw
+        braw = raw.mul_(cfg.beta)  # beta * raw_h for every h at once (the same numbers)
         out = torch.empty_like(raw)
         prev = self.past_action.expand(n, -1)
         for h in range(cfg.horizon):
-            prev = cfg.beta * raw[:, h] + (1.0 - cfg.beta) * prev
-            out[:, h] = prev
+            prev = torch.add(braw[:, h], (1.0 - cfg.beta) * prev, out=out[:, h])
         return out.clamp_(-1.0, 1.0)
 
     def rollout(
