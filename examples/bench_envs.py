@@ -1,17 +1,20 @@
 """Environment steps per second (no rendering) for every registered ``sa_envs`` ID, raw and
 wrapped by the situation identifier (the paper's preset and the filter preset).
 
-Random actions; step time and reset time are reported apart, medians over repeats, and the
-raw and wrapped envs are timed interleaved in the same run, so the wrapper's overhead is a
-ratio on the same (noisy, shared) machine state. For a wrapped env the time inside the
-identifier's ``step`` is also measured, so each overhead splits into the identifier's part
-and the rest (featurizer, action check, observation and info building: the wrapper's own).
+Random actions, medians over repeats. The wrapper's overhead is measured two ways:
+
+- *same steps* (robust on a loaded machine): inside each wrapped step, the time of the
+  inner env's ``step`` and of the identifier's ``step`` are taken apart, so the overhead
+  ``wrapped / inner - 1`` and its identifier part come from the very same steps;
+- *raw vs wrapped*: a raw env and the wrapped envs timed one after the other (each repeat
+  times all three), which also sees the machine's load changing between them.
 
 The identifiers learn (training mode, as ``make_situation_env`` builds them). The filter's
 EM refits run when an episode ends, inside ``reset``, so the filter also gets the overhead
 of steps *and* resets together ("with refits"; it needs ``--steps`` of at least its
 ``refit_min``, 1000, for one refit to happen). "frozen": the same filter after that run,
-switched to the test phase (``set_training(False)``) and timed on fresh steps.
+switched to the test phase (``set_training(False)``), timed the same-steps way on
+``--steps`` fresh steps.
 
     python examples/bench_envs.py [--steps 1000] [--repeats 3] [--ids sa_envs/UGV-Terrain-D1-v0,...]
 """
@@ -22,6 +25,7 @@ import argparse
 import os
 import platform
 import time
+from collections import defaultdict
 
 import gymnasium as gym
 import numpy as np
@@ -32,61 +36,74 @@ from sa_agents import make_situation_env
 PRESETS = (None, "paper", "filter")
 
 
-def bench(
-    env_id: str, steps: int, seed: int, preset: str | None = None, frozen: bool = False
-) -> tuple[float, float, float, float, float]:
-    """(steps/s, mean reset seconds, mean identifier seconds per step, seconds of steps and
-    resets together per step, frozen steps/s); ``preset``: wrapped by ``make_situation_env``
-    (identifier time 0 for the raw env). ``frozen``: afterwards the identifier is switched to
-    the test phase and ``steps`` more steps are timed (NaN otherwise)."""
-    env = gym.make(env_id) if preset is None else make_situation_env(env_id, preset=preset)
-    ident_s = [0.0]
-    if preset is not None:
-        ident = env.identifier
-        step = ident.step
+def _time_calls(obj, name: str, acc: dict, key: str) -> None:
+    """Replace ``obj.name`` by a timed call adding its seconds to ``acc[key]`` (an instance
+    attribute: the class and other objects are untouched)."""
+    call = getattr(obj, name)
 
-        def timed(x):
-            t0 = time.perf_counter()
-            out = step(x)
-            ident_s[0] += time.perf_counter() - t0
-            return out
+    def timed(*args, **kwargs):
+        t0 = time.perf_counter()
+        out = call(*args, **kwargs)
+        acc[key] += time.perf_counter() - t0
+        return out
 
-        ident.step = timed  # an instance attribute: the class and other envs are untouched
-    env.action_space.seed(seed)
-    t0 = time.perf_counter()
-    env.reset(seed=seed)
-    reset_s, resets, step_s = time.perf_counter() - t0, 1, 0.0
+    setattr(obj, name, timed)
+
+
+def _run(env, steps: int, acc: dict, phase: str) -> None:
+    """``steps`` random steps (resets when an episode ends), timed into ``acc``."""
     for _ in range(steps):
         a = env.action_space.sample()
         t0 = time.perf_counter()
         _, _, term, trunc, _ = env.step(a)
-        step_s += time.perf_counter() - t0
+        acc[f"{phase}step"] += time.perf_counter() - t0
         if term or trunc:
             t0 = time.perf_counter()
             env.reset()
-            reset_s += time.perf_counter() - t0
-            resets += 1
-    frozen_sps = float("nan")
+            acc[f"{phase}reset"] += time.perf_counter() - t0
+            acc[f"{phase}resets"] += 1
+
+
+def bench(
+    env_id: str, steps: int, seed: int, preset: str | None = None, frozen: bool = False
+) -> dict[str, float]:
+    """Seconds per step of the whole step (``step``), of the inner env's step (``inner``)
+    and of the identifier's (``ident``); ``total`` / ``inner_total``: steps and resets
+    together, per step; ``frozen_*``: the same after ``set_training(False)`` (``frozen``).
+    ``preset`` None: the raw env (``inner`` = ``step``)."""
+    env = gym.make(env_id) if preset is None else make_situation_env(env_id, preset=preset)
+    acc: dict = defaultdict(float)
+    if preset is not None:
+        _time_calls(env.identifier, "step", acc, "ident")
+        _time_calls(env.env, "step", acc, "inner")
+        _time_calls(env.env, "reset", acc, "inner_reset")
+    env.action_space.seed(seed)
+    env.reset(seed=seed)
+    _run(env, steps, acc, "")
+    out = {
+        "step": acc["step"] / steps,
+        "inner": (acc["inner"] if preset else acc["step"]) / steps,
+        "ident": acc["ident"] / steps,
+        "total": (acc["step"] + acc["reset"]) / steps,
+        "inner_total": (
+            (acc["inner"] + acc["inner_reset"]) if preset else (acc["step"] + acc["reset"])
+        )
+        / steps,
+    }
     if frozen:
         env.identifier.set_training(False)  # the last refit, then the test phase
         env.reset()
-        t_frozen = 0.0
-        for _ in range(steps):
-            a = env.action_space.sample()
-            t0 = time.perf_counter()
-            _, _, term, trunc, _ = env.step(a)
-            t_frozen += time.perf_counter() - t0
-            if term or trunc:
-                env.reset()
-        frozen_sps = steps / t_frozen
+        acc.clear()
+        _run(env, steps, acc, "")
+        out["frozen_step"] = acc["step"] / steps
+        out["frozen_inner"] = acc["inner"] / steps
     env.close()
-    return (
-        steps / step_s,
-        reset_s / resets,
-        ident_s[0] / steps,
-        (step_s + reset_s) / steps,
-        frozen_sps,
-    )
+    return out
+
+
+def _medians(runs: dict):
+    """``med(preset, f)``: the median of ``f`` over that preset's repeats."""
+    return lambda p, f: float(np.median([f(r) for r in runs[p]]))
 
 
 def main() -> None:
@@ -97,27 +114,30 @@ def main() -> None:
     args = ap.parse_args()
     print(f"machine: {platform.machine()}, {platform.python_version()}; random actions; "
           f"load average {os.getloadavg()[0]:.1f} at start")  # fmt: skip
-    print(f"steps/s, median of {args.repeats} x {args.steps} steps; overhead: raw/wrapped - 1 "
-          "(in brackets: the part outside the identifier's step); 'with refits': steps and "
-          "resets together")  # fmt: skip
-    print("| env | raw | reset [s] | paper preset | overhead | filter preset | overhead "
-          "| filter with refits | filter frozen |")  # fmt: skip
-    print("|---|---|---|---|---|---|---|---|---|")
+    print(f"medians of {args.repeats} x {args.steps} steps. Overheads, same steps: wrapped step "
+          "/ inner env step - 1 (in brackets the identifier's part); raw vs wrapped: separate "
+          "runs. 'with refits': steps and resets together.")  # fmt: skip
+    print("| env | raw steps/s | paper: same steps | paper: raw vs wrapped | filter: same steps "
+          "| filter: raw vs wrapped | filter with refits | filter frozen |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|")
     for env_id in args.ids.split(","):
         runs = {p: [] for p in PRESETS}
         for seed in range(args.repeats):  # interleaved: each repeat times all three
             for p in PRESETS:
                 runs[p].append(bench(env_id, args.steps, seed, p, frozen=p == "filter"))
-        sps = {p: float(np.median([r[0] for r in runs[p]])) for p in PRESETS}
-        reset = float(np.median([r[1] for r in runs[None]]))
-        cells = [f"{sps[None]:,.0f}", f"{reset:.2f}"]
+        med = _medians(runs)
+        raw = med(None, lambda r: r["step"])
+        cells = [f"{1.0 / raw:,.0f}"]
         for p in PRESETS[1:]:
-            # the wrapper's own part: wrapped step time minus identifier time, over raw
-            own = float(np.median([1.0 / r[0] - r[2] for r in runs[p]])) * sps[None] - 1.0
-            cells += [f"{sps[p]:,.0f}", f"{sps[None] / sps[p] - 1:+.0%} ({own:+.0%})"]
-        total = {p: float(np.median([r[3] for r in runs[p]])) for p in (None, "filter")}
-        frozen = float(np.median([r[4] for r in runs["filter"]]))
-        cells += [f"{total['filter'] / total[None] - 1:+.0%}", f"{sps[None] / frozen - 1:+.0%}"]
+            same = med(p, lambda r: r["step"] / r["inner"] - 1.0)
+            ident = med(p, lambda r: r["ident"] / r["inner"])
+            cells += [
+                f"{same:+.0%} ({ident:+.0%})",
+                f"{med(p, lambda r: r['step']) / raw - 1:+.0%}",
+            ]
+        refits = med("filter", lambda r: r["total"] / r["inner_total"] - 1.0)
+        frozen = med("filter", lambda r: r["frozen_step"] / r["frozen_inner"] - 1.0)
+        cells += [f"{refits:+.0%}", f"{frozen:+.0%}"]
         print(f"| `{env_id}` | " + " | ".join(cells) + " |", flush=True)
 
 

@@ -182,6 +182,7 @@ class RunLengthDetector:
         self.segment_start = 0
         self._recent_starts: list[int] = []
         self._outliers: set[int] = set()  # indices the guard judged outliers
+        self._guard_cache: tuple | None = None  # (old segment's rows, its posterior)
         cap_x = 64 if self.max_run_length is None else self.max_run_length
         self._xbuf = np.zeros((cap_x, self.dim))
         self._vit: np.ndarray | None = None  # Viterbi scores per slot (only in segment())
@@ -222,29 +223,35 @@ class RunLengthDetector:
             held |= self._vit[:n] > -np.inf
         return slice(0, n) if held.all() else np.flatnonzero(held)
 
-    def _prune(self, post: np.ndarray) -> None:
+    def _prune(self, post: np.ndarray) -> np.ndarray:
         """Drop the run lengths with negligible mass (and Viterbi score): the tail is cut
         off (keeping at least the runs the change criterion looks at); a dropped run between
         live ones gets log mass ``-inf`` and is no longer scored or updated. In a long
         segment only the few shortest runs and those near the segment's length hold mass, so
-        a step costs what those cost instead of one rank-one update per step of the run."""
+        a step costs what those cost instead of one rank-one update per step of the run.
+        Returns the run-length posterior afterwards."""
         keep_mask = post >= self.prune_mass
-        if self._vit is not None:
-            v = self._vit[self._slots()]
-            keep_mask |= v - v.max() >= math.log(self.prune_mass)
         slots = self._slots()
-        self._logp[slots[~keep_mask]] = -np.inf
         if self._vit is not None:
-            self._vit[slots[~keep_mask]] = -np.inf
+            v = self._vit[slots]
+            keep_mask |= v - v.max() >= math.log(self.prune_mass)
+        drop = slots[~keep_mask]
+        if len(drop):
+            self._logp[drop] = -np.inf
+            if self._vit is not None:
+                self._vit[drop] = -np.inf
+            post = np.where(keep_mask, post, 0.0)
+            post /= post.sum()
         keep = int(np.flatnonzero(keep_mask)[-1]) + 1 if keep_mask.any() else 1
         keep = max(keep, self.confirm + self.start_tolerance + 2)
         if self._n - keep < 8:  # compaction copies every run: only when it pays
-            return
-        order = self._slots()[:keep][::-1]  # oldest kept first
+            return post
+        order = slots[:keep][::-1]  # oldest kept first
         for a in self._arrays():
             a[:keep] = a[order]
         self._logp[keep:] = -np.inf
         self._n, self._head = keep, keep - 1
+        return post[:keep]
 
     def _window(self, k: int) -> np.ndarray:
         """The last ``k`` observations, oldest first."""
@@ -319,8 +326,7 @@ class RunLengthDetector:
 
         post = self.run_length_posterior
         if self.prune_mass is not None and self._n > 16:
-            self._prune(post)
-            post = self.run_length_posterior
+            post = self._prune(post)
         map_r = int(np.argmax(post))
         changepoint, changepoint_at = self._criterion(map_r)
         return BOCDStep(
@@ -426,9 +432,17 @@ class RunLengthDetector:
         if len(old_idx) < 2 or len(new_idx) < 1:
             return False
         cap = self._xbuf.shape[0]
-        old = self._xbuf[np.array(old_idx) % cap]
         rest = self._xbuf[np.array(new_idx) % cap]
-        continued = self.prior.update_batch(old).log_marginal_likelihood(rest) + self._log_1mh
+        # a candidate the guard rejected is re-tested every step with the same old segment
+        # (until it is accepted or the MAP run moves): its posterior is computed once
+        key = tuple(old_idx)
+        cached = self._guard_cache
+        if cached is not None and cached[0] == key:
+            old_post = cached[1]
+        else:
+            old_post = self.prior.update_batch(self._xbuf[np.array(old_idx) % cap])
+            self._guard_cache = (key, old_post)
+        continued = old_post.log_marginal_likelihood(rest) + self._log_1mh
         fresh = self.prior.log_marginal_likelihood(rest) + self._log_h
         if continued > fresh:
             self._outliers.update((start - 1, start))
@@ -461,6 +475,11 @@ def _logsumexp(a: np.ndarray) -> float:
     """log(sum(exp(a))) for a 1-D array with at least one finite entry (faster than scipy's)."""
     m = float(np.max(a))
     return m + math.log(float(np.sum(np.exp(a - m))))
+
+
+#: up to this many runs a rank-one update uses numpy broadcasting (one small temporary);
+#: beyond it torch's in-place ``baddbmm_`` (no (n, p, p) temporary)
+_SMALL_BATCH = 32
 
 
 class MultivariateBOCD(RunLengthDetector):
@@ -645,14 +664,20 @@ class RegressionBOCD(RunLengthDetector):
             self._const[rl] - 0.5 * (logdet + q * np.log(s)) - self._half_df_q[rl] * np.log1p(g / s)
         )
         a = Vz / s[:, None]
-        with single_thread():  # torch views made here, not kept (see MultivariateBOCD)
-            torch.from_numpy(M).baddbmm_(
-                torch.from_numpy(a[:, :, None]), torch.from_numpy(e[:, None, :])
-            )
-            b = torch.from_numpy(Vz / np.sqrt(s)[:, None])
-            torch.from_numpy(V).baddbmm_(b[:, :, None], b[:, None, :], alpha=-1.0)
-            c = torch.from_numpy(Pe / np.sqrt(s + g)[:, None])
-            torch.from_numpy(pinv).baddbmm_(c[:, :, None], c[:, None, :], alpha=-1.0)
+        b = Vz / np.sqrt(s)[:, None]
+        c = Pe / np.sqrt(s + g)[:, None]
+        if len(a) <= _SMALL_BATCH:  # a few runs (pruned): numpy's temporaries are tiny
+            M += a[:, :, None] * e[:, None, :]
+            V -= b[:, :, None] * b[:, None, :]
+            pinv -= c[:, :, None] * c[:, None, :]
+        else:
+            with single_thread():  # torch views made here, not kept (see MultivariateBOCD)
+                tb, tc = torch.from_numpy(b), torch.from_numpy(c)
+                torch.from_numpy(M).baddbmm_(
+                    torch.from_numpy(a[:, :, None]), torch.from_numpy(e[:, None, :])
+                )
+                torch.from_numpy(V).baddbmm_(tb[:, :, None], tb[:, None, :], alpha=-1.0)
+                torch.from_numpy(pinv).baddbmm_(tc[:, :, None], tc[:, None, :], alpha=-1.0)
         logdet += np.log1p(g / s)
         if not isinstance(live, slice):
             self._V[live], self._M[live], self._pinv[live] = V, M, pinv

@@ -23,7 +23,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.special import multigammaln
 
 from sa_agents.situation.stats import LOG_PI, student_t_logpdf
 from sa_agents.situation.validation import as_matrix, as_vector
@@ -53,6 +52,25 @@ class MatrixNormalInverseWishart:
             raise ValueError(f"nu must exceed q - 1 = {q - 1}, got {nu}")
         self.M, self.V, self.nu, self.Psi = M, 0.5 * (V + V.T), nu, 0.5 * (Psi + Psi.T)
         self.n_inputs = int(n_inputs)
+        self._cache: tuple[np.ndarray, float, float] | None = None
+
+    @classmethod
+    def _posterior(cls, M, V, nu, Psi, n_inputs) -> MatrixNormalInverseWishart:
+        """A posterior computed from a valid model and finite data: symmetrised, not checked
+        again (the checks cost more than the update on the identifier's hot path)."""
+        out = cls.__new__(cls)
+        out.M, out.V, out.nu, out.Psi = M, 0.5 * (V + V.T), float(nu), 0.5 * (Psi + Psi.T)
+        out.n_inputs = int(n_inputs)
+        out._cache = None
+        return out
+
+    def _inverse_and_logdets(self) -> tuple[np.ndarray, float, float]:
+        """``(V^-1, log|V|, log|Psi|)``, computed once (a model is never changed in place)."""
+        if self._cache is None:
+            Lv = np.linalg.cholesky(self.V)
+            Vinv = _cho_inverse(Lv)
+            self._cache = (Vinv, _cho_logdet(Lv), _cho_logdet(np.linalg.cholesky(self.Psi)))
+        return self._cache
 
     @property
     def n_outputs(self) -> int:
@@ -141,7 +159,7 @@ class MatrixNormalInverseWishart:
         e = x[self.n_inputs :] - self.M.T @ z
         Vz = self.V @ z
         s = 1.0 + z @ Vz
-        return MatrixNormalInverseWishart(
+        return self._posterior(
             self.M + np.outer(Vz, e) / s,
             self.V - np.outer(Vz, Vz) / s,
             self.nu + 1.0,
@@ -154,14 +172,20 @@ class MatrixNormalInverseWishart:
         Z, Y = self.split(X)
         if len(Z) == 0:
             return self
-        V0inv = np.linalg.inv(self.V)
+        return self._update_rows(Z, Y)[0]
+
+    def _update_rows(
+        self, Z: np.ndarray, Y: np.ndarray
+    ) -> tuple[MatrixNormalInverseWishart, float]:
+        """The posterior after design rows ``Z`` / targets ``Y`` and its ``log|V_n|``."""
+        V0inv = self._inverse_and_logdets()[0]
         Vn_inv = V0inv + Z.T @ Z
-        Vn = np.linalg.inv(Vn_inv)
+        L = np.linalg.cholesky(Vn_inv)
+        Vn = _cho_inverse(L)
         Mn = Vn @ (V0inv @ self.M + Z.T @ Y)
         Psin = self.Psi + Y.T @ Y + self.M.T @ V0inv @ self.M - Mn.T @ Vn_inv @ Mn
-        return MatrixNormalInverseWishart(
-            Mn, 0.5 * (Vn + Vn.T), self.nu + len(Z), 0.5 * (Psin + Psin.T), self.n_inputs
-        )
+        post = self._posterior(Mn, Vn, self.nu + len(Z), Psin, self.n_inputs)
+        return post, -_cho_logdet(L)
 
     def predictive(self, x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
         """Student-t predictive of the targets given the regressors of ``x`` (its targets are
@@ -178,17 +202,20 @@ class MatrixNormalInverseWishart:
 
     def log_marginal_likelihood(self, X: np.ndarray) -> float:
         """log p(Y | Z) of rows ``X`` in closed form."""
-        post = self.update_batch(X)
-        n, q = len(X), self.n_outputs
+        Z, Y = self.split(X)
+        n, q = len(Z), self.n_outputs
         if n == 0:
             return 0.0
-        ld = lambda A: float(np.linalg.slogdet(A)[1])  # noqa: E731
+        post, ld_vn = self._update_rows(Z, Y)
+        _, ld_v, ld_psi = self._inverse_and_logdets()
+        ld_psin = float(np.linalg.slogdet(post.Psi)[1])
         return (
             -0.5 * n * q * LOG_PI
-            + float(multigammaln(post.nu / 2.0, q) - multigammaln(self.nu / 2.0, q))
-            + 0.5 * self.nu * ld(self.Psi)
-            - 0.5 * post.nu * ld(post.Psi)
-            + 0.5 * q * (ld(post.V) - ld(self.V))
+            + _multigammaln(post.nu / 2.0, q)
+            - _multigammaln(self.nu / 2.0, q)
+            + 0.5 * self.nu * ld_psi
+            - 0.5 * post.nu * ld_psin
+            + 0.5 * q * (ld_vn - ld_v)
         )
 
     def state(self) -> tuple[dict, dict[str, np.ndarray]]:
@@ -203,3 +230,19 @@ class MatrixNormalInverseWishart:
     def __repr__(self) -> str:
         p, q = self.M.shape
         return f"MatrixNormalInverseWishart(p={p}, q={q}, nu={self.nu:g})"
+
+
+def _cho_inverse(L: np.ndarray) -> np.ndarray:
+    """``A^-1`` from the Cholesky factor ``L`` of ``A``, symmetric."""
+    Linv = np.linalg.inv(L)  # triangular, small
+    return Linv.T @ Linv
+
+
+def _cho_logdet(L: np.ndarray) -> float:
+    return 2.0 * float(np.sum(np.log(np.diag(L))))
+
+
+def _multigammaln(a: float, d: int) -> float:
+    """log of the multivariate gamma function (scipy's ``multigammaln``, without its
+    per-call checks: it is on the identifier's hot path)."""
+    return 0.25 * d * (d - 1) * LOG_PI + sum(math.lgamma(a - 0.5 * j) for j in range(d))

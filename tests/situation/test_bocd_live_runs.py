@@ -109,3 +109,17 @@ def test_copies_of_the_dynamics_identifier_step_as_the_original():
             got = c.step(x)
             assert (got.id, got.changepoint, got.created) == (ref.id, ref.changepoint, ref.created)
             np.testing.assert_array_equal(got.posterior, ref.posterior)
+
+
+def test_the_returned_posterior_is_the_held_mass_after_pruning():
+    """The step's posterior (zeroed and renormalised in place of a recomputation) equals
+    the one recomputed from the held log masses, including after a compaction."""
+    X = _regression_stream(n=600, seed=4)
+    det = RegressionBOCD(MNIW.from_data(X[:100], 3), 30.0, max_run_length=300, prune_mass=1e-4)
+    lengths = set()
+    for x in X:
+        out = det.update(x)
+        np.testing.assert_allclose(out.run_length_posterior, det.run_length_posterior, rtol=1e-12)
+        assert out.map_run_length == int(np.argmax(det.run_length_posterior))
+        lengths.add(len(out.run_length_posterior))
+    assert min(lengths) < max(lengths) - 8  # the tail was cut at least once

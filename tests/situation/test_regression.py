@@ -33,6 +33,32 @@ def test_recursive_equals_batch_and_evidence_equals_predictives():
     assert prior.log_marginal_likelihood(X[:25]) == pytest.approx(seq, rel=1e-10)
 
 
+def test_evidence_of_a_posterior_and_a_repeated_call_equal_the_predictives():
+    """A posterior made by an update (built without re-validation, its inverse and log
+    determinants cached on first use) scores data as the chain of predictives does, and the
+    cached second call equals the first."""
+    rng = np.random.default_rng(5)
+    X = _regression_stream(rng, n_in=4, q=3)
+    post = MNIW.from_data(X, 4).update_batch(X[:12])
+    seq, p = 0.0, post
+    for x in X[12:30]:
+        seq += p.logpdf(x)
+        p = p.update(x)
+    first = post.log_marginal_likelihood(X[12:30])
+    assert first == pytest.approx(seq, rel=1e-10)
+    assert post.log_marginal_likelihood(X[12:30]) == first
+    np.testing.assert_allclose(post._inverse_and_logdets()[0] @ post.V, np.eye(5), atol=1e-9)
+
+
+@pytest.mark.parametrize(("a", "d"), [(0.6, 1), (5.5, 3), (20.25, 12), (100.0, 27)])
+def test_multivariate_gamma_equals_scipy(a, d):
+    from scipy.special import multigammaln
+
+    from sa_agents.situation.regression import _multigammaln
+
+    assert _multigammaln(a, d) == pytest.approx(multigammaln(a, d), rel=1e-13, abs=1e-12)
+
+
 def test_predictive_matches_scipy():
     rng = np.random.default_rng(1)
     X = _regression_stream(rng)
