@@ -13,7 +13,10 @@ The reference, :func:`reference_plan`, is MPPI written the straightforward way i
 torch: per step, the candidates are grouped by ensemble member into a padded batch, run
 through ``model.net``, ungrouped, sampled and advanced (what ``DynamicsModel.step`` does),
 and the states stacked. It draws the same random numbers in the same order as the library's
-planner, so both must return the same plan (checked, printed as ``same``: equal to the bit).
+planner, so both must return the same plan: ``dev`` is the largest difference of the
+library's first action from the reference's over the repeats, in normalized action units
+(``0``: equal to the bit; the "resmlp" network's 1024-wide matmuls, run per member on its own
+rows, round differently from the padded batch: ~1e-7).
 The library's plan step (:class:`~sa_agents.pets.mppi.MPPI` with the fused
 :meth:`~sa_agents.pets.dynamics.EnsembleDynamics.rollout`: population kept in member order,
 no padded batch in the hidden layers (:class:`~sa_agents.pets.ensemble.GroupedForward`),
@@ -43,6 +46,7 @@ import os
 import platform
 import statistics
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -170,17 +174,28 @@ def _library_plan(model, spec, cfg, low, high, state, cost, seed, device, dtype,
 
 
 def dynamics_at(commit: str):
-    """``sa_agents/pets/dynamics.py`` as it was at ``commit`` (from git), as a module: the
-    library's rollout before a change, timed in the same run as after it (``--before``)."""
-    src = subprocess.run(["git", "show", f"{commit}:sa_agents/pets/dynamics.py"],
-                         cwd=Path(__file__).resolve().parents[1], check=True,
-                         capture_output=True, text=True).stdout  # fmt: skip
-    path = Path(tempfile.mkdtemp()) / f"dynamics_{commit}.py"
-    path.write_text(src)
-    spec = importlib.util.spec_from_file_location(f"dynamics_{commit}", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    """``sa_agents/pets/dynamics.py`` as it was at ``commit`` (from git), as a module, with
+    the ``sa_agents.pets.ensemble`` of that commit: the library's rollout before a change,
+    timed in the same run as after it (``--before``)."""
+    root = Path(__file__).resolve().parents[1]
+    folder = Path(tempfile.mkdtemp())
+
+    def load(name: str, path: str, replace: tuple[str, str] | None = None):
+        src = subprocess.run(["git", "show", f"{commit}:{path}"], cwd=root, check=True,
+                             capture_output=True, text=True).stdout  # fmt: skip
+        if replace:
+            src = src.replace(*replace)
+        (folder / f"{name}.py").write_text(src)
+        spec = importlib.util.spec_from_file_location(name, folder / f"{name}.py")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+        return module
+
+    ensemble = f"ensemble_{commit}"
+    load(ensemble, "sa_agents/pets/ensemble.py")
+    return load(f"dynamics_{commit}", "sa_agents/pets/dynamics.py",
+                ("from sa_agents.pets.ensemble import", f"from {ensemble} import"))  # fmt: skip
 
 
 def bench(
@@ -198,7 +213,7 @@ def bench(
     kinds = ["lib", "ref"] + (["before"] if before else [])
     kinds += ["bf16"] if spec.arch == "mlp" else []
     times: dict[str, list[float]] = {k: [] for k in kinds}
-    same, bf16_dev = True, 0.0
+    same, dev, bf16_dev = True, 0.0, 0.0
     for i in range(repeats + 1):
         plans = {}
         for kind in kinds:
@@ -217,9 +232,10 @@ def bench(
             if i > 0:  # the first call pays one-off allocation costs
                 times[kind].append(now() - t0)
         same &= all(np.array_equal(plans[k], plans["ref"]) for k in ("lib", "before") if k in plans)
+        dev = max(dev, float(np.max(np.abs(plans["lib"] - plans["ref"]) / half)))
         if "bf16" in plans:  # normalized action units ([-1, 1] per entry)
             bf16_dev = max(bf16_dev, float(np.max(np.abs(plans["bf16"] - plans["lib"]) / half)))
-    return {**times, "same": same, "bf16_dev": bf16_dev, "cfg": cfg}
+    return {**times, "same": same, "dev": dev, "bf16_dev": bf16_dev, "cfg": cfg}
 
 
 def _load() -> str:
@@ -252,7 +268,7 @@ def main() -> None:
         print(f"device {device} ({name}), 1 torch thread, {args.repeats} repeats, {clock} "
               "clock (medians, ms)")  # fmt: skip
         print(f"{'arch':9} {'preset':6} {'H':>3} {'N':>5} {'it':>3} {'library':>8} "
-              f"{'reference':>9} {'ratio':>6} {'paired':>6} {'same':>5} "
+              f"{'reference':>9} {'ratio':>6} {'paired':>6} {'dev':>5} "
               + (f"{'before':>7} {'ratio':>6} {'paired':>6} " if before else "")
               + f"{'bf16':>7} {'ratio':>6} {'bf16 dev':>8}")  # fmt: skip
         for arch in args.archs:
@@ -274,7 +290,8 @@ def _print_row(arch: str, preset_name: str, r: dict) -> None:
     paired = statistics.median(a / b for a, b in zip(r["lib"], r["ref"], strict=True))
     line = (
         f"{arch:9} {preset_name:6} {cfg.horizon:>3} {cfg.population:>5} {cfg.iterations:>3} "
-        f"{1e3 * lib:>8.1f} {1e3 * ref:>9.1f} {lib / ref:>6.2f} {paired:>6.2f} {r['same']!s:>5}"
+        f"{1e3 * lib:>8.1f} {1e3 * ref:>9.1f} {lib / ref:>6.2f} {paired:>6.2f} "
+        f"{'0' if r['dev'] == 0 else format(r['dev'], '.0e'):>5}"
     )
     if r.get("before"):
         line += " " + cols("before")

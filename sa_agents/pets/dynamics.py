@@ -119,26 +119,34 @@ class EnsembleDynamics:
             if self.symbol is None:
                 raise ValueError("this model reads the situation symbol: pass symbols")
             sym = self.symbol.reshape(1, -1)
-        perm = torch.argsort(self.members, stable=True)  # the population in member order
+        # the population in member order, in the padded layout of DynamicsModel.step
+        perm = torch.argsort(self.members, stable=True)
         counts = torch.bincount(self.members, minlength=model.spec.members).tolist()
         forward = GroupedForward(model.net, counts, dev, self.matmul_dtype)
-        feats = _StepFeatures(model, s0, sym, actions[perm], forward.input)
+        row = torch.empty_like(forward.index)  # padded row of each candidate
+        row[perm] = forward.index
+        rows = forward.input.shape[0]
+        padded = actions.new_zeros(rows, *actions.shape[1:])
+        padded[row] = actions
+        feats = _StepFeatures(model, s0, sym, padded, forward.input)
         idx, is_angle = model.deltas.index, model.deltas.is_angle
         out_std, out_mean = model.out_std, model.out_mean
-        targets = torch.empty(h + 1, b, idx.numel(), device=dev)  # the predicted entries
+        targets = torch.empty(h + 1, rows, idx.numel(), device=dev)  # the predicted entries
         targets[0] = s0[:, idx].to(torch.float32)
+        noise = torch.zeros(rows, idx.numel(), device=dev)  # zero on the padding rows
         model.net.eval()
         for t in range(h):
             cur = targets[t]
             feats.write(cur, t)
-            mean, logvar = forward()  # fresh tensors: updated in place below
-            if self.sample:
-                noise = torch.randn(mean.shape, generator=self.generator, device=dev)
+            mean, logvar = forward()  # buffers / fresh tensors: updated in place below
+            if self.sample:  # drawn for the candidates in member order, as step by step
+                draw = torch.randn(b, idx.numel(), generator=self.generator, device=dev)
+                noise.index_copy_(0, forward.index, draw)
                 mean += logvar.mul_(0.5).exp_().mul_(noise)
             new = mean.mul_(out_std).add_(out_mean).add_(cur)  # StateDeltas.advance
             torch.where(is_angle, wrap_angle(new), new, out=targets[t + 1])
         out = s0.expand(b, h + 1, -1).clone()  # the entries not predicted are held
-        pred = targets[1:].index_select(1, torch.argsort(perm)).transpose(0, 1).to(dtype)
+        pred = targets[1:].index_select(1, row).transpose(0, 1).to(dtype)
         cols = _columns(idx.tolist(), dev)
         if isinstance(cols, slice):
             out[:, 1:, cols] = pred

@@ -147,24 +147,30 @@ class ProbabilisticEnsemble(nn.Module):
 
 
 class GroupedForward:
-    """:meth:`ProbabilisticEnsemble.forward` on rows grouped by member, without padding.
+    """:meth:`ProbabilisticEnsemble.forward` on a padded member batch, buffers allocated once.
 
-    Row block ``k`` (``counts[k]`` consecutive rows) goes through member ``k``: each layer is
-    one ``addmm`` per member on its own rows, into buffers allocated (and sliced) once, so the
-    hidden layers run on the rows there are, not on a padded ``[members, max_count, in]``
-    batch (~10 % wasted rows at a population of 500), and nothing is gathered or scattered
-    per call. The caller writes the inputs into :attr:`input` ``[rows, in]`` and calls the
-    object. Only the head writes into a padded ``[members, max_count, 2 out]`` buffer: the
-    soft-bounded log-variance is then computed on the memory layout of
-    :meth:`ProbabilisticEnsemble.forward` on the padded batch (a vectorized ``softplus``
-    rounds differently from its scalar tail, so the layout matters to the last bit). Weights
-    and the row split are fixed at construction (once per rollout).
+    The rows live in the padded layout of the planner's trajectory sampling: member ``k``'s
+    ``counts[k]`` candidates are rows ``k * C, ..., k * C + counts[k] - 1`` of
+    :attr:`input` ``[members * C, in]``, ``C = max(counts)`` (:attr:`index`: the row of each
+    candidate when they are listed member by member); the other rows are padding. The caller
+    writes the inputs into :attr:`input` and calls the object; mean and log-variance come
+    back ``[members * C, out]`` in the same layout. Weights, buffers and the split are fixed
+    at construction (once per rollout):
 
-    In ``float32`` the numbers are those of :meth:`ProbabilisticEnsemble.forward` on the
-    padded batch to the bit (tested; for ``"resmlp"`` when ``hidden`` is a multiple of 32,
-    else to the rounding of ``mish``). ``matmul_dtype=torch.bfloat16`` (``"mlp"`` only) runs
-    the wide layers (both sides >= :data:`BF16_MIN_WIDTH`) in bf16: faster on a CPU with
-    bf16 units, numbers that differ by the rounding.
+    - ``"mlp"``: one ``baddbmm`` per layer on the whole padded batch into its buffer, LeakyReLU
+      in place: the operations of :meth:`ProbabilisticEnsemble.forward`, so the numbers are
+      the same to the bit (tested). ``matmul_dtype=torch.bfloat16`` runs the wide layers
+      (both sides >= :data:`BF16_MIN_WIDTH`) in bf16: faster on a CPU with bf16 units,
+      numbers that differ by the bf16 rounding.
+    - ``"resmlp"``: the body and the head run per member on its own rows only (the 1024-wide
+      layers are most of the cost, and the padding ~10 % of the rows at a population of
+      1024). Within float32 rounding of the padded forward, not to the bit: MKL blocks a
+      1024-wide matmul by its number of rows, so a member's rows alone round differently
+      from the same rows in the padded batch (~1 ulp; plans differ by ~1e-7).
+
+    The log-variance bounds are always computed on the whole padded head output, the memory
+    layout of the padded forward (a vectorized ``softplus`` rounds differently from its
+    scalar tail, so the layout matters to the last bit).
     """
 
     def __init__(
@@ -180,89 +186,61 @@ class GroupedForward:
             raise ValueError(f"matmul_dtype must be float32 or bfloat16, got {matmul_dtype}")
         if matmul_dtype != torch.float32 and net.arch != "mlp":
             raise ValueError(f"matmul_dtype {matmul_dtype} needs the 'mlp' network")
-        self.net, self.rows = net, int(sum(counts))
-        self.blocks: list[tuple[int, int, int]] = []  # (member, first row, end row)
-        start = 0
-        for k, c in enumerate(counts):
-            if c:
-                self.blocks.append((k, start, start + int(c)))
-            start += int(c)
-        self.input = torch.empty(self.rows, net.in_dim, device=device)
-        m, c_max = net.members, max(counts)
-        self.head_buf = torch.empty(m, c_max, 2 * net.out_dim, device=device)
-        sizes = [int(c) for c in counts]
-        used = [k for k, c in enumerate(sizes) if c]
-        # member k's rows of the padded head batch: every other piece of this split
-        padded = [n for c in sizes for n in (c, c_max - c)]
-        member = torch.repeat_interleave(  # the member of each row
-            torch.arange(m, device=device), torch.tensor(sizes, device=device)
-        )
-        # per layer: its input, that input cast to the layer's dtype, the output, each
-        # output row's bias (copied in before the matmuls: what addmm(bias, x, w) does
-        # first, here once for all members), the bias and per member (k, x, w, out) views
-        self.layers: list[tuple[Tensor, Tensor, Tensor, Tensor, Tensor, list]] = []
-        h = (
-            self.input
-            if net.arch == "mlp"
-            else torch.empty(self.rows, net.head.in_dim, device=device)
-        )
-        layers = (*net.body, net.head) if net.arch == "mlp" else (net.head,)
-        for i, layer in enumerate(layers):
-            last = i == len(layers) - 1
-            wide = min(layer.in_dim, layer.out_dim) >= BF16_MIN_WIDTH
-            dt = matmul_dtype if wide else torch.float32
-            w, b = layer.weight.detach().to(dt), layer.bias.detach().to(dt)[:, 0]
-            x = (
-                h
-                if h.dtype == dt
-                else torch.empty(self.rows, layer.in_dim, dtype=dt, device=device)
-            )
-            if last:  # the padded head batch
-                out, bias = self.head_buf, b[:, None].expand(m, c_max, -1).contiguous()
-                outs = out.view(m * c_max, -1).split(padded)[::2]
-            else:
-                out = torch.empty(self.rows, layer.out_dim, dtype=dt, device=device)
-                bias = b.index_select(0, member)
-                outs = out.split(sizes)
-            xs, ws = x.split(sizes), w.unbind(0)
-            views = [(k, xs[k], ws[k], outs[k]) for k in used]
-            self.layers.append((h, x, out, bias, b, views))
-            h = out
-        self.gather = torch.cat(  # row of each (grouped) candidate in the padded head batch
-            [k * c_max + torch.arange(sizes[k]) for k in used]
-        ).to(device)
+        self.net = net
+        m, c = net.members, max(int(n) for n in counts)
+        self.shape = (m, c)
+        self.blocks = [(k, k * c, k * c + int(n)) for k, n in enumerate(counts) if n]
+        self.index = torch.cat([torch.arange(a, e) for _, a, e in self.blocks]).to(device)
+        self.input = torch.zeros(m * c, net.in_dim, device=device)
+        self.head_buf = torch.zeros(m, c, 2 * net.out_dim, device=device)
+        self.layers: list[tuple[Tensor, Tensor, Tensor | None, Tensor]] = []
+        if net.arch == "mlp":  # (weight, bias, cast input buffer or None, output buffer)
+            h = self.input.view(m, c, -1)
+            for layer in (*net.body, net.head):
+                wide = min(layer.in_dim, layer.out_dim) >= BF16_MIN_WIDTH
+                dt = matmul_dtype if wide else torch.float32
+                w, b = layer.weight.detach().to(dt), layer.bias.detach().to(dt)
+                cast = None if h.dtype == dt else torch.empty(h.shape, dtype=dt, device=device)
+                out = (
+                    self.head_buf
+                    if layer is net.head
+                    else torch.empty(m, c, layer.out_dim, dtype=dt, device=device)
+                )
+                self.layers.append((w, b, cast, out))
+                h = out
+        else:
+            self.body_out = torch.zeros(m * c, net.head.in_dim, device=device)
 
     @torch.no_grad()
     def __call__(self) -> tuple[Tensor, Tensor]:
-        """Mean and log-variance ``[rows, out]`` of the rows in :attr:`input` (no autograd)."""
-        if self.net.arch != "mlp":
+        """Mean and log-variance ``[members * C, out]`` of the rows in :attr:`input`."""
+        net = self.net
+        if net.arch == "mlp":
+            h, last = self.input.view(*self.shape, -1), len(self.layers) - 1
+            for i, (w, b, cast, out) in enumerate(self.layers):
+                if cast is not None:
+                    h = cast.copy_(h)
+                torch.baddbmm(b, h, w, out=out)
+                h = out if i == last else F.leaky_relu_(out)
+        else:
+            w, b = net.head.weight.detach(), net.head.bias.detach()
+            self.head_buf.copy_(b.expand_as(self.head_buf))
+            flat_head = self.head_buf.view(-1, self.head_buf.shape[2])
             for k, a, e in self.blocks:
-                self.layers[-1][1][a:e] = self._resmlp_body(k, self.input[a:e])
-        last = len(self.layers) - 1
-        for i, (h, x, out, bias, b, views) in enumerate(self.layers):
-            if x is not h:
-                x.copy_(h)
-            out.copy_(bias)
-            for k, xk, wk, ok in views:
-                if xk.shape[0] > 1:
-                    ok.addmm_(xk, wk)
-                else:  # one row takes a matrix-vector kernel that rounds differently
-                    ok.copy_(torch.addmm(b[k], xk.expand(2, -1), wk)[:1])
-            if i < last:
-                F.leaky_relu_(out)
-        mean, logvar = self.net.split_head(self.head_buf)
-        n = self.net.out_dim
-        mean = mean.reshape(-1, n).index_select(0, self.gather)
-        logvar = logvar.reshape(-1, n).index_select(0, self.gather)
-        return mean, logvar
+                rows = self.body_out[a:e]
+                rows.copy_(self._resmlp_body(k, self.input[a:e]))
+                _addmm_(flat_head[a:e], rows, w[k], b[k, 0])
+        mean, logvar = net.split_head(self.head_buf)
+        n = net.out_dim
+        return mean.reshape(-1, n), logvar.reshape(-1, n)
 
     def _resmlp_body(self, k: int, x: Tensor) -> Tensor:
         """Member ``k``'s hidden layers of the ``"resmlp"`` network on its rows ``x``."""
         net = self.net
 
         def lin(layer: BatchedLinear, h: Tensor) -> Tensor:
-            out = torch.empty(h.shape[0], layer.out_dim, dtype=h.dtype, device=h.device)
-            return _addmm(layer.bias[k, 0], h, layer.weight[k], out)
+            out = layer.bias.detach()[k].expand(h.shape[0], -1).clone()
+            return _addmm_(out, h, layer.weight.detach()[k], layer.bias.detach()[k, 0])
 
         def norm(layer: BatchedLayerNorm, h: Tensor) -> Tensor:
             return F.layer_norm(h, (layer.dim,), eps=layer.eps) * layer.weight[k] + layer.bias[k]
@@ -274,13 +252,12 @@ class GroupedForward:
         return h
 
 
-def _addmm(bias: Tensor, x: Tensor, w: Tensor, out: Tensor) -> Tensor:
-    """``out = bias + x @ w`` with the rounding of a batched matmul of many rows (one row
-    alone takes a matrix-vector kernel that rounds differently: it is computed as two)."""
+def _addmm_(out: Tensor, x: Tensor, w: Tensor, bias: Tensor) -> Tensor:
+    """``out += x @ w`` (``out`` holds the bias), as a batched matmul of many rows rounds it
+    (one row alone takes a matrix-vector kernel that rounds differently: done as two)."""
     if x.shape[0] > 1:
-        return torch.addmm(bias, x, w, out=out)
-    out.copy_(torch.addmm(bias, x.expand(2, -1), w)[:1])
-    return out
+        return out.addmm_(x, w)
+    return out.copy_(torch.addmm(bias, x.expand(2, -1), w)[:1])
 
 
 #: Layers narrower than this stay float32 under ``matmul_dtype=torch.bfloat16`` (small

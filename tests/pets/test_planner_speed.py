@@ -1,11 +1,14 @@
-"""The padding-free fused rollout (GroupedForward + per-step feature columns) gives the
-numbers of the padded ensemble forward and of the step-by-step rollout to the bit, and its
-device / dtype code path has the right shapes and dtypes (run on CPU, and on CUDA when
-there is one)."""
+"""The fused rollout (GroupedForward's buffers, the population kept in the padded member
+layout, per-step feature columns) gives the numbers of the padded ensemble forward and of
+the step-by-step rollout (to the bit for the "mlp" network, within float32 rounding for the
+1024-wide "resmlp"), and its device / dtype code path has the right shapes and dtypes (run
+on CPU, and on CUDA when there is one)."""
 
 from __future__ import annotations
 
+import importlib.util
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -44,15 +47,16 @@ def test_grouped_forward_equals_the_padded_forward(arch, counts):
     net = ProbabilisticEnsemble(20, 12, members=5, arch=arch, hidden=64).eval()
     x = torch.randn(sum(counts), 20)
     fwd = GroupedForward(net, counts)
-    fwd.input.copy_(x)
-    mean, logvar = fwd()
+    assert fwd.input.shape == (5 * max(counts), 20)
+    fwd.input[fwd.index] = x
+    mean, logvar = (t[fwd.index] for t in fwd())
     with torch.no_grad():
         ref_mean, ref_logvar = net(_padded(x, counts))
     assert mean.shape == logvar.shape == (sum(counts), 12)
     assert torch.equal(mean, _unpadded(ref_mean, counts))
     assert torch.equal(logvar, _unpadded(ref_logvar, counts))
     again = fwd()  # buffers are reused: a second call gives the same numbers
-    assert torch.equal(again[0], mean) and torch.equal(again[1], logvar)
+    assert torch.equal(again[0][fwd.index], mean) and torch.equal(again[1][fwd.index], logvar)
 
 
 def test_grouped_forward_checks_its_arguments():
@@ -151,3 +155,32 @@ def test_float64_planner_plans_like_step_by_step():
         plans.append([planner.plan(np.full(12, 0.1), step, GoalCost([2.0, 1.0]))
                       for _ in range(2)])  # fmt: skip
     np.testing.assert_array_equal(plans[0], plans[1])
+
+
+def test_bench_script_times_library_and_reference_with_the_same_plan():
+    """``examples/bench_planning.py``'s ``bench`` (the CPU-time clock): one repeat of the
+    library and the reference, and their plans equal."""
+    path = Path(__file__).parents[2] / "examples" / "bench_planning.py"
+    spec = importlib.util.spec_from_file_location("bench_planning_speed", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    r = bench.bench("mlp", "cpu", 1, "cpu", clock="cpu")
+    assert r["same"] and len(r["lib"]) == len(r["ref"]) == len(r["bf16"]) == 1
+    assert min(r["lib"] + r["ref"]) > 0.0 and r["bf16_dev"] < 0.5
+
+
+def test_grouped_forward_of_the_wide_resmlp_is_within_float32_rounding():
+    """The paper's 1024-wide "resmlp" runs per member on its own rows: MKL rounds them
+    differently from the same rows in the padded batch (it blocks by the number of rows);
+    the difference stays at float32 rounding."""
+    torch.manual_seed(0)
+    counts = [212, 175, 227, 210, 200]  # counts < max take other MKL blocks at 1024 wide
+    net = ProbabilisticEnsemble(20, 12, members=5, arch="resmlp", hidden=1024).eval()
+    x = torch.randn(sum(counts), 20)
+    fwd = GroupedForward(net, counts)
+    fwd.input[fwd.index] = x
+    mean, logvar = (t[fwd.index] for t in fwd())
+    with torch.no_grad():
+        ref_mean, ref_logvar = net(_padded(x, counts))
+    torch.testing.assert_close(mean, _unpadded(ref_mean, counts), rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(logvar, _unpadded(ref_logvar, counts), rtol=1e-5, atol=1e-6)
