@@ -230,8 +230,11 @@ class GroupedForward:
                 rows = self.body_out[a:e]
                 rows.copy_(self._resmlp_body(k, self.input[a:e]))
                 _addmm_(flat_head[a:e], rows, w[k], b[k, 0])
-        mean, logvar = net.split_head(self.head_buf)
-        n = net.out_dim
+        n, out = net.out_dim, self.head_buf  # split_head's operations, parameters detached
+        mean, raw = out[..., :n], out[..., n:]
+        hi, lo = net.max_logvar.detach(), net.min_logvar.detach()
+        logvar = hi - F.softplus(hi - raw)
+        logvar = lo + F.softplus(logvar - lo)
         return mean.reshape(-1, n), logvar.reshape(-1, n)
 
     def _resmlp_body(self, k: int, x: Tensor) -> Tensor:
