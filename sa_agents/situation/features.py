@@ -120,6 +120,13 @@ class TransitionFeaturizer:
         x[n + k :] = f_s
         return x
 
+    def assemble_transition(
+        self, f_prev: np.ndarray, action: np.ndarray, f_s: np.ndarray, s_prev, s
+    ) -> np.ndarray:
+        """:meth:`assemble`; the raw states (checked) are for featurizers that need them
+        (:class:`~sa_agents.situation.regressor_features.RegressorFeaturizer`)."""
+        return self.assemble(f_prev, action, f_s)
+
     def __call__(self, s_prev: np.ndarray, action: np.ndarray, s: np.ndarray) -> np.ndarray:
         a = as_vector(np.asarray(action, dtype=np.float64).reshape(-1), "action", self.action_dim)
         return self.assemble(self.state_features(s_prev), a, self.state_features(s))

@@ -72,12 +72,23 @@ class RegressorFeaturizer:
     def state_features(self, s: np.ndarray) -> np.ndarray:
         return self.base.state_features(s)
 
+    def _features(self, s: np.ndarray) -> np.ndarray:
+        """``f(s)`` of a state already checked (the base's)."""
+        return self.base._features(s)
+
+    def assemble_transition(
+        self, f_prev: np.ndarray, action: np.ndarray, f_s: np.ndarray, s_prev, s
+    ) -> np.ndarray:
+        """What :meth:`__call__` returns, from features already computed and states and an
+        action already checked (the tracker's hot path: each state featurized once)."""
+        ni = self.base.input_dim
+        x = self.base.assemble(f_prev, action, f_s)
+        return np.concatenate([x[:ni], self.regressors(s_prev, action, s), x[ni:]])
+
     def __call__(self, s_prev: np.ndarray, action: np.ndarray, s: np.ndarray) -> np.ndarray:
         a = as_vector(np.asarray(action, dtype=np.float64).reshape(-1), "action", self.action_dim)
         sp, sn = self.layout.check(s_prev), self.layout.check(s)  # each state checked once
-        base, ni = self.base, self.base.input_dim
-        x = base.assemble(base._features(sp), a, base._features(sn))
-        return np.concatenate([x[:ni], self.regressors(sp, a, sn), x[ni:]])
+        return self.assemble_transition(self._features(sp), a, self._features(sn), sp, sn)
 
 
 Featurizer = TransitionFeaturizer | RegressorFeaturizer

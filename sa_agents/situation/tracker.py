@@ -23,6 +23,7 @@ import numpy as np
 from sa_agents.situation.factory import make_identifier, symbol_dim_of
 from sa_agents.situation.features import TransitionFeaturizer
 from sa_agents.situation.identifier import SituationStep
+from sa_agents.situation.regressor_features import RegressorFeaturizer
 from sa_agents.situation.validation import as_vector
 from sa_envs.core.control import checked_action
 
@@ -145,9 +146,9 @@ class SituationTracker:
     @featurizer.setter
     def featurizer(self, featurizer: Featurizer) -> None:
         self._featurizer = featurizer
-        #: a TransitionFeaturizer computes each state's features once (a step's f(s) is the
-        #: next step's f(s_prev)); any other featurizer is called as it is
-        self._fast = type(featurizer) is TransitionFeaturizer
+        #: the project's featurizers compute each state's features once (a step's f(s) is
+        #: the next step's f(s_prev)); any other featurizer is called as it is
+        self._fast = type(featurizer) in (TransitionFeaturizer, RegressorFeaturizer)
         self._prev_features: np.ndarray | None = None
 
     # ----------------------------------------------------------------- identifier
@@ -230,7 +231,7 @@ class SituationTracker:
             elif a.shape != (f.action_dim,):
                 raise ValueError(f"action must have length {f.action_dim}, got {a.shape[0]}")
             f_s = f._features(s)  # s: checked just above
-            x = f.assemble(f_prev, a, f_s)
+            x = f.assemble_transition(f_prev, a, f_s, s_prev, s)
         else:
             x, f_s = self.featurizer(s_prev, a, s), None
         if self._identifier is None:

@@ -119,3 +119,34 @@ def test_tracker_rejects_bad_actions_like_the_env():
     # a finite action outside the box is clipped, as the env applies it
     a = np.array([5.0, -5.0, 0.25, 0.0])
     assert np.array_equal(action_vector(a, space), np.clip(a, -1, 1))
+
+
+def test_tracker_hot_path_with_the_ground_robots_regressors_gives_the_same_vectors():
+    """The UGV default featurizer (inverse-dynamics regressors, which need the raw states)
+    is on the hot path too: each state featurized once, the vectors bit-identical."""
+    from sa_agents.situation.regressor_features import RegressorFeaturizer, featurizer_for
+
+    p = sa_envs.platform_for(PLATFORMS[0])
+    feat = featurizer_for(p, {"regressors": True})
+    assert type(feat) is RegressorFeaturizer
+    space = spaces.Box(-1.0, 1.0, (p.action_dim,), dtype=np.float32)
+    rec = _Recorder(feat.dim)
+    tr = SituationTracker(feat, rec, action_space=space)
+    assert tr._fast
+    rng = np.random.default_rng(2)
+    states = rng.normal(size=(60, p.state_layout.size))
+    actions = rng.normal(size=(60, p.action_dim)) * 2
+    want = []
+    tr.reset(states[0])
+    for t in range(1, 60):
+        if t == 30:
+            tr.reset(states[t])
+            continue
+        prev = states[t - 1]
+        tr.step(actions[t], states[t], prev_state=prev if t % 7 == 0 else None)
+        want.append(feat(prev, checked_action(actions[t], space), states[t]))
+    assert len(rec.xs) == len(want) == 58
+    for got, w in zip(rec.xs, want, strict=True):
+        assert np.array_equal(got, w)
+    with pytest.raises(ValueError, match="non-finite"):
+        tr.step(actions[1], np.full(p.state_layout.size, np.nan))
