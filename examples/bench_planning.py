@@ -35,7 +35,8 @@ On the CPU the default clock is the thread's CPU time (``--clock cpu``: one thre
 work, and the time other processes hold the core on a shared machine is not counted);
 ``--clock wall`` for the wall clock (the default on CUDA). Timings are still noisy on a
 shared machine (caches, memory bandwidth): compare the ratio, not the absolute numbers,
-across runs; the load average is printed before and after.
+across runs; the load average is printed before and after. ``--profile``: where a plan
+step's CPU time goes instead (torch profiler, library and reference).
 """
 
 from __future__ import annotations
@@ -238,6 +239,41 @@ def bench(
     return {**times, "same": same, "dev": dev, "bf16_dev": bf16_dev, "cfg": cfg}
 
 
+def profile(arch: str, preset_name: str, repeats: int, top: int = 8) -> None:
+    """Self CPU time per operator of ``repeats`` plan steps, library then reference (after
+    one warm-up each), with the matmuls' share: what is left to speed up."""
+    from torch.profiler import ProfilerActivity
+    from torch.profiler import profile as torch_profile
+
+    spec, model, cfg, low, high, state, cost = _setup(arch, preset_name, "cpu")
+
+    def library(i: int) -> np.ndarray:
+        return _library_plan(model, spec, cfg, low, high, state, cost, i, "cpu", torch.float32)
+
+    def reference(i: int) -> np.ndarray:
+        gen = torch.Generator().manual_seed(i)
+        return reference_plan(model, cfg, low, high, state, cost, gen, np.array([0.3]), "cpu")
+
+    runs = {"library": library, "reference": reference}
+    print(f"{arch} {preset_name} (H {cfg.horizon}, N {cfg.population}, it {cfg.iterations}), "
+          f"{repeats} plans, {_load()}")  # fmt: skip
+    for name, run in runs.items():
+        run(0)
+        with torch_profile(activities=[ProfilerActivity.CPU]) as prof:
+            for i in range(repeats):
+                run(i)
+        events = prof.key_averages()
+        total = sum(e.self_cpu_time_total for e in events) / repeats / 1e3
+        mm = {"aten::addmm", "aten::addmm_", "aten::baddbmm", "aten::bmm", "aten::mm"}
+        mm_ms = sum(e.self_cpu_time_total for e in events if e.key in mm) / repeats / 1e3
+        ops = sum(e.count for e in events) / repeats
+        print(f"  {name}: {total:.1f} ms a plan under the profiler, matmuls {mm_ms:.1f} ms "
+              f"({100 * mm_ms / total:.0f} %), {ops:.0f} operator calls a plan; top:")  # fmt: skip
+        for e in sorted(events, key=lambda e: -e.self_cpu_time_total)[:top]:
+            print(f"    {e.key:28} {e.self_cpu_time_total / repeats / 1e3:7.2f} ms "
+                  f"{e.count / repeats:6.0f} calls")  # fmt: skip
+
+
 def _load() -> str:
     return "load average " + " ".join(f"{x:.2f}" for x in os.getloadavg())
 
@@ -254,9 +290,19 @@ def main() -> None:
                          "(default on CUDA)")  # fmt: skip
     ap.add_argument("--before", metavar="COMMIT", default=None,
                     help="also time the library's rollout as it was at COMMIT (git)")  # fmt: skip
+    ap.add_argument("--profile", action="store_true",
+                    help="instead of timing: where a plan step's CPU time goes, library and "
+                         "reference (torch profiler, self time per operator, --repeats "
+                         "plans each)")  # fmt: skip
     args = ap.parse_args()
     if args.repeats < 1:
         ap.error("--repeats must be >= 1")
+    if args.profile:
+        torch.set_num_threads(1)
+        for arch in args.archs:
+            for preset_name in args.presets:
+                profile(arch, preset_name, args.repeats)
+        return
     devices = args.device or (["cpu", "cuda"] if torch.cuda.is_available() else ["cpu"])
     before = dynamics_at(args.before) if args.before else None
     torch.set_num_threads(1)

@@ -201,19 +201,18 @@ class _StepFeatures:
             view = buf[:, run] if isinstance(run, slice) else None
             self.act = ((a32 - model.in_mean[ac]) / model.in_std[ac]).contiguous(), ac, view
         self.buf, self.tmp = buf, torch.empty(b, len(cols), device=dev)
-        self.n_raw, self.n_ang = len(raw_p), len(ang_p)
 
     def write(self, cur: torch.Tensor, t: int) -> None:
         """The inputs of step ``t`` from the predicted entries ``cur`` ``[B, n_targets]``."""
         if self.cols.numel():
-            tmp, nr, na = self.tmp, self.n_raw, self.n_ang
-            if nr:
-                tmp[:, :nr] = _take(cur, self.raw_p)
-            if na:
-                ang = _take(cur, self.ang_p).contiguous()  # sin / cos are 3x faster on it
-                torch.sin(ang, out=tmp[:, nr : nr + na])
-                torch.cos(ang, out=tmp[:, nr + na :])
-            self.buf.index_copy_(1, self.cols, tmp.sub_(self.mu).div_(self.sd))
+            # contiguous inputs and outputs: sin / cos take a 10x slower scalar loop otherwise
+            parts = [] if self.raw_p is None else [_take(cur, self.raw_p)]
+            if self.ang_p is not None:
+                ang = _take(cur, self.ang_p).contiguous()
+                parts += [torch.sin(ang), torch.cos(ang)]
+            feats = torch.cat(parts, dim=1) if len(parts) > 1 else parts[0]
+            torch.sub(feats, self.mu, out=self.tmp)
+            self.buf.index_copy_(1, self.cols, self.tmp.div_(self.sd))
         if self.act is not None:
             an, ac, view = self.act
             if view is None:
