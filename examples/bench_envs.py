@@ -1,7 +1,10 @@
 """Environment steps per second (no rendering) for every registered ``sa_envs`` ID, raw and
 wrapped by the situation identifier (the paper's preset and the filter preset).
 
-Random actions, medians over repeats. The wrapper's overhead is measured two ways:
+Random actions, medians over repeats. Times are the thread's CPU time by default
+(``--clock cpu``: the env, pybullet included, and the identifier run on this one thread, so
+another job taking the core does not count; ``--clock wall`` for the wall clock). The
+wrapper's overhead is measured two ways:
 
 - *same steps* (robust on a loaded machine): inside each wrapped step, the time of the
   inner env's ``step`` and of the identifier's ``step`` are taken apart, so the overhead
@@ -34,6 +37,8 @@ import sa_envs
 from sa_agents import make_situation_env
 
 PRESETS = (None, "paper", "filter")
+CLOCKS = {"cpu": time.thread_time, "wall": time.perf_counter}
+now = CLOCKS["cpu"]
 
 
 def _time_calls(obj, name: str, acc: dict, key: str) -> None:
@@ -42,9 +47,9 @@ def _time_calls(obj, name: str, acc: dict, key: str) -> None:
     call = getattr(obj, name)
 
     def timed(*args, **kwargs):
-        t0 = time.perf_counter()
+        t0 = now()
         out = call(*args, **kwargs)
-        acc[key] += time.perf_counter() - t0
+        acc[key] += now() - t0
         return out
 
     setattr(obj, name, timed)
@@ -54,13 +59,13 @@ def _run(env, steps: int, acc: dict, phase: str) -> None:
     """``steps`` random steps (resets when an episode ends), timed into ``acc``."""
     for _ in range(steps):
         a = env.action_space.sample()
-        t0 = time.perf_counter()
+        t0 = now()
         _, _, term, trunc, _ = env.step(a)
-        acc[f"{phase}step"] += time.perf_counter() - t0
+        acc[f"{phase}step"] += now() - t0
         if term or trunc:
-            t0 = time.perf_counter()
+            t0 = now()
             env.reset()
-            acc[f"{phase}reset"] += time.perf_counter() - t0
+            acc[f"{phase}reset"] += now() - t0
             acc[f"{phase}resets"] += 1
 
 
@@ -111,9 +116,12 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--ids", default=",".join(sa_envs.ENV_IDS))
+    ap.add_argument("--clock", choices=sorted(CLOCKS), default="cpu")
     args = ap.parse_args()
+    global now
+    now = CLOCKS[args.clock]
     print(f"machine: {platform.machine()}, {platform.python_version()}; random actions; "
-          f"load average {os.getloadavg()[0]:.1f} at start")  # fmt: skip
+          f"load average {os.getloadavg()[0]:.1f} at start; {args.clock} clock")  # fmt: skip
     print(f"medians of {args.repeats} x {args.steps} steps. Overheads, same steps: wrapped step "
           "/ inner env step - 1 (in brackets the identifier's part); raw vs wrapped: separate "
           "runs. 'with refits': steps and resets together.")  # fmt: skip
