@@ -18,10 +18,11 @@ library's first action from the reference's over the repeats, in normalized acti
 (``0``: equal to the bit; the "resmlp" network's 1024-wide matmuls, run per member on its own
 rows, round differently from the padded batch: ~1e-7).
 The library's plan step (:class:`~sa_agents.pets.mppi.MPPI` with the fused
-:meth:`~sa_agents.pets.dynamics.EnsembleDynamics.rollout`: population kept in member order,
-no padded batch in the hidden layers (:class:`~sa_agents.pets.ensemble.GroupedForward`),
-buffers allocated once per rollout, only the predicted entries' input columns computed per
-step) and the reference alternate within every repeat, one torch thread; ``ratio`` is
+:meth:`~sa_agents.pets.dynamics.EnsembleDynamics.rollout`: the population kept in the padded
+member layout for the whole horizon, buffers allocated once per rollout
+(:class:`~sa_agents.pets.ensemble.GroupedForward`), only the predicted entries' input columns
+computed per step) and the reference alternate within every repeat, one torch thread; the
+matmuls are the same in both (the floor: ``--profile``). ``ratio`` is
 library / reference of the medians, ``paired`` the median of the per-repeat ratios (less
 sensitive to the load drifting during the run). ``bf16``: the library with
 ``EnsembleDynamics(matmul_dtype=torch.bfloat16)`` on the "mlp" networks, and ``bf16 dev`` the

@@ -45,9 +45,10 @@ class EnsembleDynamics:
         sample: draw the next state from the predicted Gaussian (PETS) or use its mean.
         generator: seeds member draws and Gaussian samples (determinism).
         device: where the rollout runs (the model's device).
-        matmul_dtype: ``torch.bfloat16`` runs the ``"mlp"`` network's layers in bf16 in the
-            fused :meth:`rollout` (faster where the hardware has bf16 units; plans then differ
-            from float32 by rounding). Default float32: the same plans as step by step.
+        matmul_dtype: ``torch.bfloat16`` runs the ``"mlp"`` network's wide layers in bf16 in
+            the fused :meth:`rollout` (faster where the hardware has bf16 units, e.g. AMX;
+            plans then differ from float32 by the bf16 rounding). Default float32: the same
+            plans as step by step.
     """
 
     def __init__(
@@ -94,12 +95,16 @@ class EnsembleDynamics:
 
         The same numbers as calling this object once per step (:meth:`__call__`, which runs
         ``model.step``): the same member draw, the same padded ``[M, C, in]`` batch per step,
-        the same Gaussian draws in the same order. What is not repeated per step: sorting the
-        candidates by member (members are fixed over the horizon, so the population is kept
-        in member order and put back once at the end), the padding buffers (allocated once),
-        the state copy per step, and for the ``"mlp"`` network the activation allocations
-        (:class:`_BufferedMLP`). A model without the :class:`DynamicsModel` internals (a
-        context model) is rolled step by step.
+        the same Gaussian draws in the same order; to the bit for the ``"mlp"`` network, within
+        float32 rounding for the 1024-wide ``"resmlp"`` (see
+        :class:`~sa_agents.pets.ensemble.GroupedForward`). What is not repeated per step:
+        sorting the candidates by member and padding them (members are fixed over the
+        horizon, so the population stays in the padded member layout and is put back in
+        candidate order once at the end), the buffers and weights' views (once per rollout),
+        the input columns that do not change (the symbol, entries the model does not
+        predict) and the actions' normalization (once for every step), the copy of the held
+        state entries. A model without the :class:`DynamicsModel` internals (a context
+        model) is rolled step by step.
         """
         model = self.model
         if not all(hasattr(model, k) for k in _FUSED_NEEDS):
