@@ -119,6 +119,10 @@ class DynamicsIdentifier:
         stickiness: self-transition pseudo-counts per regime in EM.
         tied_slopes: regimes share slopes and differ by intercept and noise (EM).
         prior_strength: pseudo-observations of the pooled dynamics in the prior.
+        max_run_length, prune_mass: the detector's run-length cap, and the posterior mass
+            below which it drops a run length (1e-4; against 1e-6, held-out NMI and F1 of
+            ``examples/identify_hidden.py`` identical on E3, E2, the boat and UGV-D1, seeds
+            0-2, and the step 10-20 % cheaper on the quadrotor and the ground robot).
         symbol, changepoint_source, confirm, confirm_prob, keep_belief: see the module
             docstring.
         unknown_penalty: log-likelihood handicap of the "unknown" hypothesis.
@@ -147,7 +151,7 @@ class DynamicsIdentifier:
         tied_slopes: bool = True,
         prior_strength: float = 20.0,
         max_run_length: int = 300,
-        prune_mass: float = 1e-6,
+        prune_mass: float = 1e-4,
         symbol: str = "posterior",
         changepoint_source: str = "filter",
         confirm: int = 3,
