@@ -275,7 +275,7 @@ class RunLengthDetector:
             lp = self._predict_and_update(x, live, rl[live])
             logpdf = np.full(n, -np.inf)
             logpdf[live] = lp
-        if not np.all(np.isfinite(lp)):
+        if not np.isfinite(lp).all():
             raise FloatingPointError(
                 f"observation {self.t}: a run's predictive density is not finite "
                 f"(largest |x| entry {float(np.max(np.abs(x))):.3g})"
@@ -473,13 +473,14 @@ def _drop_short(starts: list[int], n: int, min_length: int) -> list[int]:
 
 def _logsumexp(a: np.ndarray) -> float:
     """log(sum(exp(a))) for a 1-D array with at least one finite entry (faster than scipy's)."""
-    m = float(np.max(a))
-    return m + math.log(float(np.sum(np.exp(a - m))))
+    m = float(a.max())
+    return m + math.log(float(np.exp(a - m).sum()))
 
 
 #: up to this many runs a rank-one update uses numpy broadcasting (one small temporary);
 #: beyond it torch's in-place ``baddbmm_`` (no (n, p, p) temporary)
 _SMALL_BATCH = 32
+_ONE = np.ones(1)  # the regressors' constant
 
 
 class MultivariateBOCD(RunLengthDetector):
@@ -614,7 +615,7 @@ class RegressionBOCD(RunLengthDetector):
 
     def _prior_distance(self, x: np.ndarray) -> float:
         p = self.prior
-        z = np.append(x[: self._ni], 1.0)
+        z = np.concatenate((x[: self._ni], _ONE))
         h = float(z @ p.V @ z)
         e = x[self._ni :] - p.M.T @ z
         q = p.n_outputs
@@ -651,7 +652,7 @@ class RegressionBOCD(RunLengthDetector):
         self, x: np.ndarray, live: slice | np.ndarray, rl: np.ndarray
     ) -> np.ndarray:
         q = self.prior.n_outputs
-        z = np.append(x[: self._ni], 1.0)
+        z = np.concatenate((x[: self._ni], _ONE))
         y = x[self._ni :]
         # a slice gives views (updated in place); an index array gives copies, written back
         V, M, pinv, logdet = self._V[live], self._M[live], self._pinv[live], self._logdet[live]

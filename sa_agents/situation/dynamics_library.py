@@ -19,6 +19,7 @@ from sa_agents.situation.stats import LOG_PI
 from sa_agents.situation.validation import as_matrix
 
 ARRAY_KEYS = ("entry_M", "entry_V", "entry_Psi", "entry_nu", "entry_support")
+_ONE = np.ones(1)  # the regressors' constant
 
 
 class DynamicsLibrary:
@@ -140,7 +141,7 @@ class DynamicsLibrary:
             self._row_cache = (Ms.transpose(0, 2, 1).copy(), Vs, W, df, const)
         MT, Vs, W, df, const = self._row_cache
         ni = self.n_inputs
-        z = np.append(x[:ni], 1.0)
+        z = np.concatenate((x[:ni], _ONE))
         e = x[ni:] - MT @ z  # (K + 1, q)
         s = 1.0 + (Vs @ z) @ z
         u = np.matmul(W, e[:, :, None])[:, :, 0]

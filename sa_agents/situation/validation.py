@@ -12,7 +12,7 @@ def as_vector(x: object, name: str, dim: int | None = None) -> np.ndarray:
         raise ValueError(f"{name} must be a 1-D vector, got shape {v.shape}")
     if dim is not None and v.shape[0] != dim:
         raise ValueError(f"{name} must have length {dim}, got {v.shape[0]}")
-    if not np.all(np.isfinite(v)):
+    if not np.isfinite(v).all():
         raise ValueError(f"{name} has non-finite entries (NaN or inf)")
     return v
 
