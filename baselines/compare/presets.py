@@ -91,6 +91,20 @@ _CPU_MODEL = {
     "quadx": {"arch": "mlp", "hidden": 200, "lr_plateau": False, "max_epochs": 64},
 }
 
+# The quadrotor's gates cost on the cpu preset (sa_agents.pets.costs.GatesCost), measured on
+# E1 with 100k gate-flight transitions, 3 seeds x 10 test episodes (results/pets-gates-E1/):
+# reward 181, 2.6 gates per episode, where the tilt limit alone (0.6) gave -65 and 0.1. The
+# velocity across the line to the gate is damped (the drone orbited the gate), the aim point
+# is 0.13 m beside the gate's plane with the bars as obstacles (the course runs in the plane:
+# a line to the centre meets a side bar) and the tilt stays below the data's (0.6 at most).
+_CPU_QUADX_COST = {
+    "tilt_limit": 0.45,
+    "lateral_weight": 1.0,
+    "aim_offset": 0.13,
+    "aim_reach": 0.07,
+    "bar_margin": 0.1,
+}
+
 PRESETS: dict[str, Preset] = {
     "smoke": Preset(
         name="smoke",
@@ -139,6 +153,7 @@ PRESETS: dict[str, Preset] = {
         context_model={"max_epochs": 64},
         quad_budget=5000,
         curve_max_steps=1800,  # 180 s: the mission takes ~150 s along the track
+        cost={"quadx": _CPU_QUADX_COST},
     ),
     # The paper: 50 pairs per world, its MPPI tables, its networks, 100k quadrotor transitions.
     "paper": Preset(

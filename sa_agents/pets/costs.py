@@ -7,7 +7,9 @@ the cost sums over the predicted states ``1..H``.
   ``sum_h ||p_h - p_goal|| + rho B(p_h)`` with the log barrier ``B = -log d`` to the nearest
   obstacle surface, plus a failure penalty (flip, collision) that stays on once incurred.
 - :class:`GatesCost` (quadrotor): PyFlyt's gates task, as a distance along the remaining gate
-  sequence, plus a crash penalty.
+  sequence, plus a crash penalty; optionally a damping of the velocity across the line to
+  the gate, an aim point beside the gate's bars and the bars as obstacles (what made PETS
+  fly the course on E1: ``results/pets-gates-E1/README.md``).
 - :func:`task_cost` builds the right one from a live env's platform descriptor and its last
   ``info``.
 """
@@ -96,6 +98,37 @@ class GatesCost:
     from going through. Crash (a failure, sticky): ``z < crash_height`` (floor), tilt beyond
     ``tilt_limit``, or farther than ``out_of_range`` from the current gate (PyFlyt terminates
     at twice the maximum gate distance).
+
+    Optional velocity terms (all off by default), on the world-frame velocity of the
+    predicted positions, ``v_h = (p_h - p_{h-1}) / dt`` (``p_0`` the current position):
+
+    - ``lateral_weight``: ``w |v_perp|`` per step, with ``v_perp`` the part of ``v_h`` across
+      the line to the current gate. The distance alone does not penalise flying *around* a
+      gate (tangential speed barely changes the distance over a short horizon), so a drone
+      that arrives too fast orbits it; this term damps the orbit.
+    - ``speed_limit`` / ``speed_weight``: ``w max(0, |v_h| - speed_limit)^2`` per step, to keep
+      the flight within the speeds the model was trained on.
+    - ``terminal_weight``: the last step's distance term counts ``1 + terminal_weight`` times.
+    - ``action_low`` / ``action_high`` / ``action_weight``: ``w sum_i max(0, a_i - high_i,
+      low_i - a_i)`` per step, for commands outside the range the model was trained on
+      (the planner samples the whole action box; the gate data's thrust spans ~0.19-0.39 of
+      its [0, 0.8]).
+
+    Aiming beside the bars (``aim_offset`` > 0, needs ``frames``, the gates' rotations):
+    PyFlyt's course runs *in* each gate's plane (the next gate lies along the gate's local
+    y axis), so a straight line to the centre meets a side bar (0.05 m thick, its inner face
+    ~0.2 m from the centre) before the reach sphere. The distance term then measures to the
+    point ``aim_offset`` off the gate's plane (along its local x) on the side the next gate
+    lies on (for the last gate: the side the drone is on), like the PID baseline; a gate
+    counts as passed within ``reach_distance`` of its centre and, with ``aim_reach``, only
+    within ``aim_reach`` of the aim point too (so a candidate that grazes the reach sphere
+    next to a bar does not count).
+
+    Gate bars as obstacles (``bar_margin`` > 0, needs ``frames``; ``passed`` /
+    ``passed_frames`` add the gates already flown through): each gate is PyFlyt's
+    ``race_gate.urdf``, four 0.05 m bars around a 0.4 m square opening in its local y-z
+    plane. A predicted position within ``bar_radius`` of a bar (the drone's size) is a
+    failure; within ``bar_margin`` it pays ``bar_weight (1 - dist / bar_margin)^2``.
     """
 
     def __init__(
@@ -107,11 +140,66 @@ class GatesCost:
         out_of_range: float = 8.0,
         failure_penalty: float = 100.0,
         layout: StateLayout = QUADX_STATE_LAYOUT,
+        dt: float = 1.0 / 40.0,
+        lateral_weight: float = 0.0,
+        speed_limit: float = float("inf"),
+        speed_weight: float = 0.0,
+        terminal_weight: float = 0.0,
+        frames: np.ndarray | None = None,
+        aim_offset: float = 0.0,
+        aim_reach: float = float("inf"),
+        action_low: np.ndarray | None = None,
+        action_high: np.ndarray | None = None,
+        action_weight: float = 0.0,
+        bar_margin: float = 0.0,
+        bar_radius: float = 0.07,
+        bar_weight: float = 10.0,
+        passed: np.ndarray | None = None,
+        passed_frames: np.ndarray | None = None,
     ):
+        if not dt > 0:
+            raise ValueError(f"dt must be > 0, got {dt}")
         g = np.asarray(gates, dtype=np.float32).reshape(-1, 3)
         if g.shape[0] == 0:
             raise ValueError("GatesCost needs at least one gate")
         self.gates = torch.as_tensor(g)
+        self.aim_offset = float(aim_offset)
+        self.aim_reach = float(aim_reach)
+        self.normals: torch.Tensor | None = None  # [n, 3] signed offset directions
+        if self.aim_offset:
+            if frames is None:
+                raise ValueError("aim_offset needs the gates' frames")
+            f = np.asarray(frames, dtype=np.float64).reshape(-1, 3, 3)
+            if f.shape[0] != g.shape[0]:
+                raise ValueError(f"{f.shape[0]} frames for {g.shape[0]} gates")
+            x = f[:, :, 0]  # each gate's local x axis (its plane's normal) in the world
+            side = np.ones(len(g))
+            if len(g) > 1:
+                ahead = np.einsum("ki,ki->k", g[1:] - g[:-1], x[:-1])
+                side[:-1] = np.where(ahead >= 0.0, 1.0, -1.0)
+            # the last gate's side is the drone's, chosen at call time
+            self.normals = torch.as_tensor((x * side[:, None]).astype(np.float32))
+        self.action_weight = float(action_weight)
+        lo = -np.inf if action_low is None else np.asarray(action_low, dtype=np.float32)
+        hi = np.inf if action_high is None else np.asarray(action_high, dtype=np.float32)
+        lo, hi = np.broadcast_arrays(np.float32(lo) if np.ndim(lo) == 0 else lo, hi)
+        self.action_low = torch.tensor(lo, dtype=torch.float32)
+        self.action_high = torch.tensor(hi, dtype=torch.float32)
+        self.bar_margin = float(bar_margin)
+        self.bar_radius = float(bar_radius)
+        self.bar_weight = float(bar_weight)
+        self.obstacles: tuple[torch.Tensor, torch.Tensor] | None = None
+        if self.bar_margin:
+            if frames is None:
+                raise ValueError("bar_margin needs the gates' frames")
+            centres = [g.astype(np.float64)]
+            rots = [np.asarray(frames, dtype=np.float64).reshape(-1, 3, 3)]
+            if passed is not None and passed_frames is not None and len(passed):
+                centres.append(np.asarray(passed, dtype=np.float64).reshape(-1, 3))
+                rots.append(np.asarray(passed_frames, dtype=np.float64).reshape(-1, 3, 3))
+            c, r = np.concatenate(centres), np.concatenate(rots)
+            self.obstacles = (torch.as_tensor(c, dtype=torch.float32),
+                              torch.as_tensor(r, dtype=torch.float32))  # fmt: skip
         seg = np.linalg.norm(np.diff(g, axis=0), axis=1) if len(g) > 1 else np.zeros(0)
         # remaining[k]: path length from gate k through the last gate; remaining[n] = 0
         remaining = np.concatenate([np.cumsum(seg[::-1])[::-1], [0.0, 0.0]]).astype(np.float32)
@@ -121,33 +209,87 @@ class GatesCost:
         self.tilt_limit = float(tilt_limit)
         self.out_of_range = float(out_of_range)
         self.failure_penalty = float(failure_penalty)
+        self.dt = float(dt)
+        self.lateral_weight = float(lateral_weight)
+        self.speed_limit = float(speed_limit)
+        self.speed_weight = float(speed_weight)
+        self.terminal_weight = float(terminal_weight)
         self.ipos = layout.indices("x", "y", "z")
         self.itilt = layout.indices("roll", "pitch")
 
     def __call__(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         s = states[:, 1:]
         pos = s[..., self.ipos]  # [B, H, 3]
+        vel = torch.diff(states[..., self.ipos], dim=1) / self.dt  # [B, H, 3], world frame
         b, h = pos.shape[:2]
         n = self.gates.shape[0]
         # one extra row so "all gates done" indexes safely (its distance is masked to 0)
         gates = torch.cat([self.gates, self.gates[-1:]]).to(pos)
+        aims = gates
+        if self.normals is not None:
+            normals = self.normals.to(pos).clone()
+            p0 = states[0, 0, self.ipos]
+            if float(((p0 - gates[n - 1]) * normals[n - 1]).sum()) < 0.0:
+                normals[n - 1] = -normals[n - 1]
+            normals = torch.cat([normals, normals[-1:]])
+            aims = gates + self.aim_offset * normals
         remaining = self.remaining.to(pos)
         k = torch.zeros(b, dtype=torch.long, device=pos.device)
         per_step, far = [], []
         for t in range(h):
             d = torch.linalg.vector_norm(pos[:, t] - gates[k], dim=-1)
-            k = torch.where((d < self.reach_distance) & (k < n), k + 1, k)
-            d = torch.linalg.vector_norm(pos[:, t] - gates[k], dim=-1)
+            passed = d < self.reach_distance
+            if self.normals is not None and self.aim_reach < float("inf"):
+                passed &= torch.linalg.vector_norm(pos[:, t] - aims[k], dim=-1) < self.aim_reach
+            k = torch.where(passed & (k < n), k + 1, k)
+            e = aims[k] - pos[:, t]
+            d = torch.linalg.vector_norm(e, dim=-1)
             done = k >= n
-            per_step.append(torch.where(done, torch.zeros_like(d), d + remaining[k]))
+            c = d + remaining[k]
+            if self.lateral_weight:
+                v = vel[:, t]
+                u = e / d.clamp(min=1e-6)[:, None]
+                v_perp = v - (v * u).sum(dim=-1, keepdim=True) * u
+                c = c + self.lateral_weight * torch.linalg.vector_norm(v_perp, dim=-1)
+            if t == h - 1 and self.terminal_weight:
+                c = c + self.terminal_weight * (d + remaining[k])
+            per_step.append(torch.where(done, torch.zeros_like(d), c))
             far.append(~done & (d > self.out_of_range))
         cost = torch.stack(per_step, dim=1)
+        if self.speed_weight:
+            excess = torch.relu(torch.linalg.vector_norm(vel, dim=-1) - self.speed_limit)
+            cost = cost + self.speed_weight * excess**2
         fail = (
             (pos[..., 2] < self.crash_height)
             | (s[..., self.itilt].abs() > self.tilt_limit).any(dim=-1)
             | torch.stack(far, dim=1)
         )
+        if self.action_weight:
+            lo, hi = self.action_low.to(actions), self.action_high.to(actions)
+            out = torch.relu(actions - hi) + torch.relu(lo - actions)
+            cost = cost + self.action_weight * out.sum(dim=-1)
+        if self.obstacles is not None:
+            dist = self.bar_distance(pos)
+            fail = fail | (dist < self.bar_radius)
+            near = torch.relu(1.0 - dist / self.bar_margin)
+            cost = cost + self.bar_weight * near**2
         return (cost + self.failure_penalty * _sticky(fail)).sum(dim=1)
+
+    def bar_distance(self, pos: torch.Tensor) -> torch.Tensor:
+        """Distance (m) from each position ``[..., 3]`` to the nearest gate bar."""
+        centres, rots = (t.to(pos) for t in self.obstacles)
+        # local coordinates in every gate's frame: [..., G, 3]
+        local = torch.einsum("gij,...gi->...gj", rots, pos[..., None, :] - centres)
+        q = local[..., None, :].abs() - _BAR_CENTRES.to(pos)  # [..., G, 2, 3]: side, top/bottom
+        q = q.abs() - _BAR_HALF.to(pos)
+        d = torch.linalg.vector_norm(torch.relu(q), dim=-1)  # 0 inside a bar
+        return d.flatten(-2).min(dim=-1).values
+
+
+#: PyFlyt's race_gate.urdf: bar centres (|local| coordinates, the bars come in +- pairs) and
+#: half-extents; side bars at y = +-0.225 (0.4 m tall), top and bottom at z = +-0.225 (0.5 m).
+_BAR_CENTRES = torch.tensor([[0.0, 0.225, 0.0], [0.0, 0.0, 0.225]])
+_BAR_HALF = torch.tensor([[0.025, 0.025, 0.2], [0.025, 0.25, 0.025]])
 
 
 def task_cost(env: Any, info: dict, **kwargs: Any) -> GoalCost | GatesCost:
@@ -164,6 +306,15 @@ def task_cost(env: Any, info: dict, **kwargs: Any) -> GoalCost | GatesCost:
     layout = platform.state_layout
     if isinstance(target, GatesTarget):
         kwargs.setdefault("reach_distance", target.reach_distance)
+        kwargs.setdefault("dt", platform.control_dt)
+        if kwargs.get("aim_offset") or kwargs.get("bar_margin"):
+            if target.frames is None and kwargs.get("frames") is None:
+                raise ValueError("aim_offset / bar_margin need the gates' frames, which this "
+                                 "env's task does not give")  # fmt: skip
+            kwargs.setdefault("frames", target.frames)
+        if kwargs.get("bar_margin"):
+            kwargs.setdefault("passed", target.passed)
+            kwargs.setdefault("passed_frames", target.passed_frames)
         return GatesCost(target.gates, layout=layout, **kwargs)
     if isinstance(target, GoalTarget):
         return GoalCost(target.goal, target.obstacles, layout=layout, **kwargs)

@@ -49,10 +49,19 @@ class GoalTarget:
 
 @dataclass(frozen=True)
 class GatesTarget:
-    """Fly through ``gates`` (rows [x, y, z], in order); a gate counts within ``reach``."""
+    """Fly through ``gates`` (rows [x, y, z], in order); a gate counts within ``reach``.
+
+    ``frames`` (optional, ``[n, 3, 3]``): each gate's rotation, columns = its local axes in
+    the world frame (a PyFlyt gate's opening faces its local x; the course runs along its
+    local y, in the gate's plane). ``passed`` / ``passed_frames`` (optional, ``[m, 3]`` /
+    ``[m, 3, 3]``): the gates already flown through, still standing (obstacles).
+    """
 
     gates: np.ndarray
     reach_distance: float
+    frames: np.ndarray | None = None
+    passed: np.ndarray | None = None
+    passed_frames: np.ndarray | None = None
 
 
 TaskTarget = GoalTarget | GatesTarget

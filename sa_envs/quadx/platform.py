@@ -15,7 +15,23 @@ def gates_task(env, info: dict) -> GatesTarget:
     gates = np.asarray(env.targets, dtype=np.float64).reshape(-1, 3)
     if len(gates) == 0:
         raise ValueError("the gates env has no remaining gates (call reset first)")
-    return GatesTarget(gates, float(env.goal_reach_distance))
+    frames, passed, passed_frames = None, None, None
+    bodies, world = getattr(env, "gates", None), getattr(env, "env", None)
+    if bodies and world is not None and len(bodies) == len(gates):
+        frames = _poses(world, bodies)[1]
+        # PyFlyt loads the gates one after another: the passed ones have the ids before
+        n_passed = int(getattr(env, "num_targets", len(gates))) - len(bodies)
+        if n_passed > 0:
+            passed, passed_frames = _poses(world, range(bodies[0] - n_passed, bodies[0]))
+    return GatesTarget(gates, float(env.goal_reach_distance), frames, passed, passed_frames)
+
+
+def _poses(world, bodies) -> tuple[np.ndarray, np.ndarray]:
+    """Positions ``[n, 3]`` and rotations ``[n, 3, 3]`` (columns: local axes) of bodies."""
+    poses = [world.getBasePositionAndOrientation(b) for b in bodies]
+    pos = np.asarray([p for p, _ in poses], dtype=np.float64).reshape(-1, 3)
+    rot = [world.getMatrixFromQuaternion(q) for _, q in poses]
+    return pos, np.asarray(rot, dtype=np.float64).reshape(-1, 3, 3)
 
 
 #: The paper's identifier settings and the dynamics preset: a wind is a force, so it acts on
