@@ -156,9 +156,9 @@ def module_of(name: str) -> str:
 
 
 def overlay_kill_tests(commit: str, dest: Path) -> list[str]:
-    """Copy the ``tests/**/test_*mutation_kills.py`` files of ``commit`` into ``dest``."""
+    """Copy the ``tests/**/test_*mutation_kills*.py`` files of ``commit`` into ``dest``."""
     names = git("ls-tree", "-r", "--name-only", commit, "--", "tests").split()
-    kills = [n for n in names if fnmatch.fnmatch(n, "tests/*/test_*mutation_kills.py")]
+    kills = [n for n in names if fnmatch.fnmatch(n, "tests/*/test_*mutation_kills*.py")]
     for name in kills:
         (dest / name).write_text(git("show", f"{commit}:{name}"))
     return kills
