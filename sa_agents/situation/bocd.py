@@ -306,6 +306,18 @@ class RunLengthDetector:
             oldest = (head + 1) % cap
             if cap > 1:
                 second = (head + 2) % cap
+                dead = self._logp[second] == -np.inf and (
+                    self._vit is None or self._vit[second] == -np.inf
+                )
+                held = self._logp[oldest] > -np.inf or (
+                    self._vit is not None and self._vit[oldest] > -np.inf
+                )
+                if dead and held:
+                    # pruning dropped run max_run_length - 1, so its statistics are stale:
+                    # the folded run keeps the oldest one's (one observation more, and one
+                    # more per step like this, until the next _refactor rebuilds the window)
+                    for a in self._stats():
+                        a[second] = a[oldest]
                 self._logp[second] = np.logaddexp(self._logp[second], self._logp[oldest])
                 if self._vit is not None:
                     self._vit[second] = max(self._vit[second], self._vit[oldest])

@@ -123,3 +123,40 @@ def test_the_returned_posterior_is_the_held_mass_after_pruning():
         assert out.map_run_length == int(np.argmax(det.run_length_posterior))
         lengths.add(len(out.run_length_posterior))
     assert min(lengths) < max(lengths) - 8  # the tail was cut at least once
+
+
+def _matching_window(det: RegressionBOCD, slot: int, X_seen: np.ndarray) -> int | None:
+    """The k for which the slot's statistics are the batch posterior of the last k rows."""
+    for k in range(1, len(X_seen) + 1):
+        post = det.prior.update_batch(X_seen[-k:])
+        if np.allclose(det._M[slot], post.M, rtol=1e-6, atol=1e-9) and np.allclose(
+            det._V[slot], post.V, rtol=1e-6, atol=1e-12
+        ):
+            return k
+    return None
+
+
+def test_the_capped_run_keeps_current_statistics_when_its_neighbour_was_dropped():
+    """At the run-length cap the oldest run folds into run ``max_run_length``. With pruning
+    that run may have been dropped (stale statistics): the folded run must then carry the
+    oldest run's statistics (all its observations since its start), never the stale ones."""
+    rng = np.random.default_rng(7)
+    Z = rng.normal(size=(160, 3))
+    Y = Z @ rng.normal(size=(3, 2)) + 0.05 * rng.normal(size=(160, 2))
+    X = np.hstack([Z, Y])
+    N = 20
+    det = RegressionBOCD(
+        MNIW.from_data(X[:60], 3), 30.0, max_run_length=N, prune_mass=1e-3, refactor_every=10**6
+    )
+    folds_onto_dropped = 0
+    for t, x in enumerate(X):
+        if det._n == det._cap:
+            second = (det._head + 2) % det._cap
+            folds_onto_dropped += bool(det._logp[second] == -np.inf)
+        det.update(x)
+        post = det.run_length_posterior
+        capped = det._slots()[-1]
+        if len(post) == N + 1 and post[-1] > 0:
+            k = _matching_window(det, capped, X[: t + 1])
+            assert k is not None and k >= N, (t, k)
+    assert folds_onto_dropped >= 5  # the case happened (10 times here)
