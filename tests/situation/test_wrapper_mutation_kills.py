@@ -79,3 +79,26 @@ def test_make_situation_env_passes_the_training_mode_to_a_new_identifier(trainin
         assert env.identifier.training is training
     finally:
         env.close()
+
+
+def test_a_regressors_preset_selects_the_regressor_columns_and_the_targets():
+    """``"inputs": "regressors"`` (the ground robot's default filter preset): the settings
+    carry the featurizer key, the inputs are exactly the regressor columns of
+    ``x = [f(s_prev) (16), a (2), r (15), f(s) (16)]`` and the targets the named entries of
+    f(s); a preset saying ``"inputs": "state"`` keeps the plain layout (mutation run at
+    a5b6980: ``== "regressors"`` spelled otherwise survived)."""
+    from sa_agents.situation.regressor_features import REGRESSORS_KEY, featurizer_for
+
+    p = _made_up(filter={"kind": "filter", "inputs": "regressors", "targets": ["torque_left"]})
+    got = identifier_defaults(p, "filter")
+    assert got[REGRESSORS_KEY] is True
+    feat = featurizer_for(p, got)
+    n_r = PLATFORM.regressors.dim
+    assert feat.regressor_columns == list(range(NI, NI + n_r))
+    torque = NI + n_r + NAMES.index("torque_left")
+    assert got["select"] == [*range(NI, NI + n_r), torque]
+    assert got["n_inputs"] == n_r
+    plain = identifier_defaults(
+        _made_up(filter={"kind": "filter", "inputs": "state", "targets": ["torque_left"]}), "filter"
+    )
+    assert REGRESSORS_KEY not in plain and plain["n_inputs"] == NI
