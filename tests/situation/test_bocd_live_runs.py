@@ -1,16 +1,13 @@
-"""Pruned BOCD scores and updates only the live runs; copies of a regression detector (and of
-the default identifier built on it) step exactly as the original."""
+"""Pruned BOCD scores and updates only the live runs (copies: ``test_detector_copies.py``)."""
 
 from __future__ import annotations
 
 import copy
-import pickle
 
 import numpy as np
 import pytest
 
 from sa_agents.situation import MultivariateBOCD, NormalWishart, RegressionBOCD
-from sa_agents.situation.dynamics_identifier import DynamicsIdentifier
 from sa_agents.situation.regression import MatrixNormalInverseWishart as MNIW
 
 
@@ -79,36 +76,6 @@ def test_dropped_runs_have_no_mass_and_are_not_updated():
     assert np.all(det._logp[dead] == -np.inf)
     for s, s0 in zip(det._stats(), frozen, strict=True):
         np.testing.assert_array_equal(s[dead], s0)  # neither scored nor updated
-
-
-def test_copies_of_a_regression_detector_step_as_the_original():
-    """A kept torch view of the statistics would stop sharing memory in a copy (the copy
-    then updated the original's view): it diverged on 685 of 750 checks before."""
-    X = _regression_stream()
-    det = RegressionBOCD(MNIW.from_data(X[:100], 3), 30.0, prune_mass=1e-6)
-    for x in X[:150]:
-        det.update(x)
-    clones = [copy.deepcopy(det), pickle.loads(pickle.dumps(det))]
-    for x in X[150:]:
-        ref = det.update(x)
-        for c in clones:
-            got = c.update(x)
-            assert (got.map_run_length, got.changepoint) == (ref.map_run_length, ref.changepoint)
-            np.testing.assert_array_equal(got.run_length_posterior, ref.run_length_posterior)
-
-
-def test_copies_of_the_dynamics_identifier_step_as_the_original():
-    X = _regression_stream(n=700, seed=3)
-    ident = DynamicsIdentifier(5, 3, warmup=100, refit_every=0, min_support=10)
-    for x in X[:250]:
-        ident.step(x)
-    clones = [copy.deepcopy(ident), pickle.loads(pickle.dumps(ident))]
-    for x in X[250:]:
-        ref = ident.step(x)
-        for c in clones:
-            got = c.step(x)
-            assert (got.id, got.changepoint, got.created) == (ref.id, ref.changepoint, ref.created)
-            np.testing.assert_array_equal(got.posterior, ref.posterior)
 
 
 def test_the_returned_posterior_is_the_held_mass_after_pruning():

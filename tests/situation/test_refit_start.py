@@ -9,6 +9,7 @@ import numpy as np
 from sa_agents.situation.dynamics_identifier import DynamicsIdentifier
 from sa_agents.situation.hmm import forward_backward, sticky_transition
 from sa_agents.situation.synthetic import switching_linear_system
+from tests.situation.test_dynamics_identifier_filter import _feed
 
 
 def _grown_identifier(em_restarts: int) -> DynamicsIdentifier:
@@ -17,11 +18,7 @@ def _grown_identifier(em_restarts: int) -> DynamicsIdentifier:
         s.X.shape[1], s.n_inputs, warmup=200, refit_every=0, min_support=15, hazard_lambda=60.0,
         n_situations=2, em_restarts=em_restarts,
     )  # fmt: skip
-    for t, x in enumerate(s.X):
-        if t and s.episodes[t] != s.episodes[t - 1]:
-            ident.end_run()
-        ident.step(x)
-    ident.end_run()
+    _feed(ident, s)
     return ident
 
 
