@@ -156,7 +156,7 @@ def _agent_config(
 ) -> AgentConfig:
     platform = platform_of(env)
     spec = replace(spec, **preset.model_for(platform.name))
-    planner = mppi_preset(preset.planner, platform).with_(**preset.planner_overrides)
+    planner = mppi_preset(preset.planner, platform).with_(**preset.planner_for(platform.name))
     cost = preset.cost_for(platform.name)
     return AgentConfig(model=spec, planner=planner, identifier=identifier, cost=cost, seed=seed)
 
@@ -211,7 +211,7 @@ def _context(kind: str) -> Callable[..., PlanningMethod]:
 
         make = {"lstm": make_pe_lstm_agent, "cadm": make_cadm_agent}
         platform = platform_of(env)
-        planner = mppi_preset(preset.planner, platform).with_(**preset.planner_overrides)
+        planner = mppi_preset(preset.planner, platform).with_(**preset.planner_for(platform.name))
         kw = {**preset.model_for(platform.name), **preset.context_model}  # same network sizes
         method = PlanningMethod(make[kind](env, seed=seed, planner=planner, **kw))
         method.agent.config.cost = preset.cost_for(platform.name)

@@ -8,6 +8,7 @@ experiment adds fields here rather than new knobs on the command line.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field
 
 #: The quadrotor's passive training data sources (``Preset.quad_data``).
@@ -19,7 +20,9 @@ class Preset:
     """Sizes for every ``sa-compare`` experiment.
 
     ``planner``: the agent's MPPI preset ("cpu"/"paper") and ``planner_overrides`` on top of
-    it. ``model``: :class:`~sa_agents.pets.model.ModelSpec` overrides per platform name
+    it, then ``platform_planner``'s overrides for the env's platform (e.g. the quadrotor's
+    planning box, ``MPPIConfig.action_low`` / ``action_high``). ``model``:
+    :class:`~sa_agents.pets.model.ModelSpec` overrides per platform name
     (``env.unwrapped.platform.name``; ``"*"`` for any other platform); ``context_model``:
     keyword arguments of the PE+LSTM and CaDM models. Navigation: ``train_episodes`` active
     episodes (the first explores at random) of at most ``train_max_steps`` on the world
@@ -43,6 +46,7 @@ class Preset:
     name: str
     planner: str = "cpu"
     planner_overrides: dict = field(default_factory=dict)
+    platform_planner: dict = field(default_factory=dict)
     model: dict = field(default_factory=dict)
     context_model: dict = field(default_factory=dict)
     train_episodes: int = 5
@@ -68,6 +72,10 @@ class Preset:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+    def planner_for(self, platform: str) -> dict:
+        """The MPPI overrides for platform ``platform``: ``planner_overrides``, then its own."""
+        return {**self.planner_overrides, **self.platform_planner.get(platform, {})}
 
     def model_for(self, platform: str) -> dict:
         """The ModelSpec overrides for platform ``platform`` (its own, else ``"*"``)."""
@@ -103,6 +111,18 @@ _CPU_QUADX_COST = {
     "aim_offset": 0.13,
     "aim_reach": 0.07,
     "bar_margin": 0.1,
+}
+
+# The quadrotor's planning box on the cpu preset (MPPIConfig.action_low / action_high): yaw
+# rate within +-0.8 rad/s (the gate data's p99 is 0.75; the env allows +-pi), the other
+# commands the env's. Without it MPPI spun the drone (yaw-rate commands to 2 rad/s), out of
+# the data, and the plans' 20-step error grew past 1 m. Measured on E2 with 100k gate
+# transitions, one trained model per method, 5 test episodes (results/quadx-wind/):
+# reward / gates SA-PETS -41.5 / 0.6 -> 87.1 / 1.6, oracle symbol -60.1 / 0.6 -> 127.2 / 2.0,
+# PETS -26.5 / 0.8 -> -60.7 / 0.4 (it hits the bars in the wind it cannot tell apart).
+_CPU_QUADX_PLANNER = {
+    "action_low": [-math.pi, -math.pi, -0.8, 0.0],
+    "action_high": [math.pi, math.pi, 0.8, 0.8],
 }
 
 PRESETS: dict[str, Preset] = {
@@ -154,6 +174,7 @@ PRESETS: dict[str, Preset] = {
         quad_budget=5000,
         curve_max_steps=1800,  # 180 s: the mission takes ~150 s along the track
         cost={"quadx": _CPU_QUADX_COST},
+        platform_planner={"quadx": _CPU_QUADX_PLANNER},
     ),
     # The paper: 50 pairs per world, its MPPI tables, its networks, 100k quadrotor transitions.
     "paper": Preset(

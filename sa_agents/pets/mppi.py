@@ -48,6 +48,12 @@ class MPPIConfig:
 
     ``sigma`` is the noise standard deviation in normalized action units (the action box
     mapped to ``[-1, 1]``); ``beta = 1`` turns the noise filter off.
+
+    ``action_low`` / ``action_high`` (env units, one entry per action dimension; ``None``:
+    the env's bounds) narrow the box the planner searches: :class:`MPPI` plans inside their
+    intersection with the env's box. A learned model is only trusted where its data went;
+    the quadrotor's gate data commands yaw rates within +-0.75 rad/s (p99) of the env's
+    +-pi, and plans that spun the drone left the model's data (``results/quadx-wind/``).
     """
 
     horizon: int = 10
@@ -56,15 +62,49 @@ class MPPIConfig:
     gamma: float = 0.9
     sigma: float = 0.4
     beta: float = 0.4
+    action_low: tuple[float, ...] | None = None
+    action_high: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         if self.horizon < 1 or self.population < 1 or self.iterations < 1:
             raise ValueError(f"horizon, population and iterations must be >= 1: {self}")
         if not (self.gamma > 0 and self.sigma >= 0 and 0 < self.beta <= 1):
             raise ValueError(f"need gamma > 0, sigma >= 0, 0 < beta <= 1: {self}")
+        for name in ("action_low", "action_high"):
+            v = getattr(self, name)
+            if v is not None:  # lists from JSON become tuples (the config stays hashable)
+                v = tuple(float(x) for x in np.asarray(v, dtype=np.float64).reshape(-1))
+                if not v or not all(np.isfinite(v)):
+                    raise ValueError(f"{name} must be finite numbers, got {getattr(self, name)}")
+                object.__setattr__(self, name, v)
+        lo, hi = self.action_low, self.action_high
+        if lo is not None and hi is not None:
+            if len(lo) != len(hi):
+                raise ValueError(f"action_low has {len(lo)} entries, action_high {len(hi)}")
+            if any(h <= low for low, h in zip(lo, hi, strict=True)):
+                raise ValueError(f"need action_high > action_low, got {lo} / {hi}")
+
+    def box(self, low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The planner's box: this config's bounds intersected with the env's ``low, high``;
+        ``ValueError`` for a bound of the wrong length or an empty intersection."""
+        low = np.asarray(low, dtype=np.float64).reshape(-1)
+        high = np.asarray(high, dtype=np.float64).reshape(-1)
+        for name, v in (("action_low", self.action_low), ("action_high", self.action_high)):
+            if v is not None and len(v) != low.size:
+                raise ValueError(f"{name} has {len(v)} entries for {low.size} action dims")
+        lo = low if self.action_low is None else np.maximum(low, self.action_low)
+        hi = high if self.action_high is None else np.minimum(high, self.action_high)
+        if np.any(hi <= lo):
+            raise ValueError(f"the planner's box {lo} / {hi} is empty inside the env's "
+                             f"{low} / {high}")  # fmt: skip
+        return lo, hi
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        d = asdict(self)
+        for name in ("action_low", "action_high"):
+            if d[name] is not None:
+                d[name] = list(d[name])
+        return d
 
     @classmethod
     def from_dict(cls, d: dict) -> MPPIConfig:
@@ -85,7 +125,9 @@ class MPPI:
     """Sampling-based MPC over a horizon, warm-started across calls, seeded.
 
     Args:
-        action_low, action_high: the action box (env units); actions are always inside it.
+        action_low, action_high: the env's action box (env units); the planner searches it,
+            or its intersection with ``config.action_low`` / ``action_high``, and its actions
+            are always inside that.
         config: :class:`MPPIConfig`.
         seed: seeds the planner's own ``torch.Generator`` (same seed, same plans).
         device, dtype: where the population lives (must match the dynamics function's).
@@ -107,6 +149,7 @@ class MPPI:
         if np.any(high <= low):
             raise ValueError(f"need action_high > action_low, got {low} / {high}")
         self.config = config or MPPIConfig()
+        low, high = self.config.box(low, high)
         self.device = torch.device(device)
         self.dtype = dtype
         self.action_dim = low.size

@@ -53,8 +53,12 @@ def test_grouped_forward_equals_the_padded_forward(arch, counts):
     with torch.no_grad():
         ref_mean, ref_logvar = net(_padded(x, counts))
     assert mean.shape == logvar.shape == (sum(counts), 12)
-    assert torch.equal(mean, _unpadded(ref_mean, counts))
-    assert torch.equal(logvar, _unpadded(ref_logvar, counts))
+    if arch == "mlp":  # the same batched matmuls: the same bits
+        assert torch.equal(mean, _unpadded(ref_mean, counts))
+        assert torch.equal(logvar, _unpadded(ref_logvar, counts))
+    else:  # the resmlp's wide layers may block the GEMM differently (4e-7 on an AMD EPYC)
+        torch.testing.assert_close(mean, _unpadded(ref_mean, counts), rtol=1e-5, atol=2e-6)
+        torch.testing.assert_close(logvar, _unpadded(ref_logvar, counts), rtol=1e-5, atol=2e-6)
     again = fwd()  # buffers are reused: a second call gives the same numbers
     assert torch.equal(again[0][fwd.index], mean) and torch.equal(again[1][fwd.index], logvar)
 
