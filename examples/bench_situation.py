@@ -27,6 +27,7 @@ from scipy.special import gammaln
 
 from sa_agents.situation import MultivariateBOCD, NormalWishart, SituationIdentifier
 from sa_agents.situation.dynamics_identifier import DynamicsIdentifier
+from sa_agents.situation.stream import feed_stream
 from sa_agents.situation.synthetic import switching_linear_system, switching_stream
 
 
@@ -101,10 +102,7 @@ def bench_identifiers(steps: int, repeats: int) -> None:
         28, 16, select=select, n_situations=10, max_situations=10, refit_every=2000,
         refit_min=2000, em_restarts=0,
     )  # fmt: skip
-    for t, x in enumerate(X[:4000]):
-        if t and sysm.episodes[t] != sysm.episodes[t - 1]:
-            dyn.end_run()
-        dyn.step(x)
+    feed_stream(dyn, X[:4000], sysm.episodes[:4000])
     dyn.set_training(False)
     paper = SituationIdentifier(28)
     for x in X[:4000]:

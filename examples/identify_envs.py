@@ -35,6 +35,7 @@ from sa_agents.situation.metrics import (  # noqa: E402
     changepoint_f1,
     normalized_mutual_information,
 )
+from sa_agents.situation.stream import feed_stream  # noqa: E402
 from sa_agents.wrappers import identifier_defaults  # noqa: E402
 
 
@@ -47,21 +48,10 @@ def vectors(ds: TransitionDataset, layout) -> np.ndarray:
 
 def run_stream(ident: SituationIdentifier, X: np.ndarray, ds: TransitionDataset) -> tuple:
     """Causal ids (the id before each transition) and changepoint F1 over one stream."""
-    ids = np.full(len(X), -1)
-    sid, true, located = -1, [], []
-    for t in range(len(X)):
-        if t and ds.episodes[t] != ds.episodes[t - 1]:
-            ident.end_run()
-            sid = -1
-        elif t and ds.latents[t] != ds.latents[t - 1]:
-            true.append(t)
-        ids[t] = sid
-        out = ident.step(X[t])
-        sid = out.id
-        if out.changepoint:
-            located.append(t - out.run_length + 1)
-    ident.end_run()
-    return ids, changepoint_f1(np.array(true), np.array(located), margin=10)["f1"]
+    out = feed_stream(ident, X, ds.episodes)
+    ep, lat = ds.episodes, ds.latents
+    true = np.flatnonzero((ep[1:] == ep[:-1]) & (lat[1:] != lat[:-1])) + 1
+    return out.prior_ids, changepoint_f1(true, out.located, margin=10)["f1"]
 
 
 def main() -> None:

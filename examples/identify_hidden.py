@@ -53,6 +53,7 @@ from sa_agents.situation.metrics import (  # noqa: E402
 )
 from sa_agents.situation.oracle import ceiling_report  # noqa: E402
 from sa_agents.situation.regressor_features import split_settings  # noqa: E402
+from sa_agents.situation.stream import feed_stream  # noqa: E402
 from sa_agents.wrappers import identifier_defaults  # noqa: E402
 
 DEFAULT_ENVS = (
@@ -69,18 +70,8 @@ def vectors(stream, featurizer: TransitionFeaturizer) -> np.ndarray:
 
 def run(ident: DynamicsIdentifier, X: np.ndarray, episodes: np.ndarray) -> dict:
     """Feed a stream; ids after each row, and declared / located changepoints."""
-    ids = np.full(len(X), -1)
-    declared, located = [], []
-    for t in range(len(X)):
-        if t and episodes[t] != episodes[t - 1]:
-            ident.end_run()
-        out = ident.step(X[t])
-        ids[t] = out.id
-        if out.changepoint:
-            declared.append(t)
-            located.append(t - (out.run_length - 1))
-    ident.end_run()
-    return {"ids": ids, "declared": np.array(declared), "located": np.array(located)}
+    out = feed_stream(ident, X, episodes)
+    return {"ids": out.ids, "declared": out.declared, "located": out.located}
 
 
 def true_switches(latents: np.ndarray, episodes: np.ndarray) -> np.ndarray:

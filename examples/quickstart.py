@@ -24,6 +24,7 @@ from sa_agents.situation.metrics import (
     detection_lags,
     normalized_mutual_information,
 )
+from sa_agents.situation.stream import feed_stream
 from sa_agents.situation.synthetic import switching_linear_system, switching_stream
 
 
@@ -88,12 +89,7 @@ def filter_demo(seed: int) -> None:
     d, ni = train.X.shape[1], train.n_inputs
     ident = DynamicsIdentifier(d, ni, hazard_lambda=60.0, warmup=100, refit_every=800)
     for name, s in (("training", train), ("test, frozen", test)):
-        ids = []
-        for t, x in enumerate(s.X):
-            if t and s.episodes[t] != s.episodes[t - 1]:
-                ident.end_run()
-            ids.append(ident.step(x).id)
-        ident.end_run()
+        ids = feed_stream(ident, s.X, s.episodes).ids
         if name == "training":
             ident.set_training(False)  # a last EM refit, then frozen
         nmi = normalized_mutual_information(s.labels, np.array(ids))

@@ -8,6 +8,7 @@ from sa_agents.situation.normal_wishart import NormalWishart
 from sa_agents.situation.regression import MatrixNormalInverseWishart
 from sa_agents.situation.regressor_features import RegressorFeaturizer, featurizer_for
 from sa_agents.situation.stats import shrunk_covariance
+from sa_agents.situation.stream import StreamPass, feed_stream
 from sa_agents.situation.symbol import SymbolEncoder
 
 __all__ = [
@@ -21,8 +22,10 @@ __all__ = [
     "SituationIdentifier",
     "SituationLibrary",
     "SituationStep",
+    "StreamPass",
     "SymbolEncoder",
     "TransitionFeaturizer",
     "featurizer_for",
+    "feed_stream",
     "shrunk_covariance",
 ]

@@ -6,21 +6,14 @@ import pytest
 from sa_agents.situation.dynamics_identifier import DynamicsIdentifier
 from sa_agents.situation.identifier import SituationIdentifier
 from sa_agents.situation.metrics import normalized_mutual_information
+from sa_agents.situation.stream import feed_stream
 from sa_agents.situation.switching_em import fit_switching_regression
 from sa_agents.situation.synthetic import switching_linear_system
 
 
 def _feed(ident, sysm):
-    ids, cps = np.zeros(len(sysm.X), dtype=int), []
-    for t, x in enumerate(sysm.X):
-        if t and sysm.episodes[t] != sysm.episodes[t - 1]:
-            ident.end_run()
-        out = ident.step(x)
-        ids[t] = out.id
-        if out.changepoint:
-            cps.append(t - out.run_length + 1)
-    ident.end_run()
-    return ids, cps
+    out = feed_stream(ident, sysm.X, sysm.episodes)
+    return out.ids, out.located.tolist()
 
 
 @pytest.fixture(scope="module")

@@ -8,6 +8,7 @@ import pytest
 from sa_agents.pets.buffer import TransitionDataset, annotate_situations
 from sa_agents.situation.dynamics_identifier import DynamicsIdentifier, regime_separation
 from sa_agents.situation.hmm import sticky_transition, viterbi
+from sa_agents.situation.stream import feed_stream
 from sa_agents.situation.synthetic import switching_linear_system
 
 
@@ -115,11 +116,7 @@ def _trained(n_situations, merge_below, seed=0):
         refit_min=800, max_situations=6, n_situations=n_situations, merge_below=merge_below,
         seed=0,
     )  # fmt: skip
-    for t, x in enumerate(train.X):
-        if t and train.episodes[t] != train.episodes[t - 1]:
-            ident.end_run()
-        ident.step(x)
-    ident.end_run()
+    feed_stream(ident, train.X, train.episodes)
     ident.set_training(False)
     return ident, train
 

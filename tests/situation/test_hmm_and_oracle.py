@@ -16,6 +16,7 @@ from sa_agents.situation.hmm import (
 )
 from sa_agents.situation.oracle import ceiling_report, fit_oracle, steps_to_identify
 from sa_agents.situation.regression import MatrixNormalInverseWishart as MNIW
+from sa_agents.situation.stream import feed_stream
 from sa_agents.situation.synthetic import switching_linear_system
 
 
@@ -168,13 +169,9 @@ def test_oracle_identifier_filters_like_the_batch_oracle():
     )
     batch = fit_oracle(train.X, train.labels, train.n_inputs, switch_prob=1 / 60.0, strength=20.0)
     res = batch.filter(test.X, test.episodes)
-    ids = []
-    for t, x in enumerate(test.X):
-        if t and test.episodes[t] != test.episodes[t - 1]:
-            ident.end_run()
-        ids.append(ident.step(x).id)
+    ids = feed_stream(ident, test.X, test.episodes).ids
     assert len(ident) == 3 and not ident.training
-    assert np.mean(np.array(ids) == res.ids) > 0.99
+    assert np.mean(ids == res.ids) > 0.99
 
 
 def test_oracle_identifier_takes_a_preset_with_more_situations_than_labels():
