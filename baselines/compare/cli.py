@@ -9,7 +9,8 @@
 
 Every run is resumable: rerunning the same command with the same ``--out`` skips the jobs
 (method x env x seed) already finished. ``--workers N`` runs jobs in N processes;
-``--backend ray`` sends them to Ray instead.
+``--backend ray`` sends them to Ray instead. The jobs of a seed share one passive training
+dataset through ``--data-cache`` (default ``OUT/data``), instead of each simulating it.
 """
 
 from __future__ import annotations
@@ -175,7 +176,10 @@ def _run(args: argparse.Namespace) -> int:
     out = Path(args.out or f"results/{args.experiment}")
     jobs = [Job(args.experiment, m, e, s) for e in envs for m in methods for s in seeds]
     t0 = time.perf_counter()
-    status = run_jobs(jobs, preset, out, args.workers, args.backend, not args.no_progress, imports)
+    cache = _data_cache(args.data_cache, out)
+    status = run_jobs(
+        jobs, preset, out, args.workers, args.backend, not args.no_progress, imports, cache
+    )
     rows = collect_rows(out, jobs)
     meta = {
         "preset": preset.name, "preset_config": preset.to_dict(), "envs": envs, "seeds": seeds,
@@ -189,6 +193,13 @@ def _run(args: argparse.Namespace) -> int:
           f"({len(status['done'])} run, {len(status['skipped'])} resumed, "
           f"{len(status['failed'])} failed)")  # fmt: skip
     return 1 if status["failed"] else 0
+
+
+def _data_cache(arg: str | None, out: Path) -> Path | None:
+    """``--data-cache``: a folder, ``none`` (off), or by default ``<out>/data``."""
+    if arg is None:
+        return out / "data"
+    return None if arg.strip().lower() == "none" else Path(arg)
 
 
 def _cpus() -> int:
@@ -253,6 +264,9 @@ def build_parser() -> argparse.ArgumentParser:
             metavar="KEY=VALUE",
             help="override a preset field, e.g. --set train_episodes=8",
         )
+        p.add_argument("--data-cache", metavar="DIR", help="where the jobs of a seed share "
+                       "their passive training data (default: OUT/data; 'none': every job "
+                       "simulates its own)")  # fmt: skip
         p.add_argument("--no-progress", action="store_true")
     p = sub.add_parser("report", help="re-make table and figures from an --out folder")
     p.add_argument("--out", required=True)

@@ -68,6 +68,15 @@ def set_verbose(on: bool) -> None:
     _VERBOSE[0] = bool(on)
 
 
+_DATA_CACHE: list[str | None] = [None]
+
+
+def set_data_cache(path: str | None) -> None:
+    """Where this worker caches passive training datasets (:mod:`.data_cache`); ``None``
+    (default) simulates every job's data itself."""
+    _DATA_CACHE[0] = None if path is None else str(path)
+
+
 def _row(job: Job, metric: str, value: float, **extra) -> dict:
     v = float(value) if value is not None else float("nan")
     return {**job.to_dict(), "metric": metric, "value": v, **extra}
@@ -217,13 +226,22 @@ def quadx(job: Job, preset: Preset) -> list[dict]:
 def _quad_data(env_id: str, steps: int, seed: int, preset: Preset):
     """The quadrotor's passive training data, by ``preset.quad_data``: ``"explore"`` (the
     platform's exploratory stream, :func:`_stream`) or ``"gates"`` (the noisy PID flying the
-    course with exploratory segments, :func:`baselines.gate_flight.collect_gate_flight`)."""
-    if preset.quad_data == "explore":
-        return _stream(env_id, steps, seed, preset)
-    if preset.quad_data == "gates":
-        from baselines.gate_flight import collect_gate_flight
+    course with exploratory segments, :func:`baselines.gate_flight.collect_gate_flight`).
+    Read from the run's dataset cache when another job of the seed made it already."""
+    from baselines.compare.data_cache import cached_dataset
 
-        return collect_gate_flight(env_id, steps, seed=seed)
+    spec = {"source": preset.quad_data, "env_id": env_id, "steps": int(steps), "seed": int(seed)}
+    if preset.quad_data == "explore":
+        platform = sa_envs.platform_for(env_id)
+        spec.update(explore=preset.explore_for(platform.name), cap=platform.episode_cap)
+        return cached_dataset(_DATA_CACHE[0], spec, lambda: _stream(env_id, steps, seed, preset))
+    if preset.quad_data == "gates":
+        from baselines.gate_flight import GENERATOR, GateFlightConfig, collect_gate_flight
+
+        spec.update(generator=GENERATOR, config=GateFlightConfig().to_dict())
+        return cached_dataset(
+            _DATA_CACHE[0], spec, lambda: collect_gate_flight(env_id, steps, seed=seed)
+        )
     raise ValueError(f"quad_data must be 'explore' or 'gates', got {preset.quad_data!r}")
 
 

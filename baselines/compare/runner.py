@@ -56,18 +56,24 @@ def import_modules(names: tuple[str, ...] | list[str]) -> None:
 
 
 def _execute(
-    job: Job, preset: Preset, out: str, verbose: bool = True, imports: tuple[str, ...] = ()
+    job: Job,
+    preset: Preset,
+    out: str,
+    verbose: bool = True,
+    imports: tuple[str, ...] = (),
+    data_cache: str | None = None,
 ) -> tuple[str, float]:
-    """Run one job in a worker (after importing ``imports``) and write its file; returns
-    (key, seconds)."""
+    """Run one job in a worker (after importing ``imports``, caching passive datasets in
+    ``data_cache``) and write its file; returns (key, seconds)."""
     import torch
 
-    from baselines.compare.experiments import set_verbose
+    from baselines.compare.experiments import set_data_cache, set_verbose
 
     import_modules(imports)
 
     torch.set_num_threads(1)
     set_verbose(verbose)
+    set_data_cache(data_cache)
     t0 = time.perf_counter()
     rows = EXPERIMENTS[job.experiment].run(job, preset)
     wall = time.perf_counter() - t0
@@ -88,11 +94,15 @@ def run_jobs(
     backend: str = "process",
     progress: bool = True,
     imports: tuple[str, ...] = (),
+    data_cache: str | Path | None = None,
 ) -> dict[str, list]:
     """Run the unfinished ``jobs``; returns ``{"done", "skipped", "failed"}`` lists.
 
-    ``imports``: modules every worker imports first (they register user env IDs)."""
+    ``imports``: modules every worker imports first (they register user env IDs).
+    ``data_cache``: a folder where the jobs of a seed share their passive training data
+    (:mod:`baselines.compare.data_cache`); ``None`` makes every job simulate its own."""
     out = Path(out)
+    cache = None if data_cache is None else str(data_cache)
     config = json.loads(json.dumps(preset.to_dict()))  # as it reads back from a file
 
     def finished_before(job: Job) -> bool:
@@ -119,19 +129,20 @@ def run_jobs(
         bar.update(1)
 
     if backend == "ray":
-        _run_ray(todo, preset, out, finished, progress, imports)
+        _run_ray(todo, preset, out, finished, progress, imports, cache)
     elif backend == "process":
         if workers <= 1:
             for job in todo:
                 try:
-                    finished(job, _execute(job, preset, str(out), progress, imports))
+                    finished(job, _execute(job, preset, str(out), progress, imports, cache))
                 except Exception as e:  # noqa: BLE001  (recorded, the rest go on)
                     finished(job, error=e)
         else:
             ctx = get_context("spawn")  # torch + pybullet are not fork-safe
             with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
                 futures = {
-                    pool.submit(_execute, j, preset, str(out), progress, imports): j for j in todo
+                    pool.submit(_execute, j, preset, str(out), progress, imports, cache): j
+                    for j in todo
                 }
                 for fut in as_completed(futures):
                     job = futures[fut]
@@ -150,7 +161,13 @@ def run_jobs(
 
 
 def _run_ray(
-    todo: list[Job], preset: Preset, out: Path, finished, verbose: bool, imports: tuple = ()
+    todo: list[Job],
+    preset: Preset,
+    out: Path,
+    finished,
+    verbose: bool,
+    imports: tuple = (),
+    data_cache: str | None = None,
 ) -> None:
     """The same jobs as Ray tasks (``pip install situational-awareness[ray]``; a running
     cluster is used if ``RAY_ADDRESS`` is set, else a local one is started)."""
@@ -163,7 +180,7 @@ def _run_ray(
     if not ray.is_initialized():
         ray.init(address=os.environ.get("RAY_ADDRESS"))
     remote = ray.remote(num_cpus=1)(_execute)
-    refs = {remote.remote(j, preset, str(out), verbose, imports): j for j in todo}
+    refs = {remote.remote(j, preset, str(out), verbose, imports, data_cache): j for j in todo}
     pending = list(refs)
     while pending:
         ready, pending = ray.wait(pending, num_returns=1)

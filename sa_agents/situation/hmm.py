@@ -136,11 +136,45 @@ def forward_backward(
     initial: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, float]:
     """Smoothed ``P(s_t | x_1:T)`` (T, K), expected transition counts (K, K) within episodes,
-    and log p(x_1:T): the E-step of EM for a switching model (scaled recursions)."""
+    and log p(x_1:T): the E-step of EM for a switching model (scaled recursions).
+
+    Episodes are independent chains (the belief restarts at each start), so when a stream
+    holds many of them the recursions advance all episodes together, one step of each per
+    iteration (:func:`_recursions_by_episode`): an EM refit over 20,000 rows of 300-step
+    episodes loops 300 times, not 20,000. A few long episodes run step by step."""
     L, logA, logpi, starts = _prepare(loglik, transition, episode_starts, initial)
     T, K = L.shape
     A, pi = np.exp(logA), np.exp(logpi)
     lik, m = _scaled_likelihoods(L)
+    first = np.flatnonzero(starts)
+    lengths = np.diff(np.r_[first, T])
+    if T and BATCH_EPISODES_BELOW * int(lengths.max()) <= T:
+        alpha, beta, W, c = _recursions_by_episode(lik, A, pi, first, lengths)
+    else:
+        alpha, beta, W, c = _recursions_by_step(lik, A, pi, starts)
+    evidence = float(np.sum(np.log(c)) + np.sum(m))
+    # expected transition counts within episodes: sum_t alpha[t]^T W[t], times A
+    inside = ~starts[1:]
+    xi = A * (alpha[:-1][inside].T @ W[inside]) if T > 1 else np.zeros((K, K))
+    g = alpha * beta
+    g /= g.sum(axis=1, keepdims=True)
+    return g, xi, evidence
+
+
+#: The episode-parallel recursions run when the longest episode is at most 1/this of the
+#: stream (on average this many episodes advance per iteration).
+BATCH_EPISODES_BELOW = 4
+
+
+def _zero_likelihood(t: int) -> FloatingPointError:
+    return FloatingPointError(f"step {t}: the data has zero likelihood under the belief")
+
+
+def _recursions_by_step(lik: np.ndarray, A: np.ndarray, pi: np.ndarray, starts: np.ndarray):
+    """Scaled forward (``alpha``, scales ``c``) and backward (``beta``) recursions, one step
+    at a time; ``W[t] = lik[t+1] beta[t+1] / c[t+1]`` inside an episode (zero at its end), so
+    that ``beta[t] = A W[t]``."""
+    T, K = lik.shape
     alpha = np.empty((T, K))
     c = np.empty(T)
     dot, mul, a = np.dot, np.multiply, pi
@@ -151,13 +185,11 @@ def forward_backward(
         prior = pi if fresh[t] else dot(a, A)
         ct = float(dot(prior, lt))
         if not ct > 0.0:
-            raise FloatingPointError(f"step {t}: the data has zero likelihood under the belief")
+            raise _zero_likelihood(t)
         a = mul(prior, lt, out=alpha[t])
         a /= ct
         c[t] = ct
-    evidence = float(np.sum(np.log(c)) + np.sum(m))
     beta = np.ones((T, K))
-    # W[t] = lik[t+1] beta[t+1] / c[t+1], so that beta[t] = A W[t] inside an episode
     W = np.zeros((max(T - 1, 0), K))
     b = beta[T - 1] if T else None
     for t in range(T - 2, -1, -1):
@@ -167,12 +199,50 @@ def forward_backward(
         w = mul(lik[t + 1], b, out=W[t])
         w /= c[t + 1]
         b = dot(A, w, out=beta[t])
-    # expected transition counts within episodes: sum_t alpha[t]^T W[t], times A
-    inside = ~starts[1:]
-    xi = A * (alpha[:-1][inside].T @ W[inside]) if T > 1 else np.zeros((K, K))
-    g = alpha * beta
-    g /= g.sum(axis=1, keepdims=True)
-    return g, xi, evidence
+    return alpha, beta, W, c
+
+
+def _starts_of(first: np.ndarray, T: int) -> np.ndarray:
+    s = np.zeros(T, dtype=bool)
+    s[first] = True
+    return s
+
+
+def _recursions_by_episode(
+    lik: np.ndarray, A: np.ndarray, pi: np.ndarray, first: np.ndarray, lengths: np.ndarray
+):
+    """The same recursions as :func:`_recursions_by_step`, iteration ``j`` advancing step
+    ``j`` of every episode longer than ``j`` at once. Episodes are sorted longest first, so
+    the ones still running are a prefix and each iteration is a few (n, K) operations."""
+    T, K = lik.shape
+    order = np.argsort(-lengths, kind="stable")
+    heads, lens = first[order], lengths[order]
+    running = np.searchsorted(-lens, -np.arange(int(lens[0]) + 1), side="left")  # len > j
+    alpha = np.empty((T, K))
+    c = np.empty(T)
+    a = np.broadcast_to(pi, (len(heads), K))
+    total = np.add.reduce
+    with np.errstate(divide="ignore", invalid="ignore"):  # a zero scale is handled below
+        for j in range(int(lens[0])):
+            n = running[j]
+            rows = heads[:n] + j
+            joint = (a[:n] @ A if j else a) * lik[rows]
+            ct = total(joint, axis=1)
+            a = joint / ct[:, None]
+            alpha[rows] = a
+            c[rows] = ct
+    if not np.all(c > 0.0):  # the step-by-step pass names the first such step
+        return _recursions_by_step(lik, A, pi, _starts_of(first, T))
+    beta = np.ones((T, K))
+    W = np.zeros((max(T - 1, 0), K))
+    At = A.T
+    for j in range(int(lens[0]) - 2, -1, -1):
+        rows = heads[: running[j + 1]] + j  # episodes with a step j + 1
+        nxt = rows + 1
+        w = lik[nxt] * beta[nxt] / c[nxt][:, None]
+        W[rows] = w
+        beta[rows] = w @ At
+    return alpha, beta, W, c
 
 
 class OnlineFilter:
