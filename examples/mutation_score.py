@@ -22,6 +22,11 @@ What it does, per group (``--groups``, default all four):
    survived, timeout, score) and ``survivors.txt`` (each survivor's diff), for the groups
    run; groups not run keep their earlier entry in ``report.json``.
 
+A group ``situation:MODULE`` (e.g. ``situation:hmm``) mutates only
+``sa_agents/situation/MODULE.py`` against the situation tests: the package's 8,758 mutants
+take most of a day here, so it is covered exhaustively one module at a time, each module's
+row kept in ``report.json`` under its own group (and the package-wide sample beside them).
+
 score = killed / (killed + survived + timeout), timeouts counted as not killed; "no tests"
 (no selected test calls the function) is reported but left out of the score.
 
@@ -80,6 +85,22 @@ GROUPS: dict[str, tuple[list[str], list[str]]] = {
         ],
     ),
 }
+
+
+def group_spec(group: str) -> tuple[list[str], list[str]]:
+    """(files mutated, test files run) of ``group``: a name of :data:`GROUPS`, or
+    ``situation:MODULE`` for one module of the situation package."""
+    if group in GROUPS:
+        return GROUPS[group]
+    base, _, module = group.partition(":")
+    path = REPO / "sa_agents" / "situation" / f"{module}.py"
+    if base != "situation" or not module.isidentifier() or not path.exists():
+        raise ValueError(
+            f"unknown group {group!r}: choose from {sorted(GROUPS)} or situation:MODULE "
+            "(a module of sa_agents/situation)"
+        )
+    return [f"sa_agents/situation/{module}.py"], GROUPS["situation"][1]
+
 
 STATUS = {
     1: "killed",
@@ -175,8 +196,8 @@ def run_group(
     """``carried``: statuses kept from an earlier report (same mutated source); only the
     mutants not in it, or not killed in it, are run again. ``kill_tests_from``: a later
     commit whose ``*mutation_kills.py`` test files are added to ``commit``'s tree."""
-    mutate, tests = GROUPS[group]
-    dest = workdir / group
+    mutate, tests = group_spec(group)
+    dest = workdir / group.replace(":", "-")
     if dest.exists():
         subprocess.run(["rm", "-rf", str(dest)], check=True)
     export_tree(commit, dest)
@@ -285,20 +306,20 @@ def write_report(out: Path, groups: dict[str, dict]) -> None:
         )
     lines += [
         "",
-        "| module | mutants | killed | survived | timeout | other | score |",
-        "|---|---|---|---|---|---|---|",
+        "| group | module | mutants | killed | survived | timeout | other | score |",
+        "|---|---|---|---|---|---|---|---|",
     ]
-    for r in groups.values():
+    for g, r in groups.items():
         total = {}
         for mod, row in sorted(r["modules"].items()):
             n, k, s, t, sc = score(row)
-            lines.append(f"| `{mod}` | {n} | {k} | {s} | {t} | {n - k - s - t} | {sc:.1%} |")
+            lines.append(f"| {g} | `{mod}` | {n} | {k} | {s} | {t} | {n - k - s - t} | {sc:.1%} |")
             for key, v in row.items():
                 total[key] = total.get(key, 0) + v
         if len(r["modules"]) > 1:
             n, k, s, t, sc = score(total)
             lines.append(
-                f"| **{r['group']} (all)** | {n} | {k} | {s} | {t} | {n - k - s - t} | {sc:.1%} |"
+                f"| **{g}** | **all** | {n} | {k} | {s} | {t} | {n - k - s - t} | {sc:.1%} |"
             )
     (out / "report.md").write_text("\n".join(lines) + "\n")
     (out / "survivors.txt").write_text(
@@ -310,7 +331,12 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    ap.add_argument("--groups", nargs="+", choices=sorted(GROUPS), default=list(GROUPS))
+    ap.add_argument(
+        "--groups",
+        nargs="+",
+        default=list(GROUPS),
+        help=f"of {', '.join(GROUPS)}, or situation:MODULE (default: the four)",
+    )
     ap.add_argument("--commit", default="HEAD")
     ap.add_argument("--workdir", type=Path, default=Path(tempfile.gettempdir()) / "sa_mutation")
     ap.add_argument("--out", type=Path, default=REPO / "results" / "mutation")
@@ -334,18 +360,23 @@ def main(argv: list[str] | None = None) -> None:
         help="a deterministic subset of N mutants for GROUP (default: situation=100 wrappers=150)",
     )
     args = ap.parse_args(argv)
+    for g in args.groups:
+        try:
+            group_spec(g)
+        except ValueError as e:
+            ap.error(str(e))
     limits = {k: int(v) for k, v in (s.split("=") for s in args.max_mutants)}
     commit = git("rev-parse", args.commit).strip()
     previous = {}
     if (args.out / "report.json").exists():
         previous = json.loads((args.out / "report.json").read_text())
-    results = {g: previous[g] for g in GROUPS if g in previous}
+    results = dict(previous)
     for g in args.groups:
         print(f"[{g}] at {commit[:10]} ...", flush=True)
         carried = None
         if args.rerun_survivors and g in previous:
             before = previous[g]["commit"]
-            paths = [p.split("*")[0] for p in GROUPS[g][0]]
+            paths = [p.split("*")[0] for p in group_spec(g)[0]]
             changed = git("diff", "--name-only", before, commit, "--", *paths).strip()
             if changed:
                 sys.exit(f"[{g}] mutated files changed since {before[:10]}: {changed}")
@@ -355,7 +386,13 @@ def main(argv: list[str] | None = None) -> None:
         r["measured"] = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
         results[g] = r
         print(f"[{g}] {r['mutants_run']} mutants in {r['seconds']} s: {r['modules']}", flush=True)
-        write_report(args.out, {k: results[k] for k in GROUPS if k in results})
+        write_report(args.out, {k: results[k] for k in sorted(results, key=_report_order)})
+
+
+def _report_order(group: str) -> tuple[int, str]:
+    """The four groups first, in their order, then the per-module situation groups."""
+    names = list(GROUPS)
+    return (names.index(group), "") if group in names else (len(names), group)
 
 
 if __name__ == "__main__":
