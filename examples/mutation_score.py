@@ -23,7 +23,8 @@ What it does, per group (``--groups``, default all four):
    run; groups not run keep their earlier entry in ``report.json``.
 
 A group ``situation:MODULE`` (e.g. ``situation:hmm``) mutates only
-``sa_agents/situation/MODULE.py`` against the situation tests: the package's 8,758 mutants
+``sa_agents/situation/MODULE.py`` against the situation tests (or the module's own,
+:data:`MODULE_TESTS`): the package's 8,758 mutants
 take most of a day here, so it is covered exhaustively one module at a time, each module's
 row kept in ``report.json`` under its own group (and the package-wide sample beside them).
 
@@ -99,7 +100,21 @@ def group_spec(group: str) -> tuple[list[str], list[str]]:
             f"unknown group {group!r}: choose from {sorted(GROUPS)} or situation:MODULE "
             "(a module of sa_agents/situation)"
         )
-    return [f"sa_agents/situation/{module}.py"], GROUPS["situation"][1]
+    return [f"sa_agents/situation/{module}.py"], MODULE_TESTS.get(module, GROUPS["situation"][1])
+
+
+#: situation:MODULE groups scored against the tests that exercise the module directly (the
+#: whole situation suite per mutant would take hours: an EM refit calls forward-backward);
+#: a mutant only those miss counts as a survivor, so the score is a lower bound.
+MODULE_TESTS: dict[str, list[str]] = {
+    "hmm": [
+        "tests/situation/test_hmm_and_oracle.py",
+        "tests/situation/test_hmm_by_episode.py",
+        "tests/situation/test_filter_changepoints.py",
+        "tests/situation/test_refit_start.py",
+        "tests/situation/test_situation_mutation_kills2.py",
+    ],
+}
 
 
 STATUS = {
