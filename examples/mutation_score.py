@@ -113,6 +113,7 @@ MODULE_TESTS: dict[str, list[str]] = {
         "tests/situation/test_filter_changepoints.py",
         "tests/situation/test_refit_start.py",
         "tests/situation/test_situation_mutation_kills2.py",
+        "tests/situation/test_hmm_mutation_kills.py",
     ],
 }
 
