@@ -44,6 +44,8 @@ against the same source plus the ``test_*mutation_kills.py`` files written for t
 from __future__ import annotations
 
 import argparse
+import ast
+import difflib
 import fnmatch
 import json
 import os
@@ -251,17 +253,7 @@ def run_group(
         row[st] = row.get(st, 0) + 1
         if st == "survived":
             survivors.append(name)
-    diffs = []
-    for name in survivors:
-        shown = subprocess.run(
-            [sys.executable, "-m", "mutmut", "show", name],
-            cwd=dest,
-            env=env,
-            capture_output=True,
-            text=True,
-        ).stdout
-        body = [ln for ln in shown.splitlines() if ln[:1] in "+-" and ln[:3] not in ("+++", "---")]
-        diffs.append(f"=== {name}\n" + "\n".join(body))
+    diffs = [f"=== {name}\n" + survivor_diff(dest, name, env) for name in survivors]
     return {
         "group": group,
         "mutated": mutate,
@@ -283,6 +275,37 @@ def run_group(
         "status": status,
         "survivor_diffs": diffs,
     }
+
+
+def survivor_diff(dest: Path, name: str, env: dict) -> str:
+    """The changed lines of mutant ``name``: its function in mutmut's mutated copy against
+    the ``__mutmut_orig`` one (seconds for a whole report, where ``mutmut show`` takes about
+    ten a mutant here); ``mutmut show`` where the function is not found."""
+    module, _, func = name.rpartition(".")
+    path = dest / "mutants" / (module.replace(".", "/") + ".py")
+    base = func.rsplit("__mutmut_", 1)[0]
+    try:
+        src = path.read_text()
+        funcs = {
+            node.name: ast.get_source_segment(src, node)
+            for node in ast.walk(ast.parse(src))
+            if isinstance(node, ast.FunctionDef)
+        }
+        orig, mutant = funcs[base + "__mutmut_orig"], funcs[func]
+    except (OSError, SyntaxError, KeyError):
+        shown = subprocess.run(
+            [sys.executable, "-m", "mutmut", "show", name],
+            cwd=dest,
+            env=env,
+            capture_output=True,
+            text=True,
+        ).stdout
+        lines = shown.splitlines()
+    else:  # the bodies only: the two names differ by construction
+        lines = difflib.unified_diff(
+            orig.splitlines()[1:], mutant.splitlines()[1:], lineterm="", n=0
+        )
+    return "\n".join(ln for ln in lines if ln[:1] in "+-" and ln[:3] not in ("+++", "---"))
 
 
 def score(row: dict[str, int]) -> tuple[int, int, int, int, float]:

@@ -203,3 +203,22 @@ def test_online_filter_with_one_situation_is_certain_and_flattens_row_input():
     assert out.shape == (2,)
     with pytest.raises(ValueError, match="^loglik has NaN or \\+inf entries$"):
         f.step(np.array([0.0, np.nan]))
+
+
+def test_the_step_by_step_fall_back_keeps_the_episode_starts(recursions):
+    # episode 0 (rows 0-2) ends sure of state 1; episode 1 (rows 3-5) restarts uniform, is
+    # then sure of state 0 (row 4), and nothing explains row 5. Carried over from episode 0,
+    # the belief would already fail at row 4.
+    L = np.zeros((12, 2))
+    L[1, 0] = L[4, 1] = L[5, 0] = -np.inf
+    starts = np.zeros(12, dtype=bool)
+    starts[[0, 3, 6, 9]] = True
+    with pytest.raises(FloatingPointError, match="^step 5: the data has zero likelihood"):
+        forward_backward(L, np.eye(2), starts)
+
+
+def test_online_filter_grows_from_one_situation_with_the_new_mass():
+    f = OnlineFilter(0.1, new_mass=0.4)
+    f.step(np.array([-2.0]))
+    b = np.array([0.6, 0.2, 0.2])  # the old situation keeps 1 - new_mass, two share the rest
+    np.testing.assert_allclose(np.exp(f.predict(3)), 0.9 * b + 0.1 * (1 - b) / 2, rtol=1e-13)
