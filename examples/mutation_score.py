@@ -47,6 +47,7 @@ import argparse
 import ast
 import difflib
 import fnmatch
+import functools
 import json
 import os
 import subprocess
@@ -277,6 +278,18 @@ def run_group(
     }
 
 
+@functools.cache
+def _source(path: Path) -> str:
+    return path.read_text()
+
+
+@functools.cache
+def _functions(path: Path) -> dict[str, ast.FunctionDef]:
+    """Every function of a mutated file by name (parsed once per file)."""
+    tree = ast.parse(_source(path))
+    return {n.name: n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)}
+
+
 def survivor_diff(dest: Path, name: str, env: dict) -> str:
     """The changed lines of mutant ``name``: its function in mutmut's mutated copy against
     the ``__mutmut_orig`` one (seconds for a whole report, where ``mutmut show`` takes about
@@ -285,13 +298,13 @@ def survivor_diff(dest: Path, name: str, env: dict) -> str:
     path = dest / "mutants" / (module.replace(".", "/") + ".py")
     base = func.rsplit("__mutmut_", 1)[0]
     try:
-        src = path.read_text()
-        funcs = {
-            node.name: ast.get_source_segment(src, node)
-            for node in ast.walk(ast.parse(src))
-            if isinstance(node, ast.FunctionDef)
-        }
-        orig, mutant = funcs[base + "__mutmut_orig"], funcs[func]
+        src = _source(path)
+        lines_of = src.splitlines()
+        nodes = _functions(path)
+        orig, mutant = (
+            "\n".join(lines_of[n.lineno - 1 : n.end_lineno])
+            for n in (nodes[base + "__mutmut_orig"], nodes[func])
+        )
     except (OSError, SyntaxError, KeyError):
         shown = subprocess.run(
             [sys.executable, "-m", "mutmut", "show", name],
