@@ -119,7 +119,7 @@ def forward_filter(
         joint = prior * lik[t]
         z = joint.sum()
         if not z > 0.0:
-            raise FloatingPointError(f"step {t}: the data has zero likelihood under the belief")
+            raise _zero_likelihood(t)
         evidence += math.log(z) + m[t]
         b = joint / z
         pred[t] = prior
@@ -148,10 +148,11 @@ def forward_backward(
     lik, m = _scaled_likelihoods(L)
     first = np.flatnonzero(starts)
     lengths = np.diff(np.r_[first, T])
+    batched = None
     if T and BATCH_EPISODES_BELOW * int(lengths.max()) <= T:
-        alpha, beta, W, c = _recursions_by_episode(lik, A, pi, first, lengths)
-    else:
-        alpha, beta, W, c = _recursions_by_step(lik, A, pi, starts)
+        batched = _recursions_by_episode(lik, A, pi, first, lengths)
+    # step by step: few long episodes, or a zero likelihood (this pass names its first step)
+    alpha, beta, W, c = batched or _recursions_by_step(lik, A, pi, starts)
     evidence = float(np.sum(np.log(c)) + np.sum(m))
     # expected transition counts within episodes: sum_t alpha[t]^T W[t], times A
     inside = ~starts[1:]
@@ -202,18 +203,13 @@ def _recursions_by_step(lik: np.ndarray, A: np.ndarray, pi: np.ndarray, starts: 
     return alpha, beta, W, c
 
 
-def _starts_of(first: np.ndarray, T: int) -> np.ndarray:
-    s = np.zeros(T, dtype=bool)
-    s[first] = True
-    return s
-
-
 def _recursions_by_episode(
     lik: np.ndarray, A: np.ndarray, pi: np.ndarray, first: np.ndarray, lengths: np.ndarray
 ):
     """The same recursions as :func:`_recursions_by_step`, iteration ``j`` advancing step
     ``j`` of every episode longer than ``j`` at once. Episodes are sorted longest first, so
-    the ones still running are a prefix and each iteration is a few (n, K) operations."""
+    the ones still running are a prefix and each iteration is a few (n, K) operations.
+    ``None`` when some step has zero likelihood under the belief."""
     T, K = lik.shape
     order = np.argsort(-lengths, kind="stable")
     heads, lens = first[order], lengths[order]
@@ -231,8 +227,8 @@ def _recursions_by_episode(
             a = joint / ct[:, None]
             alpha[rows] = a
             c[rows] = ct
-    if not np.all(c > 0.0):  # the step-by-step pass names the first such step
-        return _recursions_by_step(lik, A, pi, _starts_of(first, T))
+    if not np.all(c > 0.0):
+        return None
     beta = np.ones((T, K))
     W = np.zeros((max(T - 1, 0), K))
     At = A.T

@@ -42,14 +42,7 @@ def _brute_force(L, A, pi, starts):
     return gamma, xi, float(logsumexp(lp))
 
 
-@pytest.fixture(params=["by_episode", "by_step"])
-def path(request, monkeypatch):
-    """Force one of the two recursions (0: always by episode; huge: always by step)."""
-    monkeypatch.setattr(hmm, "BATCH_EPISODES_BELOW", 0 if request.param == "by_episode" else 10**9)
-    return request.param
-
-
-def test_both_recursions_equal_brute_force_on_unequal_episodes(path):
+def test_both_recursions_equal_brute_force_on_unequal_episodes(hmm_recursions):
     # lengths out of order and a one-step episode: the running prefix changes every step
     L, A, pi, starts = _episodes([2, 4, 1, 3], K=2, seed=3)
     gamma, xi, ev = forward_backward(L, A, starts, pi)
@@ -89,7 +82,7 @@ def test_many_short_episodes_take_the_episode_path_and_one_long_one_the_step_pat
     assert hmm.BATCH_EPISODES_BELOW == 4
 
 
-def test_zero_likelihood_names_the_first_such_step_on_either_path(path):
+def test_zero_likelihood_names_the_first_such_step_on_either_path(hmm_recursions):
     L, A, pi, starts = _episodes([5, 5, 5, 5, 5], K=2, seed=2)
     A = np.array([[1.0, 0.0], [0.0, 1.0]])  # no switching
     pi = np.array([1.0, 0.0])  # every episode starts in state 0

@@ -26,12 +26,6 @@ from sa_agents.situation.hmm import (
 A2 = np.array([[0.9, 0.1], [0.2, 0.8]])
 
 
-@pytest.fixture(params=["by_episode", "by_step"])
-def recursions(request, monkeypatch):
-    monkeypatch.setattr(hmm, "BATCH_EPISODES_BELOW", 0 if request.param == "by_episode" else 10**9)
-    return request.param
-
-
 @pytest.mark.parametrize(
     "kwargs, message",
     [
@@ -71,7 +65,7 @@ def test_float32_inputs_are_computed_in_float64():
     np.testing.assert_array_equal(res.posterior, f64.posterior)
 
 
-def test_a_transition_with_zeros_warns_nothing(recursions):
+def test_a_transition_with_zeros_warns_nothing(hmm_recursions):
     L = np.random.default_rng(1).normal(size=(8, 2))
     starts = np.zeros(8, dtype=bool)
     starts[[0, 4]] = True
@@ -130,7 +124,7 @@ def test_the_filter_refuses_a_zero_likelihood_step_by_its_index():
         forward_filter(L, np.eye(2))
 
 
-def test_a_zero_likelihood_reached_through_the_chain_is_found_on_either_path(recursions):
+def test_a_zero_likelihood_reached_through_the_chain_is_found_on_either_path(hmm_recursions):
     # the data rules out state 1 at step 1 and state 0 at step 2: with no switching
     # (identity A) nothing explains step 2, but only inside the episode (a fresh start would)
     L = np.zeros((12, 2))
@@ -205,7 +199,7 @@ def test_online_filter_with_one_situation_is_certain_and_flattens_row_input():
         f.step(np.array([0.0, np.nan]))
 
 
-def test_the_step_by_step_fall_back_keeps_the_episode_starts(recursions):
+def test_the_step_by_step_fall_back_keeps_the_episode_starts(hmm_recursions):
     # episode 0 (rows 0-2) ends sure of state 1; episode 1 (rows 3-5) restarts uniform, is
     # then sure of state 0 (row 4), and nothing explains row 5. Carried over from episode 0,
     # the belief would already fail at row 4.
