@@ -64,7 +64,8 @@ def _locked(path: Path) -> Iterator[None]:
 
 
 def _read(path: Path, spec: dict) -> TransitionDataset | None:
-    """The entry at ``path`` if it reads back and was made from ``spec``, else ``None``."""
+    """The entry at ``path`` if it reads back and was made from ``spec`` (as JSON reads it
+    back), else ``None``."""
     if not path.exists():
         return None
     try:
@@ -72,7 +73,7 @@ def _read(path: Path, spec: dict) -> TransitionDataset | None:
     except (ValueError, OSError) as e:
         print(f"dataset cache: {path} is unreadable ({e}); regenerating", file=sys.stderr)
         return None
-    if ds.meta.get("cache_spec") != json.loads(json.dumps(spec)):
+    if ds.meta.get("cache_spec") != spec:
         print(f"dataset cache: {path} was made from another spec; regenerating", file=sys.stderr)
         return None
     return ds
@@ -86,6 +87,7 @@ def cached_dataset(
     if cache_dir is None:
         return make()
     path = entry_path(cache_dir, spec)
+    spec = json.loads(json.dumps(spec))  # what the entry's meta holds once read back
     with _locked(path):
         ds = _read(path, spec)
         if ds is not None:
@@ -93,6 +95,6 @@ def cached_dataset(
         ds = make()
         if not isinstance(ds, TransitionDataset):
             raise TypeError(f"make() must return a TransitionDataset, got {type(ds).__name__}")
-        ds.meta = {**ds.meta, "cache_spec": json.loads(json.dumps(spec))}
+        ds.meta = {**ds.meta, "cache_spec": spec}
         ds.save(path)
         return ds
