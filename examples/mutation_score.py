@@ -279,15 +279,11 @@ def run_group(
 
 
 @functools.cache
-def _source(path: Path) -> str:
-    return path.read_text()
-
-
-@functools.cache
-def _functions(path: Path) -> dict[str, ast.FunctionDef]:
-    """Every function of a mutated file by name (parsed once per file)."""
-    tree = ast.parse(_source(path))
-    return {n.name: n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)}
+def _functions(path: Path) -> tuple[list[str], dict[str, ast.FunctionDef]]:
+    """A mutated file's lines and its functions by name (read and parsed once per file)."""
+    src = path.read_text()
+    funcs = {n.name: n for n in ast.walk(ast.parse(src)) if isinstance(n, ast.FunctionDef)}
+    return src.splitlines(), funcs
 
 
 def survivor_diff(dest: Path, name: str, env: dict) -> str:
@@ -298,12 +294,10 @@ def survivor_diff(dest: Path, name: str, env: dict) -> str:
     path = dest / "mutants" / (module.replace(".", "/") + ".py")
     base = func.rsplit("__mutmut_", 1)[0]
     try:
-        src = _source(path)
-        lines_of = src.splitlines()
-        nodes = _functions(path)
+        lines_of, nodes = _functions(path)
+        # the bodies only (from the line after the def): the two names differ by construction
         orig, mutant = (
-            "\n".join(lines_of[n.lineno - 1 : n.end_lineno])
-            for n in (nodes[base + "__mutmut_orig"], nodes[func])
+            lines_of[n.lineno : n.end_lineno] for n in (nodes[base + "__mutmut_orig"], nodes[func])
         )
     except (OSError, SyntaxError, KeyError):
         shown = subprocess.run(
@@ -314,10 +308,8 @@ def survivor_diff(dest: Path, name: str, env: dict) -> str:
             text=True,
         ).stdout
         lines = shown.splitlines()
-    else:  # the bodies only: the two names differ by construction
-        lines = difflib.unified_diff(
-            orig.splitlines()[1:], mutant.splitlines()[1:], lineterm="", n=0
-        )
+    else:
+        lines = difflib.unified_diff(orig, mutant, lineterm="", n=0)
     return "\n".join(ln for ln in lines if ln[:1] in "+-" and ln[:3] not in ("+++", "---"))
 
 
