@@ -103,7 +103,7 @@ def group_spec(group: str) -> tuple[list[str], list[str]]:
             f"unknown group {group!r}: choose from {sorted(GROUPS)} or situation:MODULE "
             "(a module of sa_agents/situation)"
         )
-    return [f"sa_agents/situation/{module}.py"], MODULE_TESTS.get(module, GROUPS["situation"][1])
+    return [f"sa_agents/situation/{module}.py"], MODULE_TESTS.get(module, FAST_SITUATION_TESTS)
 
 
 #: situation:MODULE groups scored against the tests that exercise the module directly (the
@@ -118,7 +118,42 @@ MODULE_TESTS: dict[str, list[str]] = {
         "tests/situation/test_situation_mutation_kills2.py",
         "tests/situation/test_hmm_mutation_kills.py",
     ],
+    "bocd": [
+        "tests/situation/test_bocd.py",
+        "tests/situation/test_bocd_live_runs.py",
+        "tests/situation/test_bocd_robust_segment.py",
+        "tests/situation/test_segment_series.py",
+        "tests/situation/test_regression.py",
+        "tests/situation/test_exact_values.py",
+        "tests/situation/test_situation_mutation_kills.py",
+        "tests/situation/test_situation_mutation_kills2.py",
+    ],
+    "normal_wishart": [
+        "tests/situation/test_normal_wishart.py",
+        "tests/situation/test_regression.py",
+        "tests/situation/test_bocd.py",
+        "tests/situation/test_exact_values.py",
+        "tests/situation/test_situation_mutation_kills.py",
+        "tests/situation/test_situation_mutation_kills2.py",
+    ],
+    "regression": [
+        "tests/situation/test_regression.py",
+        "tests/situation/test_bocd_live_runs.py",
+        "tests/situation/test_bocd_robust_segment.py",
+        "tests/situation/test_hmm_and_oracle.py",
+        "tests/situation/test_detector_copies.py",
+        "tests/situation/test_situation_mutation_kills.py",
+        "tests/situation/test_situation_mutation_kills2.py",
+    ],
 }
+
+#: situation:MODULE groups without their own list run the situation suite less its two
+#: env-level wrapper files (70 of its 165 s here), which test the wrapper, not the core.
+FAST_SITUATION_TESTS: list[str] = [
+    str(p.relative_to(REPO))
+    for p in sorted((REPO / "tests" / "situation").glob("test_*.py"))
+    if p.name not in {"test_wrapped_env_checks.py", "test_vec_wrapper.py"}
+]
 
 
 STATUS = {
@@ -321,7 +356,7 @@ def score(row: dict[str, int]) -> tuple[int, int, int, int, float]:
 
 def write_report(out: Path, groups: dict[str, dict]) -> None:
     out.mkdir(parents=True, exist_ok=True)
-    (out / "report.json").write_text(json.dumps(groups, indent=1) + "\n")
+    _write_atomic(out / "report.json", json.dumps(groups, indent=1) + "\n")
     lines = [
         "# Mutation score (mutmut)",
         "",
@@ -365,10 +400,18 @@ def write_report(out: Path, groups: dict[str, dict]) -> None:
             lines.append(
                 f"| **{g}** | **all** | {n} | {k} | {s} | {t} | {n - k - s - t} | {sc:.1%} |"
             )
-    (out / "report.md").write_text("\n".join(lines) + "\n")
-    (out / "survivors.txt").write_text(
-        "\n\n".join(d for r in groups.values() for d in r.get("survivor_diffs", [])) + "\n"
+    _write_atomic(out / "report.md", "\n".join(lines) + "\n")
+    _write_atomic(
+        out / "survivors.txt",
+        "\n\n".join(d for r in groups.values() for d in r.get("survivor_diffs", [])) + "\n",
     )
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    """A report interrupted mid-write must not replace the last good one."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
 
 
 def main(argv: list[str] | None = None) -> None:
