@@ -208,9 +208,71 @@ MODULE_TESTS: dict[str, list[str]] = {
         "tests/situation/test_situation_mutation_kills.py",
         "tests/situation/test_situation_mutation_kills2.py",
     ],
+    "symbol": [
+        "tests/situation/test_identifier.py",
+        "tests/situation/test_exact_values.py",
+        "tests/situation/test_features_and_wrapper.py",
+        "tests/situation/test_situation_mutation_kills.py",
+        "tests/situation/test_situation_mutation_kills2.py",
+    ],
+    "stats": [
+        "tests/situation/test_normal_wishart.py",
+        "tests/situation/test_regression.py",
+        "tests/situation/test_exact_values.py",
+        "tests/situation/test_situation_mutation_kills.py",
+        "tests/situation/test_situation_mutation_kills2.py",
+    ],
+    "metrics": [
+        "tests/situation/test_bocd.py",
+        "tests/situation/test_segment_series.py",
+        "tests/situation/test_exact_values.py",
+        "tests/situation/test_evaluation.py",
+        "tests/situation/test_situation_mutation_kills.py",
+        "tests/situation/test_situation_mutation_kills2.py",
+    ],
+    "features": [
+        "tests/situation/test_vec_dynamics.py",
+        "tests/situation/test_features_and_wrapper.py",
+        "tests/situation/test_fast_featurizer.py",
+        "tests/envs/test_ugv_regressors.py",
+        "tests/situation/test_exact_values.py",
+        "tests/situation/test_situation_mutation_kills.py",
+        "tests/situation/test_situation_mutation_kills2.py",
+    ],
+    "evaluation": [
+        "tests/situation/test_evaluation.py",
+        "tests/situation/test_exact_values.py",
+        "tests/situation/test_situation_mutation_kills.py",
+        "tests/situation/test_situation_mutation_kills2.py",
+    ],
+    "factory": [
+        "tests/situation/test_identifier.py",
+        "tests/situation/test_situation_mutation_kills.py",
+        "tests/situation/test_situation_mutation_kills2.py",
+    ],
+    "stream": [
+        "tests/situation/test_stream.py",
+        "tests/situation/test_filter_changepoints.py",
+        "tests/situation/test_hmm_and_oracle.py",
+        "tests/situation/test_situation_mutation_kills.py",
+        "tests/situation/test_situation_mutation_kills2.py",
+    ],
+    "validation": [
+        "tests/situation/test_normal_wishart.py",
+        "tests/situation/test_regression.py",
+        "tests/situation/test_stream.py",
+        "tests/situation/test_situation_mutation_kills.py",
+        "tests/situation/test_situation_mutation_kills2.py",
+    ],
+    "tracker": [
+        "tests/situation/test_tracker.py",
+        "tests/situation/test_fast_featurizer.py",
+        "tests/situation/test_situation_mutation_kills.py",
+        "tests/situation/test_situation_mutation_kills2.py",
+    ],
 }
 
-#: situation:MODULE groups without their own list run the situation suite less its two
+#: a situation:MODULE group without its own list runs the situation suite less its two
 #: env-level wrapper files (70 of its 165 s here), which test the wrapper, not the core.
 FAST_SITUATION_TESTS: list[str] = [
     str(p.relative_to(REPO))
