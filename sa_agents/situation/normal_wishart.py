@@ -36,6 +36,9 @@ class NormalWishart:
         scale = as_matrix(scale, d, "scale")
         if not np.allclose(scale, scale.T, rtol=1e-8, atol=1e-10 * max(1.0, np.abs(scale).max())):
             raise ValueError("scale must be symmetric")
+        # the factor the densities use is that of the symmetric scale stored below, so a
+        # saved and restored prior (which stores that one) computes the same numbers
+        scale = 0.5 * (scale + scale.T)
         try:
             self._chol = np.linalg.cholesky(scale)
         except np.linalg.LinAlgError:
@@ -48,7 +51,7 @@ class NormalWishart:
         self.mu = mu
         self.kappa = kappa
         self.nu = nu
-        self.scale = 0.5 * (scale + scale.T)
+        self.scale = scale
 
     @property
     def dim(self) -> int:
@@ -90,8 +93,15 @@ class NormalWishart:
         if n < 2:
             raise ValueError(f"from_data needs at least 2 samples, got {n}")
         nu = float(3 * d + 1) if nu is None else float(nu)
-        if nu <= d + 1:
-            raise ValueError(f"from_data needs nu > d + 1 = {d + 1} so E[Sigma] exists, got {nu}")
+        if not (math.isfinite(nu) and nu > d + 1):
+            raise ValueError(
+                f"from_data needs a finite nu > d + 1 = {d + 1} so E[Sigma] exists, got {nu}"
+            )
+        # checked on both paths: a value the chosen path ignores is still a caller's mistake
+        if not 0.0 <= shrinkage <= 1.0:
+            raise ValueError(f"shrinkage must be in [0, 1], got {shrinkage}")
+        if not (math.isfinite(min_variance) and min_variance > 0.0):
+            raise ValueError(f"min_variance must be positive and finite, got {min_variance}")
         if scale_from == "differences":
             # within-run variance from successive differences: immune to the mean shifts
             # between situations that a plain sample variance of mixed warm-up data absorbs
