@@ -23,10 +23,11 @@ What it does, per group (``--groups``, default all four):
    run; groups not run keep their earlier entry in ``report.json``.
 
 A group ``situation:MODULE`` (e.g. ``situation:hmm``) mutates only
-``sa_agents/situation/MODULE.py`` against the situation tests (or the module's own,
-:data:`MODULE_TESTS`): the package's 8,758 mutants
-take most of a day here, so it is covered exhaustively one module at a time, each module's
-row kept in ``report.json`` under its own group (and the package-wide sample beside them).
+``sa_agents/situation/MODULE.py`` against the tests that exercise it directly
+(:data:`MODULE_TESTS`, plus its own ``tests/situation/test_MODULE*mutation_kills*.py``):
+the package's 8,758 mutants take most of a day here, so it is covered exhaustively one module
+at a time, each module's row kept in ``report.json`` under its own group (and the
+package-wide sample beside them).
 
 score = killed / (killed + survived + timeout), timeouts counted as not killed; "no tests"
 (no selected test calls the function) is reported but left out of the score.
@@ -103,7 +104,11 @@ def group_spec(group: str) -> tuple[list[str], list[str]]:
             f"unknown group {group!r}: choose from {sorted(GROUPS)} or situation:MODULE "
             "(a module of sa_agents/situation)"
         )
-    return [f"sa_agents/situation/{module}.py"], MODULE_TESTS.get(module, FAST_SITUATION_TESTS)
+    tests = list(MODULE_TESTS.get(module, FAST_SITUATION_TESTS))
+    # the module's own kill tests (tests/situation/test_MODULE*mutation_kills*.py) always run
+    own = (REPO / "tests" / "situation").glob(f"test_{module}*mutation_kills*.py")
+    tests += [t for t in sorted(str(p.relative_to(REPO)) for p in own) if t not in tests]
+    return [f"sa_agents/situation/{module}.py"], tests
 
 
 #: situation:MODULE groups scored against the tests that exercise the module directly (the
