@@ -102,3 +102,16 @@ def test_a_regressors_preset_selects_the_regressor_columns_and_the_targets():
         _made_up(filter={"kind": "filter", "inputs": "state", "targets": ["torque_left"]}), "filter"
     )
     assert REGRESSORS_KEY not in plain and plain["n_inputs"] == NI
+
+
+def test_make_situation_env_passes_env_kwargs_to_gym_make():
+    """``make_situation_env``'s ``env_kwargs`` reach ``gym.make`` (dropping them survived the
+    exhaustive run: ``make_situation_env`` 4): the wrapped env truncates at the step limit
+    asked for, not at the registered one."""
+    env = make_situation_env(UGV, env_kwargs={"max_episode_steps": 3}, training=False)
+    assert env.spec.max_episode_steps == 3
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    flags = [env.step(env.action_space.sample())[3] for _ in range(3)]
+    env.close()
+    assert flags == [False, False, True]
