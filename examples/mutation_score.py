@@ -360,6 +360,11 @@ def module_of(name: str) -> str:
     return name.split(".x_")[0].split(".xǁ")[0]
 
 
+def made_kill_files(dest: Path) -> list[str]:
+    """The kill-test files present in a workdir (what an overlay copied there)."""
+    return sorted(str(p.relative_to(dest)) for p in dest.glob("tests/*/test_*mutation_kills*.py"))
+
+
 def overlay_kill_tests(commit: str, dest: Path) -> list[str]:
     """Copy the ``tests/**/test_*mutation_kills*.py`` files of ``commit`` into ``dest``."""
     names = git("ls-tree", "-r", "--name-only", commit, "--", "tests").split()
@@ -376,20 +381,38 @@ def run_group(
     limit: int | None,
     carried: dict[str, str] | None,
     kill_tests_from: str | None = None,
+    resume: str | None = None,
 ) -> dict:
     """``carried``: statuses kept from an earlier report (same mutated source); only the
     mutants not in it, or not killed in it, are run again. ``kill_tests_from``: a later
-    commit whose ``*mutation_kills.py`` test files are added to ``commit``'s tree."""
+    commit whose ``*mutation_kills.py`` test files are added to ``commit``'s tree.
+
+    ``resume="run"`` reuses the group's workdir left by a stopped run with the same commits
+    (mutmut keeps every finished mutant's result there) and runs only the mutants without
+    one; ``resume="collect"`` runs nothing and reports what the workdir holds, the mutants
+    never reached as "not checked"."""
     mutate, tests = group_spec(group)
     dest = workdir / group.replace(":", "-")
-    if dest.exists():
-        subprocess.run(["rm", "-rf", str(dest)], check=True)
-    export_tree(commit, dest)
-    overlaid = overlay_kill_tests(kill_tests_from, dest) if kill_tests_from else []
-    present = configure(dest, mutate, tests)
+    kill_commit = git("rev-parse", kill_tests_from).strip() if kill_tests_from else None
+    key = {"group": group, "commit": commit, "kill_tests_from": kill_commit}
+    marker = dest / ".mutation_score.json"
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
-    subprocess.run([sys.executable, "-c", GENERATE], cwd=dest, env=env, check=True)
-    all_names = sorted(mutant_codes(dest))
+    if resume:
+        made = json.loads(marker.read_text()) if marker.exists() else None
+        if made != key:
+            sys.exit(f"[{group}] no workdir made for {key} in {dest} to resume (found {made})")
+        overlaid = made_kill_files(dest) if kill_commit else []
+        present = [t for t in tests if (dest / t).exists()]
+    else:
+        if dest.exists():
+            subprocess.run(["rm", "-rf", str(dest)], check=True)
+        export_tree(commit, dest)
+        overlaid = overlay_kill_tests(kill_tests_from, dest) if kill_tests_from else []
+        present = configure(dest, mutate, tests)
+        subprocess.run([sys.executable, "-c", GENERATE], cwd=dest, env=env, check=True)
+        marker.write_text(json.dumps(key) + "\n")
+    codes_before = mutant_codes(dest)
+    all_names = sorted(codes_before)
     chosen = pick(all_names, limit)
     if carried is not None:
         chosen = sorted(carried)
@@ -398,18 +421,25 @@ def run_group(
     # killed stays killed, and what it never reached (time budget) stays not checked
     retry = ("survived", "timeout", "suspicious", "no tests")
     again = [n for n in chosen if carried is None or carried[n] in retry]
+    if resume == "collect":
+        to_run = []
+    elif resume == "run":
+        to_run = [n for n in again if codes_before.get(n) is None]
+    else:
+        to_run = again
     start = time.time()
     cmd = [sys.executable, "-m", "mutmut", "run", "--max-children", "1"]
-    if len(again) < len(all_names):
-        cmd += again
+    if len(to_run) < len(all_names):
+        cmd += to_run
     rc = 0
-    if again:
+    if to_run:
         with open(dest / "mutmut-run.log", "w") as out:
             rc = subprocess.run(cmd, cwd=dest, env=env, stdout=out, stderr=subprocess.STDOUT)
             rc = rc.returncode
     elapsed = time.time() - start
     codes = mutant_codes(dest)
     status = {n: status_of(codes.get(n)) for n in again}
+    unchecked = sum(st == "not checked" for st in status.values())
     status.update({n: carried[n] for n in chosen if n not in status})  # carried
     per_module: dict[str, dict[str, int]] = {}
     survivors: list[str] = []
@@ -428,14 +458,22 @@ def run_group(
         if not kill_tests_from
         else {"commit": git("rev-parse", kill_tests_from).strip(), "files": overlaid},
         "mutants_generated": len(all_names),
-        "mutants_run": len(chosen),
+        "mutants_run": len(chosen) - unchecked,
         "mutants_rerun": len(again),
         "kills_carried_from": None if carried is None else "an earlier report, same source",
-        "subset": None
-        if len(chosen) == len(all_names)
-        else f"every k-th of the {len(all_names)} sorted mutant names, {len(chosen)} in all",
+        "subset": (
+            None
+            if len(chosen) == len(all_names)
+            else f"every k-th of the {len(all_names)} sorted mutant names, {len(chosen)} in all"
+        ),
+        "stopped": (
+            None
+            if not unchecked
+            else f"the run was stopped with {unchecked} of them not checked yet "
+            "(mutmut runs the quickest first; --resume run goes on)"
+        ),
         "mutmut_exit_code": rc,
-        "seconds": round(elapsed),
+        "seconds": None if resume == "collect" else round(elapsed),
         "modules": per_module,
         "survivors": survivors,
         "status": status,
@@ -506,7 +544,12 @@ def write_report(out: Path, groups: dict[str, dict]) -> None:
             + "; "
             f"{r['mutants_run']} of {r['mutants_generated']} mutants run"
             + (f" ({r['subset']})" if r["subset"] else "")
-            + f", {r['seconds']} s"
+            + (f" ({r['stopped']})" if r.get("stopped") else "")
+            + (
+                f", {r['seconds']} s"
+                if r["seconds"] is not None
+                else ", collected from its run's workdir"
+            )
             + (
                 f" ({r['mutants_rerun']} re-run; kills carried from the earlier report)."
                 if r.get("kills_carried_from")
@@ -576,6 +619,13 @@ def main(argv: list[str] | None = None) -> None:
         metavar="GROUP=N",
         help="a deterministic subset of N mutants for GROUP (default: situation=100 wrappers=150)",
     )
+    ap.add_argument(
+        "--resume",
+        choices=("run", "collect"),
+        help="reuse each group's workdir left by a stopped run of the same commits: 'run' "
+        "goes on with the mutants not run yet, 'collect' only writes the report of what it "
+        "holds (the rest counted as not checked)",
+    )
     args = ap.parse_args(argv)
     for g in args.groups:
         try:
@@ -598,7 +648,9 @@ def main(argv: list[str] | None = None) -> None:
             if changed:
                 sys.exit(f"[{g}] mutated files changed since {before[:10]}: {changed}")
             carried = previous[g]["status"]
-        r = run_group(g, commit, args.workdir, limits.get(g), carried, args.kill_tests_from)
+        r = run_group(
+            g, commit, args.workdir, limits.get(g), carried, args.kill_tests_from, args.resume
+        )
         r["commit"] = commit
         r["measured"] = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
         results[g] = r
