@@ -208,6 +208,9 @@ def test_from_data_checks_shrinkage_and_floor_on_either_path(scale_from):
         NormalWishart.from_data(X, shrinkage=7.0, scale_from=scale_from)
     with _raises("shrinkage must be in [0, 1], got nan"):
         NormalWishart.from_data(X, shrinkage=float("nan"), scale_from=scale_from)
+    for outside in (np.nextafter(1.0, 2.0), np.nextafter(0.0, -1.0)):  # the bounds exactly
+        with _raises(f"shrinkage must be in [0, 1], got {outside}"):
+            NormalWishart.from_data(X, shrinkage=outside, scale_from=scale_from)
     for bad in (0.0, -1e-3, float("inf")):
         with _raises(f"min_variance must be positive and finite, got {bad}"):
             NormalWishart.from_data(X, min_variance=bad, scale_from=scale_from)
