@@ -231,6 +231,9 @@ class RunLengthDetector:
         a step costs what those cost instead of one rank-one update per step of the run.
         Returns the run-length posterior afterwards."""
         keep_mask = post >= self.prune_mass
+        # a posterior spread thinner than prune_mass everywhere (possible for a prune_mass
+        # near its 0.1 bound) must not lose every run: the most probable one stays
+        keep_mask[int(np.argmax(post))] = True
         slots = self._slots()
         if self._vit is not None:
             v = self._vit[slots]

@@ -127,3 +127,25 @@ def test_the_capped_run_keeps_current_statistics_when_its_neighbour_was_dropped(
             k = _matching_window(det, capped, X[: t + 1])
             assert k is not None and k >= N, (t, k)
     assert folds_onto_dropped >= 5  # the case happened (10 times here)
+
+
+def test_pruning_a_posterior_thinner_than_prune_mass_everywhere_keeps_the_most_probable_run():
+    """With prune_mass near its bound, a posterior spread over more than 1 / prune_mass run
+    lengths has no entry above it; pruning used to drop every run (a 0 / 0 posterior, NaN
+    from then on). The most probable run is kept, with all the mass."""
+    X = np.random.default_rng(3).normal(size=(40, 2))
+    det = MultivariateBOCD(NormalWishart.from_data(X[:20]), 60.0)
+    for x in X[:20]:
+        det.update(x)
+    det.prune_mass = 0.09  # set now: every one of the 21 runs is still held
+    n = det._n
+    assert n > 1 / 0.09
+    thin = np.full(n, 0.5 / n)
+    thin[5] = 0.6 / n  # the most probable, still below prune_mass
+    thin /= thin.sum()
+    post = det._prune(thin)
+    assert np.all(np.isfinite(post))
+    np.testing.assert_array_equal(np.flatnonzero(post), [5])
+    assert post[5] == 1.0
+    step = det.update(X[20])  # the detector goes on from the kept run
+    assert np.all(np.isfinite(step.run_length_posterior))
