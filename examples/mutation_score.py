@@ -439,8 +439,9 @@ def run_group(
     elapsed = time.time() - start
     codes = mutant_codes(dest)
     status = {n: status_of(codes.get(n)) for n in again}
-    unchecked = sum(st == "not checked" for st in status.values())
     status.update({n: carried[n] for n in chosen if n not in status})  # carried
+    # never reached: by this run, or (carried) by the stopped run a re-run starts from
+    unchecked = sum(status[n] == "not checked" for n in chosen)
     per_module: dict[str, dict[str, int]] = {}
     survivors: list[str] = []
     for name in chosen:
