@@ -122,6 +122,14 @@ class RunLengthDetector:
         self.refactor_every = int(refactor_every)
         if prune_mass is not None and not (math.isfinite(prune_mass) and 0.0 < prune_mass < 0.1):
             raise ValueError(f"prune_mass must be in (0, 0.1) or None, got {prune_mass}")
+        if prune_mass is not None and prune_mass >= 1.0 / self.hazard_lambda:
+            # a fresh run's mass is exactly H: it would be pruned at every step, so no new
+            # segment could ever start (measured: a 6-sigma shift never found)
+            raise ValueError(
+                f"prune_mass must be below the hazard 1/hazard_lambda = "
+                f"{1.0 / self.hazard_lambda:.6g}, got {prune_mass}: a fresh run's mass is the "
+                "hazard, so every new run would be pruned and no change found"
+            )
         if not (math.isfinite(gross_sigmas) and gross_sigmas > 1.0):
             raise ValueError(f"gross_sigmas must be > 1, got {gross_sigmas}")
         #: run lengths whose posterior mass (and Viterbi score, in :meth:`segment`) falls

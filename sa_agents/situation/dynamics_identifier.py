@@ -217,6 +217,12 @@ class DynamicsIdentifier:
         }
         if not self.config["prune_mass"] < 0.1:
             raise ValueError(f"prune_mass must be in (0, 0.1), got {prune_mass}")
+        if self.config["prune_mass"] >= 1.0 / hazard:  # the detector's own check, made early
+            raise ValueError(
+                f"prune_mass must be below the hazard 1/hazard_lambda = {1.0 / hazard:.6g}, "
+                f"got {prune_mass}: a fresh run's mass is the hazard, so every new run would "
+                "be pruned and no change found"
+            )
         self.metadata = dict(metadata or {})
         self._sel = np.array(sel, dtype=np.int64)
         self.prior: MatrixNormalInverseWishart | None = None

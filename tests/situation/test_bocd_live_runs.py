@@ -149,3 +149,29 @@ def test_pruning_a_posterior_thinner_than_prune_mass_everywhere_keeps_the_most_p
     assert post[5] == 1.0
     step = det.update(X[20])  # the detector goes on from the kept run
     assert np.all(np.isfinite(step.run_length_posterior))
+
+
+@pytest.mark.parametrize("lam, mass", [(60.0, 1 / 60.0), (60.0, 0.05), (20.0, 0.09)])
+def test_a_prune_mass_at_or_above_the_hazard_is_refused(lam, mass):
+    """A fresh run's mass is exactly H = 1/lambda, so a prune_mass >= H would prune every
+    new run and no change could be found (a 6-sigma shift went unseen at 0.02 / 60)."""
+    prior = NormalWishart(np.zeros(2), 0.5, 5.0, np.eye(2))
+    with pytest.raises(ValueError, match=r"prune_mass must be below the hazard 1/hazard_lambda"):
+        MultivariateBOCD(prior, lam, prune_mass=mass)
+    MultivariateBOCD(prior, lam, prune_mass=float(np.nextafter(1.0 / lam, 0.0)))
+
+
+def test_a_shift_is_found_with_the_largest_prune_mass_allowed():
+    rng = np.random.default_rng(0)
+    X = np.vstack([rng.normal(0, 1, (150, 2)), rng.normal(6, 1, (60, 2))])
+    prior = NormalWishart.from_data(X[:50])
+    det = MultivariateBOCD(prior, 60.0, prune_mass=0.9 / 60.0)
+    found = [s.changepoint_at for s in map(det.update, X) if s.changepoint]
+    assert found == [150]
+
+
+def test_the_dynamics_identifier_refuses_such_a_prune_mass_when_built():
+    from sa_agents.situation.dynamics_identifier import DynamicsIdentifier
+
+    with pytest.raises(ValueError, match=r"below the hazard 1/hazard_lambda = 0.0333333, got 0.05"):
+        DynamicsIdentifier(4, n_inputs=2, hazard_lambda=30.0, prune_mass=0.05)

@@ -147,7 +147,7 @@ def test_each_setting_is_rejected_with_its_own_message(kw, message):
         {"start_tolerance": 0},
         {"refactor_every": 1},
         {"prune_mass": 1e-300},
-        {"prune_mass": 0.0999},
+        {"prune_mass": 0.0999, "hazard_lambda": 10.0},
         {"gross_sigmas": math.nextafter(1.0, 2.0)},
         {"gross_sigmas": 1.5},
     ],
@@ -834,7 +834,8 @@ def test_pruning_starts_once_the_detector_holds_seventeen_runs():
     rng = np.random.default_rng(5)
     X = rng.normal(size=(18, 2))
     prior = NormalWishart(np.zeros(2), kappa=0.5, nu=5.0, scale=np.eye(2) * 3.0)
-    det = MultivariateBOCD(prior, 60.0, prune_mass=0.09)
+    det = MultivariateBOCD(prior, 60.0)
+    det.prune_mass = 0.09  # above the hazard (the constructor refuses it): prunes at once
     steps = [det.update(x) for x in X]
     assert [np.count_nonzero(s.run_length_posterior) for s in steps[:15]] == list(range(2, 17))
     assert len(steps[15].run_length_posterior) == 17
@@ -866,7 +867,8 @@ def test_dropped_runs_are_neither_scored_nor_updated():
     rng = np.random.default_rng(11)
     X = rng.normal(size=(61, 2))
     prior = NormalWishart(np.zeros(2), kappa=0.5, nu=5.0, scale=np.eye(2) * 3.0)
-    det = MultivariateBOCD(prior, 30.0, max_run_length=1000, prune_mass=0.05)
+    det = MultivariateBOCD(prior, 30.0, max_run_length=1000)
+    det.prune_mass = 0.05  # above the hazard (the constructor refuses it): many runs drop
     for x in X[:60]:
         det.update(x)
     slots = det._slots()
