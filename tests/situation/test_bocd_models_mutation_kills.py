@@ -130,24 +130,17 @@ def test_regression_runs_are_the_batch_posteriors_and_score_by_their_predictive(
     _check_predictives(det, prior, X)
 
 
-def test_regression_log_evidence_of_two_steps_is_the_mixture_of_predictives():
-    """p(x0, x1) = p(x0) [(1 - H) p(x1 | x0) + H p(x1)]: pins the predictive's constant
-    (xǁRegressionBOCDǁ_alloc_stats 54)."""
-    prior, X = _mniw_stream()
+@pytest.mark.parametrize(
+    "cls, stream",
+    [(RegressionBOCD, _mniw_stream), (MultivariateBOCD, _nw_stream)],
+    ids=["regression", "joint"],
+)
+def test_log_evidence_of_two_steps_is_the_mixture_of_predictives(cls, stream):
+    """p(x0, x1) = p(x0) [(1 - H) p(x1 | x0) + H p(x1)]: pins each model's predictive
+    constant (xǁRegressionBOCDǁ_alloc_stats 54; xǁMultivariateBOCDǁ_tables 43, its LOG_PI)."""
+    prior, X = stream()
     h = 1 / 8
-    det = RegressionBOCD(prior, 8.0, None)
-    det.update(X[0])
-    det.update(X[1])
-    p1 = prior.update(X[0]).logpdf(X[1])
-    ref = prior.logpdf(X[0]) + np.logaddexp(math.log1p(-h) + p1, math.log(h) + prior.logpdf(X[1]))
-    assert det.log_evidence == pytest.approx(ref, rel=1e-12)
-
-
-def test_joint_log_evidence_of_two_steps_is_the_mixture_of_predictives():
-    """The same for the joint model (xǁMultivariateBOCDǁ_tables 43: the constant's LOG_PI)."""
-    prior, X = _nw_stream()
-    h = 1 / 8
-    det = MultivariateBOCD(prior, 8.0, None)
+    det = cls(prior, 8.0, None)
     det.update(X[0])
     det.update(X[1])
     p1 = prior.update(X[0]).logpdf(X[1])
