@@ -122,14 +122,8 @@ class RunLengthDetector:
         self.refactor_every = int(refactor_every)
         if prune_mass is not None and not (math.isfinite(prune_mass) and 0.0 < prune_mass < 0.1):
             raise ValueError(f"prune_mass must be in (0, 0.1) or None, got {prune_mass}")
-        if prune_mass is not None and prune_mass >= 1.0 / self.hazard_lambda:
-            # a fresh run's mass is exactly H: it would be pruned at every step, so no new
-            # segment could ever start (measured: a 6-sigma shift never found)
-            raise ValueError(
-                f"prune_mass must be below the hazard 1/hazard_lambda = "
-                f"{1.0 / self.hazard_lambda:.6g}, got {prune_mass}: a fresh run's mass is the "
-                "hazard, so every new run would be pruned and no change found"
-            )
+        if prune_mass is not None:
+            check_prune_below_hazard(prune_mass, self.hazard_lambda)
         if not (math.isfinite(gross_sigmas) and gross_sigmas > 1.0):
             raise ValueError(f"gross_sigmas must be > 1, got {gross_sigmas}")
         #: run lengths whose posterior mass (and Viterbi score, in :meth:`segment`) falls
@@ -477,6 +471,18 @@ class RunLengthDetector:
         """P(r_t = k | x_1:t) for k = 0 .. number of hypotheses - 1."""
         logp = self._logp[self._slots()]
         return np.exp(logp - _logsumexp(logp))
+
+
+def check_prune_below_hazard(prune_mass: float, hazard_lambda: float) -> None:
+    """``ValueError`` unless ``prune_mass < 1/hazard_lambda``: a fresh run's mass is exactly
+    the hazard H, so a larger prune_mass prunes every new run at every step and no change
+    can be found (measured: a 6-sigma shift never found at 0.02 with lambda 60)."""
+    if prune_mass >= 1.0 / hazard_lambda:
+        raise ValueError(
+            f"prune_mass must be below the hazard 1/hazard_lambda = {1.0 / hazard_lambda:.6g}, "
+            f"got {prune_mass}: a fresh run's mass is the hazard, so every new run would be "
+            "pruned and no change found"
+        )
 
 
 def _drop_short(starts: list[int], n: int, min_length: int) -> list[int]:

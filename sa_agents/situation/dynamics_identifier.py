@@ -47,7 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sa_agents.situation.bocd import RegressionBOCD
+from sa_agents.situation.bocd import RegressionBOCD, check_prune_below_hazard
 from sa_agents.situation.dynamics_library import DynamicsLibrary
 from sa_agents.situation.hmm import episode_starts_of, forward_backward, sticky_transition, viterbi
 from sa_agents.situation.identifier import SituationStep
@@ -217,12 +217,7 @@ class DynamicsIdentifier:
         }
         if not self.config["prune_mass"] < 0.1:
             raise ValueError(f"prune_mass must be in (0, 0.1), got {prune_mass}")
-        if self.config["prune_mass"] >= 1.0 / hazard:  # the detector's own check, made early
-            raise ValueError(
-                f"prune_mass must be below the hazard 1/hazard_lambda = {1.0 / hazard:.6g}, "
-                f"got {prune_mass}: a fresh run's mass is the hazard, so every new run would "
-                "be pruned and no change found"
-            )
+        check_prune_below_hazard(self.config["prune_mass"], hazard)  # the detector's, early
         self.metadata = dict(metadata or {})
         self._sel = np.array(sel, dtype=np.int64)
         self.prior: MatrixNormalInverseWishart | None = None
