@@ -360,15 +360,19 @@ def module_of(name: str) -> str:
     return name.split(".x_")[0].split(".xǁ")[0]
 
 
+#: the kill-test files an overlay copies from a later commit (and finds in a workdir)
+KILL_TESTS = "tests/*/test_*mutation_kills*.py"
+
+
 def made_kill_files(dest: Path) -> list[str]:
     """The kill-test files present in a workdir (what an overlay copied there)."""
-    return sorted(str(p.relative_to(dest)) for p in dest.glob("tests/*/test_*mutation_kills*.py"))
+    return sorted(str(p.relative_to(dest)) for p in dest.glob(KILL_TESTS))
 
 
 def overlay_kill_tests(commit: str, dest: Path) -> list[str]:
     """Copy the ``tests/**/test_*mutation_kills*.py`` files of ``commit`` into ``dest``."""
     names = git("ls-tree", "-r", "--name-only", commit, "--", "tests").split()
-    kills = [n for n in names if fnmatch.fnmatch(n, "tests/*/test_*mutation_kills*.py")]
+    kills = [n for n in names if fnmatch.fnmatch(n, KILL_TESTS)]
     for name in kills:
         (dest / name).write_text(git("show", f"{commit}:{name}"))
     return kills
