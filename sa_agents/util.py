@@ -79,13 +79,9 @@ def save_npz_atomic(path: str | os.PathLike, header: dict, arrays: dict[str, np.
 _ZIP_MAGIC = b"PK\x03\x04"  # every .npz (a zip archive with entries) starts with this
 
 
-def load_npz_checked(
-    path: str | os.PathLike, fmt: str, max_version: int
-) -> tuple[dict, dict[str, np.ndarray]]:
-    """Read a file written by :func:`save_npz_atomic`, checking its format name and version;
-    ``ValueError`` naming what the file is not when it is corrupt or of another kind."""
-    path = Path(path)
-    not_it = f"{path} is not a {fmt} file (corrupt or wrong type)"
+def _read_npz(path: Path, not_it: str) -> tuple[object, dict[str, np.ndarray]]:
+    """The decoded header and the arrays of a file written by :func:`save_npz_atomic`;
+    ``ValueError`` starting ``not_it`` when the file is not one."""
     try:
         raw = path.read_bytes()
     except FileNotFoundError:
@@ -111,6 +107,16 @@ def load_npz_checked(
         header = json.loads(arrays.pop("__header__").tobytes().decode())
     except ValueError as e:  # UnicodeDecodeError and JSONDecodeError are ValueErrors
         raise ValueError(f"{not_it}: its header is not JSON ({e})") from e
+    return header, arrays
+
+
+def load_npz_checked(
+    path: str | os.PathLike, fmt: str, max_version: int
+) -> tuple[dict, dict[str, np.ndarray]]:
+    """Read a file written by :func:`save_npz_atomic`, checking its format name and version;
+    ``ValueError`` naming what the file is not when it is corrupt or of another kind."""
+    path = Path(path)
+    header, arrays = _read_npz(path, f"{path} is not a {fmt} file (corrupt or wrong type)")
     if not isinstance(header, dict) or header.get("format") != fmt:
         got = header.get("format") if isinstance(header, dict) else None
         raise ValueError(f"{path} holds {got!r}, expected {fmt!r}")
@@ -118,3 +124,12 @@ def load_npz_checked(
     if not isinstance(version, int) or version > max_version:
         raise ValueError(f"{path} has {fmt} version {version}; this code reads <= {max_version}")
     return header, arrays
+
+
+def npz_format(path: str | os.PathLike, what: str) -> object:
+    """The format name a file written by :func:`save_npz_atomic` declares (None if its
+    header has none), so a loader can dispatch on it; ``ValueError`` saying it is not a
+    ``what`` file when it is corrupt."""
+    path = Path(path)
+    header, _ = _read_npz(path, f"{path} is not a {what} file (corrupt or wrong type)")
+    return header.get("format") if isinstance(header, dict) else None

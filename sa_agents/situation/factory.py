@@ -14,9 +14,10 @@ from typing import Any
 
 from sa_agents.situation.dynamics_identifier import FORMAT as FILTER_FORMAT
 from sa_agents.situation.dynamics_identifier import DynamicsIdentifier
+from sa_agents.situation.identifier import FORMAT as PAPER_FORMAT
 from sa_agents.situation.identifier import SituationIdentifier
 from sa_agents.situation.symbol import SymbolEncoder
-from sa_agents.util import load_npz_checked
+from sa_agents.util import npz_format
 
 KINDS = ("paper", "filter")
 
@@ -41,12 +42,15 @@ def load_identifier(
 ) -> SituationIdentifier | DynamicsIdentifier:
     """Load a saved identifier of either kind (frozen by default; ``expected`` metadata such
     as ``platform=`` is checked)."""
-    try:
-        header, _ = load_npz_checked(path, FILTER_FORMAT, 10**6)
-    except ValueError:
+    fmt = npz_format(path, "situation identifier")
+    if fmt == FILTER_FORMAT:
+        return DynamicsIdentifier.load(path, training=training, **expected)
+    if fmt == PAPER_FORMAT:
         return SituationIdentifier.load(path, training=training, **expected)
-    del header
-    return DynamicsIdentifier.load(path, training=training, **expected)
+    raise ValueError(
+        f"{path} holds {fmt!r}, expected a situation identifier "
+        f"({PAPER_FORMAT!r} or {FILTER_FORMAT!r})"
+    )
 
 
 def symbol_dim_of(settings: dict[str, Any]) -> int:

@@ -49,8 +49,8 @@ def shrunk_covariance(
         raise ValueError("need at least one sample")
     if not 0.0 <= shrinkage <= 1.0:
         raise ValueError(f"shrinkage must be in [0, 1], got {shrinkage}")
-    if min_variance <= 0.0:
-        raise ValueError(f"min_variance must be positive, got {min_variance}")
+    if not (math.isfinite(min_variance) and min_variance > 0.0):
+        raise ValueError(f"min_variance must be positive and finite, got {min_variance}")
     C = X - X.mean(axis=0)
     S = C.T @ C / X.shape[0]
     d = S.shape[0]

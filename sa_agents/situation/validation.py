@@ -29,14 +29,20 @@ def as_matrix(x: object, cols: int | None, name: str) -> np.ndarray:
     return m
 
 
+def _plain(value: object) -> object:
+    """A tuple, list or array as a list (a saved file gives back arrays or lists for the
+    caller's tuples), anything else as it is: a scalar never equals a sequence."""
+    if isinstance(value, (tuple, list, np.ndarray)):
+        return np.asarray(value).tolist()
+    return value
+
+
 def check_metadata(saved: dict, expected: dict) -> None:
     """Compare saved metadata with the caller's; ``ValueError`` naming the first mismatch."""
     for key, want in expected.items():
         if want is None or key not in saved:
             continue
-        have = saved[key]
-        if isinstance(want, (tuple, list)):
-            want, have = list(want), list(have)
+        want, have = _plain(want), _plain(saved[key])
         if have != want:
             raise ValueError(
                 f"the saved library was learned with {key}={have!r}, this env has {want!r}: "
