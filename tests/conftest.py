@@ -8,6 +8,14 @@
 
 from __future__ import annotations
 
+import os
+
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    # one BLAS thread per xdist worker (set before numpy loads): N workers on N cores with
+    # more threads each were measured 10-30x slower on small batched linear algebra
+    for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(_var, "1")
+
 from collections.abc import Callable, Iterator
 
 import gymnasium as gym
@@ -16,6 +24,9 @@ import pytest
 import torch
 
 import sa_envs  # noqa: F401  (registers the IDs)
+
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    torch.set_num_threads(1)
 
 
 @pytest.fixture(autouse=True)
