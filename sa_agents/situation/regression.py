@@ -126,11 +126,20 @@ class MatrixNormalInverseWishart:
         if not 0 < n_inputs < X.shape[1]:
             raise ValueError(f"n_inputs must be in (0, {X.shape[1]}), got {n_inputs}")
         if X.shape[0] < 2:
-            raise ValueError("from_data needs at least 2 samples")
+            raise ValueError(f"from_data needs at least 2 samples, got {X.shape[0]}")
         Z = np.hstack([X[:, :n_inputs], np.ones((len(X), 1))])
         Y = X[:, n_inputs:]
         n, p = Z.shape
         q = Y.shape[1]
+        nu = float(3 * q + 1) if nu is None else float(nu)
+        if not (math.isfinite(nu) and nu > q + 1):
+            raise ValueError(
+                f"nu must be finite and exceed q + 1 = {q + 1} so E[Sigma] exists, got {nu}"
+            )
+        if not (math.isfinite(strength) and strength > 0.0):
+            raise ValueError(f"strength must be positive and finite, got {strength}")
+        if not (math.isfinite(min_variance) and min_variance > 0.0):
+            raise ValueError(f"min_variance must be positive and finite, got {min_variance}")
         G = Z.T @ Z / n
         ridge = 1e-3 * max(float(np.mean(np.diag(G))), 1e-12) * np.eye(p)
         if differences and n >= 3:
@@ -146,9 +155,6 @@ class MatrixNormalInverseWishart:
             M = np.linalg.solve(G + ridge, Z.T @ Y / n)
             resid = Y - Z @ M
             var = np.mean(resid**2, axis=0) + min_variance
-        nu = float(3 * q + 1) if nu is None else float(nu)
-        if nu <= q + 1:
-            raise ValueError(f"nu must exceed q + 1 = {q + 1} so E[Sigma] exists, got {nu}")
         V = np.linalg.inv(strength * (G + ridge))
         return cls(M, V, nu, np.diag(var) * (nu - q - 1), n_inputs)
 

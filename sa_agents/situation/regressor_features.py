@@ -33,7 +33,8 @@ class RegressorFeaturizer:
         if not isinstance(base, TransitionFeaturizer):
             raise TypeError(f"base must be a TransitionFeaturizer, got {type(base).__name__}")
         if not isinstance(regressors, TransitionRegressors):
-            raise TypeError(f"regressors must be TransitionRegressors, got {type(regressors).__name__}")
+            got = type(regressors).__name__
+            raise TypeError(f"regressors must be TransitionRegressors, got {got}")
         self.base, self.regressors = base, regressors
         self.layout, self.action_dim = base.layout, base.action_dim
         self.state_feature_dim = base.state_feature_dim

@@ -198,7 +198,7 @@ def test_mniw_from_data_takes_two_samples_and_its_differenced_intercept_is_the_m
     sysm = switching_linear_system(n=300, seed=2)
     ni = sysm.n_inputs
     assert MNIW.from_data(sysm.X[:2], ni).dim == sysm.X.shape[1]
-    with pytest.raises(ValueError, match="^from_data needs at least 2 samples$"):
+    with pytest.raises(ValueError, match="^from_data needs at least 2 samples, got 1$"):
         MNIW.from_data(sysm.X[:1], ni)
     prior = MNIW.from_data(sysm.X, ni, differences=True)
     Z, Y = sysm.X[:, :ni], sysm.X[:, ni:]
