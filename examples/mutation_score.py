@@ -642,7 +642,6 @@ def main(argv: list[str] | None = None) -> None:
     previous = {}
     if (args.out / "report.json").exists():
         previous = json.loads((args.out / "report.json").read_text())
-    results = dict(previous)
     for g in args.groups:
         print(f"[{g}] at {commit[:10]} ...", flush=True)
         carried = None
@@ -658,9 +657,16 @@ def main(argv: list[str] | None = None) -> None:
         )
         r["commit"] = commit
         r["measured"] = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
-        results[g] = r
         print(f"[{g}] {r['mutants_run']} mutants in {r['seconds']} s: {r['modules']}", flush=True)
-        write_report(args.out, {k: results[k] for k in sorted(results, key=_report_order)})
+        write_report(args.out, merged_with_saved(args.out, {g: r}))
+
+
+def merged_with_saved(out: Path, new: dict[str, dict]) -> dict[str, dict]:
+    """``report.json`` as it is on disk now, with ``new``'s groups replaced: two runs of other
+    groups at once (one a group's hour) each keep the other's finished rows."""
+    saved = json.loads((out / "report.json").read_text()) if (out / "report.json").exists() else {}
+    saved.update(new)
+    return {k: saved[k] for k in sorted(saved, key=_report_order)}
 
 
 def _report_order(group: str) -> tuple[int, str]:

@@ -65,3 +65,15 @@ def test_resume_refuses_a_workdir_made_for_other_commits(tmp_path, monkeypatch):
     (dest / ".mutation_score.json").unlink()
     with pytest.raises(SystemExit, match=r"\(found None\)"):
         ms.run_group("situation:symbol", head, tmp_path, None, None, None, "run")
+
+
+def test_a_finished_group_keeps_the_rows_another_run_wrote_meanwhile(tmp_path):
+    """Two runs of different groups at once: each writes the file as it is on disk with its
+    own group replaced, so neither drops the other's rows (or its own older ones)."""
+    ms.write_report(tmp_path, {"mppi": _row(), "situation:a": _row(mutants_run=1)})
+    ms.write_report(tmp_path, ms.merged_with_saved(tmp_path, {"situation:b": _row()}))
+    ms.write_report(tmp_path, ms.merged_with_saved(tmp_path, {"situation:a": _row()}))
+    saved = json.loads((tmp_path / "report.json").read_text())
+    assert list(saved) == ["mppi", "situation:a", "situation:b"]  # the four groups first
+    assert saved["situation:a"]["mutants_run"] == 7
+    assert ms.merged_with_saved(tmp_path / "none", {"wrappers": _row()}) == {"wrappers": _row()}
