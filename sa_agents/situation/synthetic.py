@@ -87,8 +87,8 @@ def dynamics_stream(
 ) -> DynamicsStream:
     """Transitions whose *dynamics* switch while the *policy* switches more often.
 
-    ``y = B^T z + c_k + noise`` with inputs ``z`` (a piecewise-constant command held 15-40
-    steps, plus jitter) and three situations that add an offset ``c_k`` to ``y`` for 80-130
+    ``y = B^T z + c_k + noise`` with inputs ``z`` (a piecewise-constant command held 15-39
+    steps, plus jitter) and three situations that add an offset ``c_k`` to ``y`` for 80-129
     steps; ``B`` is the same for every ``seed`` (a new seed is new data from the same
     robot). The joint model of ``[z; y]`` changes at every new command; only the conditional
     one changes only with the situation. A last entry of pure noise is not affected by
@@ -140,7 +140,7 @@ def switching_linear_system(
 
     The regimes share most of their dynamics ``B`` and differ by an offset ``c_k`` (norm
     about ``offset``), a small slope change ``D_k`` and their own noise scale: the
-    structure of a wind acting on a drone. The regime switches after 30-90 rows, never to
+    structure of a wind acting on a drone. The regime switches after 30-89 rows, never to
     itself, and an episode restarts every ``episode_length`` rows with a random regime.
     ``system_seed`` fixes the regimes (the robot), ``seed`` the data.
     """
@@ -181,7 +181,8 @@ def realistic_series(kind: str, seed: int = 0) -> Series:
     """Series with the defects of real logs, generated (no dataset is vendored):
 
     - ``"levels"``: piecewise-constant levels with Student-t (3 dof) noise, 1 % gross spikes
-      (10-30 sd, a sensor glitch) and 3 % missing values in short gaps; like a well log.
+      (10-30 sd, a sensor glitch) and up to 3 % missing values in six 5-row gaps (which
+      may overlap); like a well log.
     - ``"nile"``: 100 annual values, mean 1100 then 850 from year 28 on, sd 125, one missing
       year: the shape of the Nile flow record (Cobb 1978), not its data.
     - ``"trend"``: a piecewise-linear trend (slope changes) with AR(1) noise, 2 % missing.
