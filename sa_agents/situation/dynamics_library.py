@@ -129,6 +129,8 @@ class DynamicsLibrary:
     def loglik_row(self, x: np.ndarray) -> np.ndarray:
         """Log densities of one row under every entry and, last, under the prior alone:
         (K + 1,). The per-step path of a filter, without the batch machinery."""
+        if np.shape(x) != (self.dim,):
+            raise ValueError(f"a row must have shape ({self.dim},), got {np.shape(x)}")
         if self._row_cache is None:
             self.prior_loglik(x[None])  # fills the prior's tables
             tabs = self._tables() if len(self) else None
@@ -152,6 +154,8 @@ class DynamicsLibrary:
     def prior_loglik(self, X: np.ndarray) -> np.ndarray:
         """Log density of every row under the prior alone (the "new situation" hypothesis)."""
         X = np.atleast_2d(np.asarray(X, dtype=np.float64))
+        if X.shape[1] != self.dim:
+            raise ValueError(f"rows must have length {self.dim}, got {X.shape[1]}")
         if self._prior_cache is None:
             p = self.prior
             q = p.n_outputs
@@ -167,6 +171,10 @@ class DynamicsLibrary:
     def predict_mean(self, X: np.ndarray) -> np.ndarray:
         """Every entry's predicted targets for the regressors of ``X``: (n, K, q)."""
         X = np.atleast_2d(np.asarray(X, dtype=np.float64))
+        if X.shape[1] != self.dim:
+            raise ValueError(f"rows must have length {self.dim}, got {X.shape[1]}")
+        if len(self) == 0:
+            return np.zeros((len(X), 0, self.dim - self.n_inputs))
         Ms = self._tables()[0]
         Z = np.hstack([X[:, : self.n_inputs], np.ones((len(X), 1))])
         return np.einsum("np,kpq->nkq", Z, Ms)
