@@ -177,6 +177,11 @@ def fit_switching_regression(
     n, q = Y.shape
     if prior is None:
         prior = MatrixNormalInverseWishart.from_data(X, n_inputs, strength=1.0)
+    if not prior.nu > q + 1:
+        raise ValueError(
+            f"prior.nu must exceed q + 1 = {q + 1} (its E[Sigma] is the noise prior), "
+            f"got {prior.nu}"
+        )
     noise0 = prior.Psi / (prior.nu - q - 1.0)
     prior_n = 2.0 * q
     prior_scatter = prior_n * noise0
