@@ -618,3 +618,11 @@ def test_a_prior_without_a_noise_mean_is_refused_by_name(nu):
     prior = MNIW(base.M, base.V, nu, base.Psi, 2)
     with _raises(f"prior.nu must exceed q + 1 = 3 (its E[Sigma] is the noise prior), got {nu}"):
         fit_switching_regression(X, 2, 2, prior=prior, iterations=1)
+
+
+def test_a_prior_just_above_the_bound_is_fitted():
+    X = np.random.default_rng(0).normal(size=(40, 4))
+    base = MNIW.from_data(X, 2)
+    prior = MNIW(base.M, base.V, 3.5, base.Psi, 2)  # q + 1 < 3.5 <= q + 2
+    fit = fit_switching_regression(X, 2, 2, prior=prior, iterations=1)
+    assert len(fit.labels) == 40
