@@ -116,11 +116,16 @@ class DynamicsLibrary:
             self._cache = (Ms, Vs, W, df, const)
         return self._cache
 
-    def loglik(self, X: np.ndarray) -> np.ndarray:
-        """Posterior-predictive log density of every row's targets under every entry: (n, K)."""
+    def _rows(self, X: np.ndarray) -> np.ndarray:
+        """``X`` as float64 rows of this library's length (one row may come 1-D)."""
         X = np.atleast_2d(np.asarray(X, dtype=np.float64))
         if X.shape[1] != self.dim:
             raise ValueError(f"rows must have length {self.dim}, got {X.shape[1]}")
+        return X
+
+    def loglik(self, X: np.ndarray) -> np.ndarray:
+        """Posterior-predictive log density of every row's targets under every entry: (n, K)."""
+        X = self._rows(X)
         if len(self) == 0:
             return np.zeros((len(X), 0))
         Ms, Vs, W, df, const = self._tables()
@@ -153,9 +158,7 @@ class DynamicsLibrary:
 
     def prior_loglik(self, X: np.ndarray) -> np.ndarray:
         """Log density of every row under the prior alone (the "new situation" hypothesis)."""
-        X = np.atleast_2d(np.asarray(X, dtype=np.float64))
-        if X.shape[1] != self.dim:
-            raise ValueError(f"rows must have length {self.dim}, got {X.shape[1]}")
+        X = self._rows(X)
         if self._prior_cache is None:
             p = self.prior
             q = p.n_outputs
@@ -170,9 +173,7 @@ class DynamicsLibrary:
 
     def predict_mean(self, X: np.ndarray) -> np.ndarray:
         """Every entry's predicted targets for the regressors of ``X``: (n, K, q)."""
-        X = np.atleast_2d(np.asarray(X, dtype=np.float64))
-        if X.shape[1] != self.dim:
-            raise ValueError(f"rows must have length {self.dim}, got {X.shape[1]}")
+        X = self._rows(X)
         if len(self) == 0:
             return np.zeros((len(X), 0, self.dim - self.n_inputs))
         Ms = self._tables()[0]

@@ -21,7 +21,7 @@ import numpy as np
 from scipy.special import multigammaln
 
 from sa_agents.situation.stats import LOG_PI, shrunk_covariance, student_t_logpdf
-from sa_agents.situation.validation import as_matrix, as_vector
+from sa_agents.situation.validation import as_matrix, as_vector, check_positive_finite
 
 
 class NormalWishart:
@@ -44,8 +44,7 @@ class NormalWishart:
         except np.linalg.LinAlgError:
             raise ValueError("scale must be positive definite") from None
         kappa, nu = float(kappa), float(nu)
-        if not (math.isfinite(kappa) and kappa > 0):
-            raise ValueError(f"kappa must be positive and finite, got {kappa}")
+        check_positive_finite(kappa, "kappa")
         if not (math.isfinite(nu) and nu > d - 1):
             raise ValueError(f"nu must exceed d - 1 = {d - 1} for a proper predictive, got {nu}")
         self.mu = mu
@@ -100,8 +99,7 @@ class NormalWishart:
         # checked on both paths: a value the chosen path ignores is still a caller's mistake
         if not 0.0 <= shrinkage <= 1.0:
             raise ValueError(f"shrinkage must be in [0, 1], got {shrinkage}")
-        if not (math.isfinite(min_variance) and min_variance > 0.0):
-            raise ValueError(f"min_variance must be positive and finite, got {min_variance}")
+        check_positive_finite(min_variance, "min_variance")
         if scale_from == "differences":
             # within-run variance from successive differences: immune to the mean shifts
             # between situations that a plain sample variance of mixed warm-up data absorbs

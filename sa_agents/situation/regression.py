@@ -25,7 +25,7 @@ import math
 import numpy as np
 
 from sa_agents.situation.stats import LOG_PI, student_t_logpdf
-from sa_agents.situation.validation import as_matrix, as_vector
+from sa_agents.situation.validation import as_matrix, as_vector, check_positive_finite
 
 
 class MatrixNormalInverseWishart:
@@ -136,10 +136,8 @@ class MatrixNormalInverseWishart:
             raise ValueError(
                 f"nu must be finite and exceed q + 1 = {q + 1} so E[Sigma] exists, got {nu}"
             )
-        if not (math.isfinite(strength) and strength > 0.0):
-            raise ValueError(f"strength must be positive and finite, got {strength}")
-        if not (math.isfinite(min_variance) and min_variance > 0.0):
-            raise ValueError(f"min_variance must be positive and finite, got {min_variance}")
+        check_positive_finite(strength, "strength")
+        check_positive_finite(min_variance, "min_variance")
         G = Z.T @ Z / n
         ridge = 1e-3 * max(float(np.mean(np.diag(G))), 1e-12) * np.eye(p)
         if differences and n >= 3:

@@ -11,7 +11,7 @@ import math
 import numpy as np
 from scipy.special import gammaln
 
-from sa_agents.situation.validation import as_matrix
+from sa_agents.situation.validation import as_matrix, check_positive_finite
 
 LOG_PI = math.log(math.pi)
 
@@ -49,8 +49,7 @@ def shrunk_covariance(
         raise ValueError("need at least one sample")
     if not 0.0 <= shrinkage <= 1.0:
         raise ValueError(f"shrinkage must be in [0, 1], got {shrinkage}")
-    if not (math.isfinite(min_variance) and min_variance > 0.0):
-        raise ValueError(f"min_variance must be positive and finite, got {min_variance}")
+    check_positive_finite(min_variance, "min_variance")
     C = X - X.mean(axis=0)
     S = C.T @ C / X.shape[0]
     d = S.shape[0]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -27,6 +29,13 @@ def as_matrix(x: object, cols: int | None, name: str) -> np.ndarray:
     if not np.all(np.isfinite(m)):
         raise ValueError(f"{name} has non-finite entries (NaN or inf)")
     return m
+
+
+def check_positive_finite(value: float, name: str) -> None:
+    """``ValueError`` naming ``name`` unless ``value`` is a finite number above 0 (NaN and
+    inf fail: ``nan <= 0`` is False, so a plain sign test lets them through)."""
+    if not (math.isfinite(value) and value > 0.0):
+        raise ValueError(f"{name} must be positive and finite, got {value}")
 
 
 def _plain(value: object) -> object:
