@@ -54,12 +54,16 @@ def _mniw_stream(n=70, n_in=2, q=2, seed=1):
     return MNIW.from_data(X[:30], n_in, strength=2.0), X
 
 
-def _nw_run(det, prior, X, t):
-    """Assert every held run of ``det`` (after ``t`` observations) is the batch posterior."""
+def _held_runs(det, prior, X, t):
+    """(slot, batch posterior) of every run ``det`` holds after ``t`` observations."""
     slots = det._slots()
     for k in range(det._n):
-        post = prior.update_batch(X[t - k : t]) if k else prior
-        s = slots[k]
+        yield slots[k], (prior.update_batch(X[t - k : t]) if k else prior)
+
+
+def _nw_run(det, prior, X, t):
+    """Assert every held run of ``det`` (after ``t`` observations) is the batch posterior."""
+    for s, post in _held_runs(det, prior, X, t):
         np.testing.assert_allclose(det._mu[s], post.mu, rtol=1e-10, atol=1e-10)
         np.testing.assert_allclose(det._tinv[s], np.linalg.inv(post.scale), rtol=1e-8, atol=1e-10)
         assert det._logdet[s] == pytest.approx(
@@ -68,10 +72,7 @@ def _nw_run(det, prior, X, t):
 
 
 def _mniw_run(det, prior, X, t):
-    slots = det._slots()
-    for k in range(det._n):
-        post = prior.update_batch(X[t - k : t]) if k else prior
-        s = slots[k]
+    for s, post in _held_runs(det, prior, X, t):
         np.testing.assert_allclose(det._V[s], post.V, rtol=1e-8, atol=1e-10)
         np.testing.assert_allclose(det._M[s], post.M, rtol=1e-8, atol=1e-10)
         np.testing.assert_allclose(det._pinv[s], np.linalg.inv(post.Psi), rtol=1e-8, atol=1e-10)
