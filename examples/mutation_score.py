@@ -160,6 +160,7 @@ MODULE_TESTS: dict[str, list[str]] = {
         "tests/situation/test_situation_mutation_kills2.py",
     ],
     "library": [
+        "tests/situation/test_library_entry_checks.py",
         "tests/situation/test_identifier.py",
         "tests/situation/test_exact_values.py",
         "tests/situation/test_features_and_wrapper.py",

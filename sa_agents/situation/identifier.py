@@ -504,7 +504,9 @@ class SituationIdentifier:
         a library learned on one platform does not load into another."""
         header, arrays = load_npz_checked(path, FORMAT, VERSION)
         try:
-            dim = int(header["dim"])
+            dim = header["dim"]
+            if isinstance(dim, bool) or not isinstance(dim, int):
+                raise ValueError(f"dim must be an integer, got {dim!r}")
             cfg = dict(header["config"])
             sym = dict(header["symbol"])
             prior_type = DETECTORS[cfg.get("detector", "joint")][1]
@@ -521,10 +523,14 @@ class SituationIdentifier:
                 regression_prior=empty.regression_prior,
                 match=empty.match,
             )
+            _check_floor(lib.floor, empty.floor)
+            metadata = header.get("metadata") or {}
+            if not isinstance(metadata, dict):
+                raise ValueError(f"metadata must be a mapping, got {metadata!r}")
         except (KeyError, TypeError, ValueError) as e:
             raise ValueError(f"{path} is not a valid situation identifier file: {e}") from e
         ident.library = lib
-        ident.metadata = dict(header.get("metadata") or {})
+        ident.metadata = dict(metadata)
         ident._window.replace(np.zeros((0, ident.library_dim)), lib)
         ident.set_training(training)
         ident.check_compatible(**expected)
@@ -534,3 +540,12 @@ class SituationIdentifier:
                 f"{expected['featurizer_dim']}-D ones"
             )
         return ident
+
+
+def _check_floor(saved: np.ndarray | None, derived: np.ndarray | None) -> None:
+    """The saved library's floor is the one its settings derive (``library_floor`` times the
+    saved prior's noise covariance): anything else is a corrupt file."""
+    if (saved is None) != (derived is None) or (
+        saved is not None and not np.allclose(saved, derived, rtol=1e-12, atol=0.0)
+    ):
+        raise ValueError("the library's floor does not match library_floor and the prior")

@@ -64,6 +64,15 @@ def _unshrink(cov: np.ndarray, support: int, shrinkage: float, min_variance: flo
     return support * S
 
 
+def _check_floor(floor: np.ndarray) -> np.ndarray:
+    """A covariance added to every entry: square, symmetric, positive semi-definite."""
+    if floor.shape[0] != floor.shape[1] or not np.allclose(floor, floor.T, rtol=1e-8, atol=1e-12):
+        raise ValueError(f"floor must be a square symmetric matrix, got shape {floor.shape}")
+    if np.linalg.eigvalsh(floor).min() < -1e-12 * max(1.0, float(np.abs(floor).max())):
+        raise ValueError("floor must be positive semi-definite")
+    return floor
+
+
 class SituationLibrary:
     """Situations discovered so far, with Mahalanobis-distance lookup.
 
@@ -99,7 +108,7 @@ class SituationLibrary:
         self.match = match
         #: added to every entry's covariance: the spread of a situation *between* its runs,
         #: which one run's covariance does not see (None: nothing added)
-        self.floor = None if floor is None else as_matrix(floor, self.dim, "floor")
+        self.floor = None if floor is None else _check_floor(as_matrix(floor, self.dim, "floor"))
         self.frozen = False
         self._situations: list[Situation] = []
         q = self.dim if regression_prior is None else regression_prior.n_outputs
@@ -164,8 +173,9 @@ class SituationLibrary:
             cov = cov + self.floor
         reg = None if old.regression is None else old.regression.update_batch(X)
         sit = self._make(k, mean, 0.5 * (cov + cov.T), n, reg)
+        cached = self._cached(sit)
         self._situations[k] = sit
-        self._store(k, sit)
+        self._store(k, sit, cached)
         return sit
 
     def add(
@@ -178,42 +188,67 @@ class SituationLibrary:
         if self.frozen:
             raise RuntimeError("the situation library is frozen (test phase); unfreeze() first")
         sit = self._make(len(self._situations), mean, covariance, support, regression)
+        cached = self._cached(sit)
         self._situations.append(sit)
-        K = len(self._situations)
         self._whiteners = np.concatenate([self._whiteners, np.zeros((1, self._q, self._q))])
         self._means = np.concatenate([self._means, np.zeros((1, self.dim))])
         self._coefs = np.concatenate([self._coefs, np.zeros((1, *self._coefs.shape[1:]))])
         self._half_logdets = np.append(self._half_logdets, 0.0)
-        self._store(K - 1, sit)
+        self._store(len(self._situations) - 1, sit, cached)
         return sit
 
     def _make(self, k, mean, covariance, support, regression) -> Situation:
-        """Validate and build one entry."""
+        """Validate and build one entry (a corrupt saved file fails here, by name)."""
         mean = np.asarray(mean, dtype=np.float64).reshape(self.dim)
         covariance = np.asarray(covariance, dtype=np.float64).reshape(self.dim, self.dim)
         if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(covariance))):
             raise ValueError("situation parameters must be finite")
+        # cholesky reads one triangle only: an asymmetric matrix would pass it and then be
+        # used as two different covariances (distances from one triangle, the symbol and
+        # merges from the whole)
+        if not np.allclose(covariance, covariance.T, rtol=1e-8, atol=1e-12):
+            raise ValueError("situation covariance must be symmetric")
         try:
             np.linalg.cholesky(covariance)
         except np.linalg.LinAlgError:
             raise ValueError("situation covariance must be positive definite") from None
+        n = np.asarray(support)
+        if n.ndim != 0 or not np.isfinite(n) or n != np.round(n) or n < 1:
+            raise ValueError(f"situation support must be an integer >= 1, got {support}")
         if self.conditional != (regression is not None):
             raise ValueError("a conditional library needs a regression per situation (only it)")
-        if regression is not None and regression.dim != self.dim:
-            raise ValueError("regression has the wrong dimension")
-        return Situation(k, mean, covariance, int(support), regression)
+        if regression is not None:
+            if regression.dim != self.dim:
+                raise ValueError("regression has the wrong dimension")
+            q = regression.n_outputs
+            if not regression.nu > q + 1:  # E[Sigma] = Psi / (nu - q - 1), the metric
+                raise ValueError(
+                    f"a situation's regression needs nu > q + 1 = {q + 1} (a noise "
+                    f"covariance to measure residuals with), got {regression.nu}"
+                )
+        return Situation(k, mean, 0.5 * (covariance + covariance.T), int(n), regression)
 
-    def _store(self, k: int, sit: Situation) -> None:
-        """Cache the whitener, mean, coefficients and log-determinant of entry ``k``."""
+    def _cached(self, sit: Situation) -> tuple[np.ndarray, np.ndarray | None, float]:
+        """Entry ``sit``'s whitener ``L^-1``, regression coefficients and half log-determinant
+        (computed before anything is stored, so a failure leaves the library unchanged)."""
         if sit.regression is not None:
             metric = sit.residual_covariance + self.min_variance * np.eye(self._q)
-            self._coefs[k] = sit.coef
         else:
             metric = sit.covariance
-        L = np.linalg.cholesky(metric)
-        self._whiteners[k] = np.linalg.inv(L)
+        try:
+            L = np.linalg.cholesky(metric)
+        except np.linalg.LinAlgError:
+            raise ValueError("situation metric must be positive definite") from None
+        return np.linalg.inv(L), sit.coef, float(np.sum(np.log(np.diag(L))))
+
+    def _store(self, k: int, sit: Situation, cached: tuple) -> None:
+        """Cache the whitener, mean, coefficients and log-determinant of entry ``k``."""
+        whitener, coef, half_logdet = cached
+        self._whiteners[k] = whitener
+        if coef is not None:
+            self._coefs[k] = coef
         self._means[k] = sit.mean
-        self._half_logdets[k] = float(np.sum(np.log(np.diag(L))))
+        self._half_logdets[k] = half_logdet
 
     def _whitened(self, X: np.ndarray) -> np.ndarray:
         """(n, K, q): every row's whitened deviation (or regression residual) per situation."""
@@ -278,18 +313,18 @@ class SituationLibrary:
             kwargs = {**kwargs, "floor": arrays["floor"]}
         lib = cls(dim, **kwargs)
         means, covs, sup = arrays["means"], arrays["covariances"], arrays["supports"]
-        if means.shape != (len(sup), dim) or covs.shape != (len(sup), dim, dim):
+        if sup.ndim != 1 or means.shape != (len(sup), dim) or covs.shape != (len(sup), dim, dim):
             raise ValueError("situation arrays have inconsistent shapes")
         regs: list = [None] * len(sup)
         if lib.conditional:
             ni = lib.regression_prior.n_inputs
             keys = ("reg_M", "reg_V", "reg_nu", "reg_Psi")
-            if any(len(arrays[k]) != len(sup) for k in keys):
+            if arrays["reg_nu"].ndim != 1 or any(len(arrays[k]) != len(sup) for k in keys):
                 raise ValueError("situation arrays have inconsistent shapes")
             regs = [
                 MatrixNormalInverseWishart(M, V, float(nu), Psi, ni)
                 for M, V, nu, Psi in zip(*(arrays[k] for k in keys), strict=True)
             ]
         for m, c, n, r in zip(means, covs, sup, regs, strict=True):
-            lib.add(m, c, int(n), r)
+            lib.add(m, c, n, r)
         return lib

@@ -21,7 +21,12 @@ import numpy as np
 from scipy.special import multigammaln
 
 from sa_agents.situation.stats import LOG_PI, shrunk_covariance, student_t_logpdf
-from sa_agents.situation.validation import as_matrix, as_vector, check_positive_finite
+from sa_agents.situation.validation import (
+    as_matrix,
+    as_vector,
+    check_positive_finite,
+    check_state_kind,
+)
 
 
 class NormalWishart:
@@ -185,6 +190,7 @@ class NormalWishart:
 
     @classmethod
     def from_state(cls, meta: dict, arrays: dict[str, np.ndarray]) -> NormalWishart:
+        check_state_kind(meta, "normal_wishart")
         return cls(arrays["mu"], meta["kappa"], meta["nu"], arrays["scale"])
 
     def expected_covariance(self) -> np.ndarray:

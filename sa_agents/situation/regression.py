@@ -25,7 +25,12 @@ import math
 import numpy as np
 
 from sa_agents.situation.stats import LOG_PI, student_t_logpdf
-from sa_agents.situation.validation import as_matrix, as_vector, check_positive_finite
+from sa_agents.situation.validation import (
+    as_matrix,
+    as_vector,
+    check_positive_finite,
+    check_state_kind,
+)
 
 
 class MatrixNormalInverseWishart:
@@ -229,6 +234,7 @@ class MatrixNormalInverseWishart:
 
     @classmethod
     def from_state(cls, meta: dict, arrays: dict[str, np.ndarray]) -> MatrixNormalInverseWishart:
+        check_state_kind(meta, "matrix_normal_inverse_wishart")
         return cls(arrays["M"], arrays["V"], meta["nu"], arrays["Psi"], meta["n_inputs"])
 
     def __repr__(self) -> str:

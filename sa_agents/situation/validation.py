@@ -38,6 +38,14 @@ def check_positive_finite(value: float, name: str) -> None:
         raise ValueError(f"{name} must be positive and finite, got {value}")
 
 
+def check_state_kind(meta: dict, kind: str) -> None:
+    """``ValueError`` unless a saved prior's state names ``kind`` (files written before the
+    tag existed have none and hold the only kind there was then)."""
+    saved = meta.get("kind", kind)
+    if saved != kind:
+        raise ValueError(f"the saved prior is a {saved!r}, not a {kind!r}")
+
+
 def _plain(value: object) -> object:
     """A tuple, list or array as a list (a saved file gives back arrays or lists for the
     caller's tuples), anything else as it is: a scalar never equals a sequence."""

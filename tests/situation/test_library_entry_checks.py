@@ -1,0 +1,104 @@
+"""A library entry is checked whole before anything is stored: a corrupt saved file is
+refused by name, never loaded as something else, and a refused entry leaves the library as
+it was (three defects found by the library's mutation run)."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from sa_agents.situation.library import SituationLibrary
+from sa_agents.situation.regression import MatrixNormalInverseWishart
+
+_MEAN = np.array([0.1, -0.2, 0.3])
+_COV = np.array([[1.0, 0.2, 0.0], [0.2, 0.5, 0.1], [0.0, 0.1, 2.0]])
+
+
+def _reg(nu: float) -> MatrixNormalInverseWishart:
+    M = np.array([[1.0, 0.0], [0.5, -0.5]])
+    return MatrixNormalInverseWishart(M, np.diag([0.25, 1.0]), nu, np.diag([3.0, 2.0]), 1)
+
+
+def _cond_lib() -> SituationLibrary:
+    return SituationLibrary(3, regression_prior=_reg(9.0))
+
+
+def test_an_asymmetric_covariance_is_refused_not_read_from_one_triangle():
+    # cholesky reads the lower triangle only: before, a file with 50 added above the
+    # diagonal loaded, and distances and the symbol used two different covariances
+    lib = SituationLibrary(3)
+    lib.add(_MEAN, _COV, 7)
+    arrays = lib.to_arrays()
+    arrays["covariances"][0, 0, 2] += 50.0
+    with pytest.raises(ValueError, match="^situation covariance must be symmetric$"):
+        SituationLibrary.from_arrays(arrays, 3)
+
+
+def test_a_covariance_symmetric_to_rounding_is_accepted_and_stored_symmetric():
+    lib = SituationLibrary(3)
+    cov = _COV.copy()
+    cov[0, 1] += 1e-13  # what a float matmul can leave
+    sit = lib.add(_MEAN, cov, 7)
+    np.testing.assert_array_equal(sit.covariance, sit.covariance.T)
+    assert sit.covariance[0, 1] == 0.5 * ((0.2 + 1e-13) + 0.2)
+
+
+@pytest.mark.parametrize("nu", [3.0, 2.5, 1.5])
+def test_a_regression_without_a_noise_covariance_is_refused_and_nothing_is_added(nu):
+    # q = 2 outputs: E[Sigma] = Psi / (nu - 3) needs nu > 3. At nu = 3 the entry was added
+    # with an inf metric (distance 0 to every point: it matched everything); below, the
+    # cache failed after the entry was appended, which stayed at distance 0
+    lib = _cond_lib()
+    lib.add(_MEAN, _COV, 7, _reg(9.0))
+    before = lib.distances(np.ones((2, 3)))
+    msg = (
+        "a situation's regression needs nu > q + 1 = 3 (a noise covariance to measure "
+        f"residuals with), got {nu}"
+    )
+    with pytest.raises(ValueError, match=f"^{re.escape(msg)}$"):
+        lib.add(_MEAN, _COV, 5, _reg(nu))
+    assert len(lib) == 1
+    np.testing.assert_array_equal(lib.distances(np.ones((2, 3))), before)
+    assert lib._whiteners.shape == (1, 2, 2) and lib._half_logdets.shape == (1,)
+
+
+def test_the_smallest_regression_nu_above_q_plus_one_is_accepted():
+    lib = _cond_lib()
+    sit = lib.add(_MEAN, _COV, 5, _reg(np.nextafter(3.0, 4.0)))
+    assert np.all(np.isfinite(lib.distances(np.ones((1, 3))))) and sit.support == 5
+
+
+@pytest.mark.parametrize("support", [0, -5, 2.7, np.nan, np.array([10])])
+def test_a_support_that_is_not_a_count_is_refused(support):
+    lib = SituationLibrary(3)
+    msg = f"situation support must be an integer >= 1, got {support}"
+    with pytest.raises(ValueError, match=f"^{re.escape(msg)}$"):
+        lib.add(_MEAN, _COV, support)
+    assert len(lib) == 0
+
+
+def test_an_integral_float_support_is_a_count():
+    sit = SituationLibrary(3).add(_MEAN, _COV, 4.0)
+    assert sit.support == 4 and type(sit.support) is int
+
+
+@pytest.mark.parametrize("key", ["supports", "reg_nu"])
+def test_a_saved_file_with_2d_counts_is_refused(key):
+    lib = _cond_lib()
+    lib.add(_MEAN, _COV, 7, _reg(9.0))
+    arrays = lib.to_arrays()
+    arrays[key] = arrays[key].reshape(1, 1)
+    with pytest.raises(ValueError, match="^situation arrays have inconsistent shapes$"):
+        SituationLibrary.from_arrays(arrays, 3, regression_prior=_reg(9.0))
+
+
+@pytest.mark.parametrize("support", [-5, 0, 2.7])
+def test_a_saved_file_with_a_support_that_is_not_a_count_is_refused(support):
+    lib = SituationLibrary(3)
+    lib.add(_MEAN, _COV, 7)
+    arrays = lib.to_arrays()
+    arrays["supports"] = np.array([support])
+    with pytest.raises(ValueError, match="^situation support must be an integer >= 1, got"):
+        SituationLibrary.from_arrays(arrays, 3)
