@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from sa_agents.situation.library import SituationLibrary
+from sa_agents.situation.normal_wishart import NormalWishart
 from sa_agents.situation.regression import MatrixNormalInverseWishart
 
 _MEAN = np.array([0.1, -0.2, 0.3])
@@ -102,3 +103,37 @@ def test_a_saved_file_with_a_support_that_is_not_a_count_is_refused(support):
     arrays["supports"] = np.array([support])
     with pytest.raises(ValueError, match="^situation support must be an integer >= 1, got"):
         SituationLibrary.from_arrays(arrays, 3)
+
+
+@pytest.mark.parametrize(
+    "floor, msg",
+    [
+        (-100.0 * np.eye(3), "floor must be positive semi-definite"),
+        (np.diag([1.0, -1e-6, 1.0]), "floor must be positive semi-definite"),
+        (np.triu(np.ones((3, 3))), "floor must be a square symmetric matrix, got shape (3, 3)"),
+    ],
+)
+def test_a_floor_that_is_not_a_covariance_is_refused(floor, msg):
+    # a negative floor made the next closed run fail as "not positive definite"
+    with pytest.raises(ValueError, match=f"^{re.escape(msg)}$"):
+        SituationLibrary(3, floor=floor)
+
+
+def test_a_zero_or_singular_floor_is_a_covariance():
+    lib = SituationLibrary(3, floor=np.diag([0.0, 0.0, 0.5]))
+    sit = lib.add_run(np.random.default_rng(0).normal(size=(10, 3)))
+    assert sit.covariance[2, 2] > 0.5 and lib.floor[2, 2] == 0.5
+
+
+def test_a_saved_prior_of_another_kind_is_refused_and_an_untagged_one_loaded():
+    meta, arrays = _reg(9.0).state()
+    assert meta["kind"] == "matrix_normal_inverse_wishart"
+    del meta["kind"]  # files written before the tag
+    assert MatrixNormalInverseWishart.from_state(meta, arrays).nu == 9.0
+    msg = "the saved prior is a 'normal_wishart', not a 'matrix_normal_inverse_wishart'"
+    with pytest.raises(ValueError, match=f"^{re.escape(msg)}$"):
+        MatrixNormalInverseWishart.from_state({**meta, "kind": "normal_wishart"}, arrays)
+    nw_meta, nw_arrays = NormalWishart(np.zeros(2), 1.0, 5.0, np.eye(2)).state()
+    msg = "the saved prior is a 'matrix_normal_inverse_wishart', not a 'normal_wishart'"
+    with pytest.raises(ValueError, match=f"^{re.escape(msg)}$"):
+        NormalWishart.from_state({**nw_meta, "kind": "matrix_normal_inverse_wishart"}, nw_arrays)
