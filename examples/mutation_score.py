@@ -205,6 +205,7 @@ MODULE_TESTS: dict[str, list[str]] = {
         "tests/situation/test_situation_mutation_kills2.py",
     ],
     "dynamics_identifier": [
+        "tests/situation/test_dynamics_identifier_defects.py",
         "tests/situation/test_dynamics_identifier.py",
         "tests/situation/test_dynamics_identifier_filter.py",
         "tests/situation/test_detector_copies.py",

@@ -121,7 +121,8 @@ def load_npz_checked(
         got = header.get("format") if isinstance(header, dict) else None
         raise ValueError(f"{path} holds {got!r}, expected {fmt!r}")
     version = header.get("version")
-    if not isinstance(version, int) or version > max_version:
+    # versions start at 1; a bool is an int to isinstance, not a version
+    if isinstance(version, bool) or not isinstance(version, int) or not 1 <= version <= max_version:
         raise ValueError(f"{path} has {fmt} version {version}; this code reads <= {max_version}")
     return header, arrays
 

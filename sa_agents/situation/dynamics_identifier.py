@@ -225,6 +225,7 @@ class DynamicsIdentifier:
         self.library: DynamicsLibrary | tuple = ()
         self.detector: RegressionBOCD | None = None
         self._warm: list[np.ndarray] = []
+        self._warm_episodes: list[int] = []  # the episode of each warm-up vector
         self._buffer: list[np.ndarray] = []
         self._buffer_episodes: list[int] = []
         self._episode = 0
@@ -352,6 +353,7 @@ class DynamicsIdentifier:
         x = as_vector(x, "situation vector", self.dim)[self._sel]
         if self.prior is None:
             self._warm.append(x)
+            self._warm_episodes.append(self._episode)
             if len(self._warm) < self.config["warmup"]:
                 self._t_ep += 1
                 self._run.append(x)
@@ -373,11 +375,12 @@ class DynamicsIdentifier:
         self.detector = self._make_detector(self.prior)
         self.library = DynamicsLibrary(self.prior)
         self.set_training(self.training)
-        if self.training:
-            for v in self._warm:
-                self._remember(v)
+        if self.training:  # this episode's warm-up vectors are buffered as step replays them
+            for v, e in zip(self._warm, self._warm_episodes, strict=True):
+                if e != self._episode:
+                    self._remember(v, e)
         self._t_ep = 0
-        self._warm = []
+        self._warm, self._warm_episodes = [], []
 
     def _make_detector(self, prior: MatrixNormalInverseWishart) -> RegressionBOCD:
         """The conditional BOCD that closes runs (and, with ``changepoint_source="bocd"``,
@@ -388,12 +391,12 @@ class DynamicsIdentifier:
             confirm=5, prune_mass=c["prune_mass"],
         )  # fmt: skip
 
-    def _remember(self, x: np.ndarray) -> None:
+    def _remember(self, x: np.ndarray, episode: int | None = None) -> None:
         if self._root is not None:  # a fork: its episode goes to the shared buffer at its end
             self._pending.append(x)
             return
         self._buffer.append(x)
-        self._buffer_episodes.append(self._episode)
+        self._buffer_episodes.append(self._episode if episode is None else episode)
         self._since_refit += 1
         if len(self._buffer) > self.config["buffer_size"]:
             del self._buffer[0], self._buffer_episodes[0]
@@ -488,8 +491,17 @@ class DynamicsIdentifier:
         return False, None
 
     def _current_post(self) -> np.ndarray | None:
+        """The belief a gross outlier answers with (it is not folded in): the last filtered
+        one, or, when the library changed since (an entry created or refitted, here or by
+        a fork's root), the uniform belief :meth:`_filter` would start the next step from."""
         if self._log_belief is None:
             return None
+        lib = self.library
+        n = len(lib) + 1
+        if getattr(lib, "generation", self._generation) != self._generation or (
+            len(self._log_belief) != n
+        ):
+            return np.full(n, 1.0 / n)
         b = np.exp(self._log_belief)
         return b / b.sum()
 
@@ -715,12 +727,25 @@ class DynamicsIdentifier:
         header, arrays = load_npz_checked(path, FORMAT, VERSION)
         try:
             cfg = dict(header["config"])
-            ident = cls(int(header["dim"]), metadata=header.get("metadata"), **cfg)
+            dim, metadata = header["dim"], header.get("metadata") or {}
+            if isinstance(dim, bool) or not isinstance(dim, int):
+                raise ValueError(f"dim must be an integer, got {dim!r}")
+            if not isinstance(metadata, dict):
+                raise ValueError(f"metadata must be a mapping, got {metadata!r}")
+            ident = cls(dim, metadata=metadata, **cfg)
             prior_arrays = {k[6:]: v for k, v in arrays.items() if k.startswith("prior_")}
             prior = MatrixNormalInverseWishart.from_state(header["prior"], prior_arrays)
             if prior.dim != len(ident._sel) or prior.n_inputs != ident.n_inputs:
                 raise ValueError("the prior does not match the configuration")
+            q = prior.n_outputs
+            if not prior.nu > q + 1:  # its E[Sigma] measures gross outliers
+                raise ValueError(f"the prior needs nu > q + 1 = {q + 1}, got {prior.nu}")
             lib = DynamicsLibrary.from_arrays(prior, arrays)
+            if len(lib) > ident.max_situations:
+                raise ValueError(
+                    f"the file holds {len(lib)} entries, more than max_situations="
+                    f"{ident.max_situations}"
+                )
         except (KeyError, TypeError, ValueError) as e:
             raise ValueError(f"{path} is not a valid dynamics identifier file: {e}") from e
         ident.prior, ident.library = prior, lib

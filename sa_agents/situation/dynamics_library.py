@@ -11,6 +11,8 @@ scores for all entries at once, ``loglik(X) -> (n, K)``, which is all a filter n
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.special import gammaln
 
@@ -94,6 +96,8 @@ class DynamicsLibrary:
         self._check_open()
         if len(entries) != len(supports):
             raise ValueError("one support per entry")
+        if not all(math.isfinite(s) and s >= 0 for s in map(float, supports)):
+            raise ValueError(f"entry supports must be finite and >= 0, got {list(supports)}")
         for e in entries:
             if e.M.shape != self.prior.M.shape or e.n_inputs != self.n_inputs:
                 raise ValueError("entry shapes do not match the library's prior")

@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -61,3 +63,12 @@ def test_a_good_file_still_loads(tmp_path):
     path = save_npz_atomic(tmp_path / "ok.npz", {"format": "demo", "version": 1}, {"a": np.ones(2)})
     header, arrays = load_npz_checked(path, "demo", 1)
     assert header["version"] == 1 and arrays["a"].tolist() == [1.0, 1.0]
+
+
+@pytest.mark.parametrize("version", [0, -1, True, 2, "1", 1.0, None])
+def test_a_version_that_is_not_one_this_code_reads_is_refused(tmp_path, version):
+    # 0 and True (an int to isinstance) passed before
+    path = save_npz_atomic(tmp_path / "v.npz", {"format": "demo", "version": version}, {})
+    msg = f"{path} has demo version {version}; this code reads <= 1"
+    with pytest.raises(ValueError, match=f"^{re.escape(msg)}$"):
+        load_npz_checked(path, "demo", 1)

@@ -24,6 +24,10 @@ def test_passive_filter_labels_each_traction_segment_with_its_own_situation():
         "warmup": 100,
         "refit_min": 200,
         "refit_every": 200,
+        # the prior (the "unknown" hypothesis) is fitted on exactly the first 100 grip rows,
+        # so there it ties with the grip entry; half a nat of handicap breaks the tie (the
+        # warm-up rows used to be buffered twice, which tilted EM's grip entry toward them)
+        "unknown_penalty": 0.5,
     }
     ds = _switching_dataset()  # grip, slip, grip, slip: 150 steps each
     env = gym.make(UGV)
