@@ -440,7 +440,8 @@ INVALID_CASES = [
         "unknown setting",
         _in_config(_set("bogus", 1)),
         None,
-        "SituationIdentifier.__init__() got an unexpected keyword argument 'bogus'",
+        # Python names the function in the message (mutmut renames it): the rest is exact
+        re.compile(r"\S*__init__\S*\(\) got an unexpected keyword argument 'bogus'"),
     ),
     ("bad tau", _in_config(_set("tau", "x")), None, "tau must be a number, got 'x'"),
     (
@@ -504,7 +505,12 @@ def test_an_invalid_identifier_file_is_rejected_naming_the_file_and_the_reason(
 ):
     """load 78."""
     path = _rewrite(saved, tmp_path / "bad.npz", header_fn, arrays_fn)
-    with pytest.raises(ValueError, match=_exact(INVALID.format(path=path) + reason)):
+    head = INVALID.format(path=path)
+    if isinstance(reason, re.Pattern):
+        pattern = f"^{re.escape(head)}{reason.pattern}$"
+    else:
+        pattern = _exact(head + reason)
+    with pytest.raises(ValueError, match=pattern):
         SituationIdentifier.load(path)
 
 
