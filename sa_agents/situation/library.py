@@ -235,10 +235,7 @@ class SituationLibrary:
             metric = sit.residual_covariance + self.min_variance * np.eye(self._q)
         else:
             metric = sit.covariance
-        try:
-            L = np.linalg.cholesky(metric)
-        except np.linalg.LinAlgError:
-            raise ValueError("situation metric must be positive definite") from None
+        L = np.linalg.cholesky(metric)  # positive definite: _make checked both kinds
         return np.linalg.inv(L), sit.coef, float(np.sum(np.log(np.diag(L))))
 
     def _store(self, k: int, sit: Situation, cached: tuple) -> None:

@@ -137,3 +137,76 @@ def test_a_saved_prior_of_another_kind_is_refused_and_an_untagged_one_loaded():
     msg = "the saved prior is a 'matrix_normal_inverse_wishart', not a 'normal_wishart'"
     with pytest.raises(ValueError, match=f"^{re.escape(msg)}$"):
         NormalWishart.from_state({**nw_meta, "kind": "matrix_normal_inverse_wishart"}, nw_arrays)
+
+
+# ------------------------------------------------ the checks' exact boundaries (mutation run)
+def _with_off_diagonal(base: np.ndarray, upper: float) -> np.ndarray:
+    m = base.copy()
+    m[0, 1] = upper  # m[1, 0] stays
+    return m
+
+
+@pytest.mark.parametrize(
+    "upper, symmetric",
+    [
+        (0.2 * (1 + 0.9e-8), True),  # within rtol 1e-8 of 0.2
+        (0.2 * (1 + 1e-6), False),  # beyond rtol 1e-8, within numpy's default 1e-5
+        (0.2 * 1.5, False),
+    ],
+)
+def test_a_covariance_is_symmetric_within_rtol_1e_8(upper, symmetric):
+    cov = _with_off_diagonal(_COV, upper)
+    lib = SituationLibrary(3)
+    if symmetric:
+        lib.add(_MEAN, cov, 7)
+    else:
+        with pytest.raises(ValueError, match="^situation covariance must be symmetric$"):
+            lib.add(_MEAN, cov, 7)
+
+
+@pytest.mark.parametrize("upper, symmetric", [(0.9e-12, True), (1e-10, False)])
+def test_a_zero_covariance_entry_is_symmetric_within_atol_1e_12(upper, symmetric):
+    cov = _COV.copy()
+    cov[0, 2] = upper  # cov[2, 0] stays 0: rtol scales nothing here
+    lib = SituationLibrary(3)
+    if symmetric:
+        lib.add(_MEAN, cov, 7)
+    else:
+        with pytest.raises(ValueError, match="^situation covariance must be symmetric$"):
+            lib.add(_MEAN, cov, 7)
+
+
+def test_an_entry_fitted_on_one_vector_is_a_count():
+    assert SituationLibrary(3).add(_MEAN, _COV, 1).support == 1
+
+
+@pytest.mark.parametrize(
+    "floor, ok",
+    [
+        (np.diag([-1e-12, 1.0, 1.0]), True),  # exactly at the tolerance -1e-12 * max(1, 1)
+        (np.diag([-1.5e-12, 1.0, 1.0]), False),
+        (np.diag([-1e-11, 100.0, 100.0]), True),  # the tolerance scales with the largest entry
+        (np.diag([-1.1e-10, 100.0, 100.0]), False),
+    ],
+)
+def test_a_floor_is_positive_semi_definite_within_a_relative_tolerance(floor, ok):
+    if ok:
+        assert SituationLibrary(3, floor=floor).floor[0, 0] == floor[0, 0]
+    else:
+        with pytest.raises(ValueError, match="^floor must be positive semi-definite$"):
+            SituationLibrary(3, floor=floor)
+
+
+@pytest.mark.parametrize(
+    "floor",
+    [
+        np.ones((2, 3)),  # as_matrix checks the columns only
+        _with_off_diagonal(np.eye(3) + 0.5, 0.5 * (1 + 1e-6)),  # beyond rtol 1e-8
+        _with_off_diagonal(np.eye(3), 1e-10),  # the other entry 0: atol 1e-12 decides
+        _with_off_diagonal(np.eye(3) + 0.5, 0.5 * 1.5),
+    ],
+)
+def test_a_floor_that_is_not_square_or_symmetric_is_refused(floor):
+    msg = f"floor must be a square symmetric matrix, got shape {floor.shape}"
+    with pytest.raises(ValueError, match=f"^{re.escape(msg)}$"):
+        SituationLibrary(3, floor=floor)
