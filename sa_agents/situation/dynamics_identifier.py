@@ -496,11 +496,9 @@ class DynamicsIdentifier:
         a fork's root), the uniform belief :meth:`_filter` would start the next step from."""
         if self._log_belief is None:
             return None
-        lib = self.library
+        lib = self.library  # a DynamicsLibrary: a belief exists only once the prior does
         n = len(lib) + 1
-        if getattr(lib, "generation", self._generation) != self._generation or (
-            len(self._log_belief) != n
-        ):
+        if lib.generation != self._generation or len(self._log_belief) != n:
             return np.full(n, 1.0 / n)
         b = np.exp(self._log_belief)
         return b / b.sum()

@@ -62,6 +62,18 @@ def test_a_forks_gross_outlier_after_the_root_grew_answers_with_the_uniform_beli
     np.testing.assert_array_equal(out.posterior, _uniform_over(fork, 2))
 
 
+def test_a_gross_outlier_after_a_refit_renumbered_the_entries_answers_uniformly():
+    # the same number of entries, but a new generation: the old belief's ids mean others now
+    ident = _with_entries()
+    rng = np.random.default_rng(3)
+    for x in _rows(rng, 10, 1):
+        ident.step(x)
+    lib = ident.library
+    lib.set_entries(lib.entries[::-1], lib.supports[::-1])
+    out = ident.step(_gross(rng))
+    np.testing.assert_array_equal(out.posterior, _uniform_over(ident, 3))
+
+
 def test_a_gross_outlier_with_an_unchanged_library_keeps_the_belief():
     ident = _with_entries()
     ident.set_training(False)
@@ -84,9 +96,9 @@ def _resaved(tmp_path, header_fn=None, arrays_fn=None, **kw) -> str:
     return str(save_npz_atomic(tmp_path / "bad.npz", header, arrays))
 
 
-def _weak_prior(header, arrays):
+def _weak_prior(header, arrays, nu: float = 3.0):
     q = 2
-    prior = MNIW(np.zeros((3, q)), np.eye(3), q + 1.0, np.eye(q), 2)  # nu = q + 1: no E[Sigma]
+    prior = MNIW(np.zeros((3, q)), np.eye(3), nu, np.eye(q), 2)  # nu = q + 1: no E[Sigma]
     meta, prior_arrays = prior.state()
     header["prior"] = meta
     arrays.update({f"prior_{k}": v for k, v in prior_arrays.items()})
@@ -144,6 +156,15 @@ def test_a_file_with_more_entries_than_max_situations_is_refused(tmp_path):
         DynamicsIdentifier.load(path)
     ok = _resaved(tmp_path, lambda h: h["config"].update(max_situations=3))
     assert len(DynamicsIdentifier.load(ok).library) == 3
+
+
+def test_the_smallest_prior_nu_above_q_plus_one_loads(tmp_path):
+    ident = _with_entries()
+    header, arrays = load_npz_checked(ident.save(tmp_path / "ok.npz"), FORMAT, VERSION)
+    arrays.pop("__header__", None)
+    _weak_prior(header, arrays, nu=3.5)
+    path = save_npz_atomic(tmp_path / "weak.npz", header, arrays)
+    assert DynamicsIdentifier.load(path).prior.nu == 3.5
 
 
 def test_a_prior_without_a_noise_covariance_is_refused(tmp_path):
