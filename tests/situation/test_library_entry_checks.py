@@ -210,3 +210,11 @@ def test_a_floor_that_is_not_square_or_symmetric_is_refused(floor):
     msg = f"floor must be a square symmetric matrix, got shape {floor.shape}"
     with pytest.raises(ValueError, match=f"^{re.escape(msg)}$"):
         SituationLibrary(3, floor=floor)
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.int64])
+def test_an_entry_is_stored_in_float64_whatever_the_caller_passes(dtype):
+    cov = (np.eye(3) * 2).astype(dtype)
+    sit = SituationLibrary(3).add(_MEAN.astype(dtype), cov, 7)
+    assert sit.covariance.dtype == np.float64 and sit.mean.dtype == np.float64
+    np.testing.assert_array_equal(sit.covariance, 2 * np.eye(3))
