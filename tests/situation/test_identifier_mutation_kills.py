@@ -539,3 +539,22 @@ def test_a_corrupt_or_foreign_file_is_rejected_with_the_exact_message(tmp_path, 
             SituationIdentifier.load(path)
     with pytest.raises(FileNotFoundError):
         SituationIdentifier.load(tmp_path / "missing.npz")
+
+
+@pytest.mark.parametrize("factor, loads", [(1 + 1e-13, True), (1 + 1e-10, False)])
+def test_the_saved_floor_must_be_the_derived_one_to_rtol_1e_12(tmp_path, factor, loads):
+    """_check_floor 14-17 (rtol, atol): a floor off by 1e-10 relative is a corrupt file."""
+    ident, _ = _trained("joint")
+    saved = ident.save(tmp_path / "floor.npz")
+    path = _rewrite(
+        saved, tmp_path / "scaled.npz", None, lambda a: a.update(floor=a["floor"] * factor)
+    )
+    if loads:
+        assert SituationIdentifier.load(path).library.floor is not None
+    else:
+        msg = (
+            INVALID.format(path=path)
+            + "the library's floor does not match library_floor and the prior"
+        )
+        with pytest.raises(ValueError, match=_exact(msg)):
+            SituationIdentifier.load(path)
