@@ -57,7 +57,7 @@ from sa_agents.situation.switching_em import (
     fit_switching_regression,
     smoothed_residual_labels,
 )
-from sa_agents.situation.validation import as_vector, check_metadata
+from sa_agents.situation.validation import as_vector, check_metadata, saved_dim_and_metadata
 from sa_agents.util import load_npz_checked, save_npz_atomic
 
 FORMAT = "sa_agents.dynamics_identifier"
@@ -725,11 +725,7 @@ class DynamicsIdentifier:
         header, arrays = load_npz_checked(path, FORMAT, VERSION)
         try:
             cfg = dict(header["config"])
-            dim, metadata = header["dim"], header.get("metadata") or {}
-            if isinstance(dim, bool) or not isinstance(dim, int):
-                raise ValueError(f"dim must be an integer, got {dim!r}")
-            if not isinstance(metadata, dict):
-                raise ValueError(f"metadata must be a mapping, got {metadata!r}")
+            dim, metadata = saved_dim_and_metadata(header)
             ident = cls(dim, metadata=metadata, **cfg)
             prior_arrays = {k[6:]: v for k, v in arrays.items() if k.startswith("prior_")}
             prior = MatrixNormalInverseWishart.from_state(header["prior"], prior_arrays)

@@ -55,7 +55,7 @@ from sa_agents.situation.normal_wishart import NormalWishart
 from sa_agents.situation.regression import MatrixNormalInverseWishart
 from sa_agents.situation.stats import shrunk_covariance
 from sa_agents.situation.symbol import SymbolEncoder
-from sa_agents.situation.validation import as_vector, check_metadata
+from sa_agents.situation.validation import as_vector, check_metadata, saved_dim_and_metadata
 from sa_agents.util import load_npz_checked, save_npz_atomic
 
 FORMAT = "sa_agents.situation_identifier"
@@ -504,9 +504,7 @@ class SituationIdentifier:
         a library learned on one platform does not load into another."""
         header, arrays = load_npz_checked(path, FORMAT, VERSION)
         try:
-            dim = header["dim"]
-            if isinstance(dim, bool) or not isinstance(dim, int):
-                raise ValueError(f"dim must be an integer, got {dim!r}")
+            dim, metadata = saved_dim_and_metadata(header)
             cfg = dict(header["config"])
             sym = dict(header["symbol"])
             prior_type = DETECTORS[cfg.get("detector", "joint")][1]
@@ -523,14 +521,11 @@ class SituationIdentifier:
                 regression_prior=empty.regression_prior,
                 match=empty.match,
             )
-            _check_floor(lib.floor, empty.floor)
-            metadata = header.get("metadata") or {}
-            if not isinstance(metadata, dict):
-                raise ValueError(f"metadata must be a mapping, got {metadata!r}")
+            _check_saved_floor(lib.floor, empty.floor)
         except (KeyError, TypeError, ValueError) as e:
             raise ValueError(f"{path} is not a valid situation identifier file: {e}") from e
         ident.library = lib
-        ident.metadata = dict(metadata)
+        ident.metadata = metadata
         ident._window.replace(np.zeros((0, ident.library_dim)), lib)
         ident.set_training(training)
         ident.check_compatible(**expected)
@@ -542,7 +537,7 @@ class SituationIdentifier:
         return ident
 
 
-def _check_floor(saved: np.ndarray | None, derived: np.ndarray | None) -> None:
+def _check_saved_floor(saved: np.ndarray | None, derived: np.ndarray | None) -> None:
     """The saved library's floor is the one its settings derive (``library_floor`` times the
     saved prior's noise covariance): anything else is a corrupt file."""
     if (saved is None) != (derived is None) or (

@@ -46,6 +46,18 @@ def check_state_kind(meta: dict, kind: str) -> None:
         raise ValueError(f"the saved prior is a {saved!r}, not a {kind!r}")
 
 
+def saved_dim_and_metadata(header: dict) -> tuple[int, dict]:
+    """A saved identifier header's ``dim`` (an int: a float or bool is a corrupt file, not a
+    truncation) and ``metadata`` (a mapping, ``{}`` when absent); ``KeyError`` without
+    ``dim``, ``ValueError`` naming the bad field."""
+    dim, metadata = header["dim"], header.get("metadata") or {}
+    if isinstance(dim, bool) or not isinstance(dim, int):
+        raise ValueError(f"dim must be an integer, got {dim!r}")
+    if not isinstance(metadata, dict):
+        raise ValueError(f"metadata must be a mapping, got {metadata!r}")
+    return dim, dict(metadata)
+
+
 def _plain(value: object) -> object:
     """A tuple, list or array as a list (a saved file gives back arrays or lists for the
     caller's tuples), anything else as it is: a scalar never equals a sequence."""

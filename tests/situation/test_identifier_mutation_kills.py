@@ -543,7 +543,8 @@ def test_a_corrupt_or_foreign_file_is_rejected_with_the_exact_message(tmp_path, 
 
 @pytest.mark.parametrize("factor, loads", [(1 + 1e-13, True), (1 + 1e-10, False)])
 def test_the_saved_floor_must_be_the_derived_one_to_rtol_1e_12(tmp_path, factor, loads):
-    """_check_floor 14-17 (rtol, atol): a floor off by 1e-10 relative is a corrupt file."""
+    """_check_floor 14-17 of the final run (since _check_saved_floor): rtol and atol; a floor
+    off by 1e-10 relative is a corrupt file."""
     ident, _ = _trained("joint")
     saved = ident.save(tmp_path / "floor.npz")
     path = _rewrite(
