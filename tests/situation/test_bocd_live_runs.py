@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import re
 
 import numpy as np
 import pytest
@@ -156,7 +157,11 @@ def test_a_prune_mass_at_or_above_the_hazard_is_refused(lam, mass):
     """A fresh run's mass is exactly H = 1/lambda, so a prune_mass >= H would prune every
     new run and no change could be found (a 6-sigma shift went unseen at 0.02 / 60)."""
     prior = NormalWishart(np.zeros(2), 0.5, 5.0, np.eye(2))
-    with pytest.raises(ValueError, match=r"prune_mass must be below the hazard 1/hazard_lambda"):
+    msg = (
+        f"prune_mass must be below the hazard 1/hazard_lambda = {1.0 / lam:.6g}, got {mass}: "
+        "a fresh run's mass is the hazard, so every new run would be pruned and no change found"
+    )
+    with pytest.raises(ValueError, match=f"^{re.escape(msg)}$"):
         MultivariateBOCD(prior, lam, prune_mass=mass)
     MultivariateBOCD(prior, lam, prune_mass=float(np.nextafter(1.0 / lam, 0.0)))
 
