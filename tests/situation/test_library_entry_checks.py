@@ -146,28 +146,24 @@ def _with_off_diagonal(base: np.ndarray, upper: float) -> np.ndarray:
     return m
 
 
+def _symmetric_zero_entry(upper: float) -> np.ndarray:
+    m = _COV.copy()
+    m[0, 2] = upper  # m[2, 0] stays 0: rtol scales nothing here
+    return m
+
+
 @pytest.mark.parametrize(
-    "upper, symmetric",
+    "cov, symmetric",
     [
-        (0.2 * (1 + 0.9e-8), True),  # within rtol 1e-8 of 0.2
-        (0.2 * (1 + 1e-6), False),  # beyond rtol 1e-8, within numpy's default 1e-5
-        (0.2 * 1.5, False),
+        (_with_off_diagonal(_COV, 0.2 * (1 + 0.9e-8)), True),  # within rtol 1e-8 of 0.2
+        (_with_off_diagonal(_COV, 0.2 * (1 + 1e-6)), False),  # beyond it, within numpy's 1e-5
+        (_with_off_diagonal(_COV, 0.2 * 1.5), False),
+        (_symmetric_zero_entry(0.9e-12), True),  # a zero entry: within atol 1e-12
+        (_symmetric_zero_entry(1e-10), False),
     ],
+    ids=["rtol-in", "rtol-out", "far", "atol-in", "atol-out"],
 )
-def test_a_covariance_is_symmetric_within_rtol_1e_8(upper, symmetric):
-    cov = _with_off_diagonal(_COV, upper)
-    lib = SituationLibrary(3)
-    if symmetric:
-        lib.add(_MEAN, cov, 7)
-    else:
-        with pytest.raises(ValueError, match="^situation covariance must be symmetric$"):
-            lib.add(_MEAN, cov, 7)
-
-
-@pytest.mark.parametrize("upper, symmetric", [(0.9e-12, True), (1e-10, False)])
-def test_a_zero_covariance_entry_is_symmetric_within_atol_1e_12(upper, symmetric):
-    cov = _COV.copy()
-    cov[0, 2] = upper  # cov[2, 0] stays 0: rtol scales nothing here
+def test_a_covariance_is_symmetric_within_rtol_1e_8_and_atol_1e_12(cov, symmetric):
     lib = SituationLibrary(3)
     if symmetric:
         lib.add(_MEAN, cov, 7)
