@@ -6,24 +6,32 @@ import numpy as np
 
 
 def changepoint_f1(true_cps: np.ndarray, detected: np.ndarray, margin: int) -> dict[str, float]:
-    """Precision, recall and F1 where a detection matches an unmatched true change within
-    ``margin`` steps (each true change matched at most once, greedily by distance)."""
-    true_cps = [int(c) for c in true_cps]
+    """Precision, recall and F1 where a detection matches a true change within ``margin``
+    steps, each true change and each detection matched at most once.
+
+    The matching is a maximum one (the most true positives any one-to-one pairing within the
+    margin allows): detections in time order, each taking the earliest unmatched true change
+    within its margin. With windows of equal width this greedy rule is optimal (the earliest
+    change is the one whose window ends first). Matching each detection to its *nearest*
+    change is not: true ``[10, 13]``, detected ``[12, 14]``, margin 3 pairs 12 with 13 and
+    leaves 14 unmatched, where 12-10 and 14-13 match both.
+    """
+    if margin < 0:
+        raise ValueError(f"margin must be >= 0, got {margin}")
+    true_cps = sorted(int(c) for c in true_cps)
     detected = sorted(int(c) for c in detected)
-    used: set[int] = set()
-    tp = 0
+    used = [False] * len(true_cps)
+    tp, first = 0, 0  # first: no true change before it can match a later detection
     for c in detected:
-        best = None
-        for i, t in enumerate(true_cps):
-            if (
-                i not in used
-                and abs(c - t) <= margin
-                and (best is None or abs(c - t) < abs(c - true_cps[best]))
-            ):
-                best = i
-        if best is not None:
-            used.add(best)
-            tp += 1
+        while first < len(true_cps) and true_cps[first] < c - margin:
+            first += 1
+        for i in range(first, len(true_cps)):
+            if true_cps[i] > c + margin:
+                break
+            if not used[i]:
+                used[i] = True
+                tp += 1
+                break
     precision = tp / len(detected) if detected else (1.0 if not true_cps else 0.0)
     recall = tp / len(true_cps) if true_cps else 1.0
     f1 = 0.0 if precision + recall == 0 else 2 * precision * recall / (precision + recall)

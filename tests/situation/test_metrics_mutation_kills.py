@@ -25,27 +25,44 @@ NMI_MSG = "labelings must be non-empty and of equal length"
 # --------------------------------------------------------------------------- changepoint_f1
 
 
-def test_f1_detection_near_two_true_changes_takes_the_nearer_one():
-    """A detection within margin of two true changes matches the nearer (t=10, not t=0), which
-    leaves t=0 for nobody and 12 for nothing (greedy): tp == 1.
-    Kills changepoint_f1 19, 20, 22 (abs(None) / abs(c + t) in the tie-break)."""
+def test_f1_is_a_maximum_matching_not_nearest_first():
+    """8 is nearer 10 than 0, but 8 -> 0 and 12 -> 10 match both (a nearest-first matching
+    took 8 -> 10 and left 12 with nothing: tp 1, the defect this pins)."""
     out = changepoint_f1(np.array([0, 10]), np.array([8, 12]), margin=10)
-    # 8 -> 10 (distance 2 beats 8); 12 -> 0 is 12 > margin away
-    assert out == {"precision": 0.5, "recall": 0.5, "f1": 0.5, "tp": 1.0}
-
-
-def test_f1_distance_tie_keeps_the_first_true_change():
-    """5 is 5 from both 0 and 10: it takes 0 (strict <), so 14 can still take 10.
-    Kills changepoint_f1 21 (<= would hand 10 to 5 and leave 14 unmatched)."""
-    out = changepoint_f1(np.array([0, 10]), np.array([5, 14]), margin=5)
+    assert out == {"precision": 1.0, "recall": 1.0, "f1": 1.0, "tp": 2.0}
+    out = changepoint_f1(np.array([10, 13]), np.array([12, 14]), margin=3)
     assert out == {"precision": 1.0, "recall": 1.0, "f1": 1.0, "tp": 2.0}
 
 
-def test_f1_nearer_first_candidate_is_not_replaced_by_a_farther_one():
-    """6 is 2 from 4 and 4 from 10: it keeps 4, and 11 then takes 10.
-    Kills changepoint_f1 23 (abs(c + t_best) would switch 6 to 10)."""
-    out = changepoint_f1(np.array([4, 10]), np.array([6, 11]), margin=5)
-    assert out == {"precision": 1.0, "recall": 1.0, "f1": 1.0, "tp": 2.0}
+def test_f1_a_detection_takes_the_earliest_change_within_its_margin():
+    """5 is within 5 of 0 and 10: it takes 0, so 14 can still take 10; 6 within 5 of 4 and
+    10 takes 4, and 11 takes 10. Unsorted inputs give the same."""
+    for truth, found in (([0, 10], [5, 14]), ([4, 10], [6, 11]), ([10, 4], [11, 6])):
+        out = changepoint_f1(np.array(truth), np.array(found), margin=5)
+        assert out == {"precision": 1.0, "recall": 1.0, "f1": 1.0, "tp": 2.0}
+
+
+def test_f1_true_positives_equal_a_maximum_bipartite_matching():
+    """Against scipy's assignment solver on random cases: the most pairs (true change,
+    detection) within the margin that a one-to-one matching allows."""
+    from scipy.optimize import linear_sum_assignment
+
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        truth = rng.choice(60, size=rng.integers(0, 8), replace=False)
+        found = rng.integers(0, 60, size=rng.integers(0, 10))
+        margin = int(rng.integers(0, 6))
+        ok = np.abs(truth[:, None] - found[None, :]) <= margin
+        want = 0
+        if ok.size:
+            r, c = linear_sum_assignment(-ok.astype(float))
+            want = int(ok[r, c].sum())
+        assert changepoint_f1(truth, found, margin)["tp"] == want, (truth, found, margin)
+
+
+def test_f1_negative_margin_is_an_error():
+    with pytest.raises(ValueError, match="margin must be >= 0, got -1"):
+        changepoint_f1(np.array([1]), np.array([1]), margin=-1)
 
 
 def test_f1_each_true_change_matched_at_most_once():
