@@ -40,9 +40,13 @@ def switch_rate(labels: np.ndarray, episodes: np.ndarray | None = None) -> float
     """Fraction of within-episode steps at which the label changes (clipped to [1e-3, 0.5]):
     the sticky filter's switch probability, about 1 / the mean segment length."""
     labels = np.asarray(labels)
+    if labels.ndim != 1 or labels.size == 0:
+        raise ValueError(f"labels must be a non-empty 1-D array, got shape {labels.shape}")
     same_ep = np.ones(len(labels) - 1, dtype=bool)
     if episodes is not None:
         e = np.asarray(episodes)
+        if e.shape != labels.shape:
+            raise ValueError(f"episodes must have the labels' shape {labels.shape}, got {e.shape}")
         same_ep = e[1:] == e[:-1]
     n = int(same_ep.sum())
     if n == 0:
@@ -193,8 +197,15 @@ def ceiling_report(
     if target_previous is None:
         var = np.maximum(Y.var(axis=0), 1e-12)
     else:
-        prev = np.asarray(target_previous, dtype=np.int64)
-        if prev.shape != (Y.shape[1],) or (prev < 0).any() or (prev >= n_inputs).any():
+        given = np.asarray(target_previous)
+        prev = given.astype(np.int64) if given.dtype.kind in "iuf" else given
+        if (
+            prev.shape != (Y.shape[1],)
+            or prev.dtype.kind not in "iu"
+            or not np.array_equal(prev, given)  # 0.5 is no column (not truncated to 0)
+            or (prev < 0).any()
+            or (prev >= n_inputs).any()
+        ):
             raise ValueError(f"target_previous must hold {Y.shape[1]} input column indices")
         var = np.maximum((Y - test_X[:, prev]).var(axis=0), 1e-12)
     lags = steps_to_identify(res.ids, test_labels, test_episodes)

@@ -145,6 +145,19 @@ def test_switch_rate_on_hand_worked_sequences(labels, episodes, want):
     assert switch_rate(np.array(labels), episodes) == pytest.approx(want, rel=1e-12, abs=0)
 
 
+@pytest.mark.parametrize(
+    "labels, episodes, msg",
+    [
+        ([], None, "labels must be a non-empty 1-D array, got shape (0,)"),
+        ([[0, 1]], None, "labels must be a non-empty 1-D array, got shape (1, 2)"),
+        ([0, 1, 1], [0, 0], "episodes must have the labels' shape (3,), got (2,)"),
+    ],
+)
+def test_switch_rate_rejects_empty_or_mismatched_input(labels, episodes, msg):
+    with raises_exactly(msg):
+        switch_rate(np.array(labels), episodes)
+
+
 # ---------------------------------------------------------------------------- steps_to_identify
 
 
@@ -421,7 +434,9 @@ def test_ceiling_report_normalises_by_the_variance_of_the_change(prev):
     _assert_report(rep, _expected_report(oracle, Xt, tl, None, 2, var=var)[2])
 
 
-@pytest.mark.parametrize("prev", [[-1, 0], [0, 1, 0], [0, 2], [[0, 1]], [2, 3]])
+@pytest.mark.parametrize(
+    "prev", [[-1, 0], [0, 1, 0], [0, 2], [[0, 1]], [2, 3], [0.5, 1], [0, 1.9], ["0", "1"]]
+)
 def test_ceiling_report_rejects_target_previous_outside_the_inputs(prev):
     """ceiling_report 43 (a negative index), 44 (a wrong length), 49 (index n_inputs),
     50, 51 (the message)."""
