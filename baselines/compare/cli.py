@@ -26,7 +26,14 @@ from pathlib import Path
 
 from baselines.compare.experiments import EXPERIMENTS, Job, check_methods
 from baselines.compare.presets import PRESETS, Preset, get_preset
-from baselines.compare.report import curve_summary, curve_table, make_figures, markdown_table
+from baselines.compare.report import (
+    curve_summary,
+    curve_table,
+    make_figures,
+    markdown_table,
+    paired,
+    paired_table,
+)
 from baselines.compare.report import summarize as summarize_rows
 from baselines.compare.runner import collect_rows, import_modules, run_jobs
 from sa_agents.util import write_json_atomic
@@ -152,9 +159,12 @@ def _write_outputs(out: Path, experiment: str, methods: list[str], rows: list[di
         waypoint_times = sorted({k[2] for k in curves if k[2].startswith("time_to_waypoint")})
         for metric in ("waypoints", *waypoint_times):
             table += "\n" + curve_table(curves, metric, methods)
+    comparisons = paired(rows, methods)
+    if comparisons:
+        table += "\n" + paired_table(comparisons)
     write_json_atomic(out / "results.json", {
         "format": RESULTS_FORMAT, "version": 1, "experiment": experiment, "methods": methods,
-        **meta, "summary": summary, "rows": rows,
+        **meta, "summary": summary, "paired": comparisons, "rows": rows,
     })  # fmt: skip
     (out / "table.md").write_text(table)
     make_figures(summary, curves, exp.metrics, methods, out / "figures")
@@ -219,7 +229,7 @@ def _report(args: argparse.Namespace) -> int:
     meta = {
         k: v
         for k, v in res.items()
-        if k not in ("format", "version", "experiment", "methods", "summary", "rows")
+        if k not in ("format", "version", "experiment", "methods", "summary", "paired", "rows")
     }
     rows = collect_rows(out) or res["rows"]
     print(_write_outputs(out, res["experiment"], res["methods"], rows, meta))

@@ -123,7 +123,10 @@ def navigate(job: Job, preset: Preset) -> list[dict]:
 
     Per job: success rate, and over the pairs the mean position jerk, orientation vibration,
     orientation jerk (:mod:`baselines.metrics`), control inconsistency (model-based methods),
-    time to goal over the successful pairs, plan time per step.
+    time to goal over the successful pairs, plan time per step. Per pair (rows with a
+    ``pair`` key, the pair's index: the same start and goal for every method and seed):
+    ``pair_success`` (1 or 0), ``pair_steps`` and ``pair_goal_distance`` (m, at the end), so
+    that methods can be compared pair by pair (:func:`~baselines.compare.report.paired`).
     """
     from baselines.metrics import control_inconsistency, success_rate, trajectory_metrics
 
@@ -137,6 +140,9 @@ def navigate(job: Job, preset: Preset) -> list[dict]:
         _log(job, f"pair {p + 1}/{preset.pairs}: {'reached' if ep.success else 'failed'} "
                   f"in {ep.steps} steps, {ep.wall_s:.0f} s")  # fmt: skip
         successes.append(ep.success)
+        rows.append(_row(job, "pair_success", float(ep.success), pair=p))
+        rows.append(_row(job, "pair_steps", ep.steps, pair=p))
+        rows.append(_row(job, "pair_goal_distance", ep.final_info["distance_to_goal"], pair=p))
         per_pair.append(
             trajectory_metrics(ep.states, dt, ep.success, layout=env.unwrapped.state_layout)
         )

@@ -1,7 +1,10 @@
 """Tables and figures from result rows (never from inside a run).
 
 - :func:`summarize`: mean, std and count over seeds per (env, method, metric); per-episode
-  rows (learning curves) are summarized separately by :func:`curve_summary`.
+  rows (learning curves) are summarized separately by :func:`curve_summary`, per-pair rows
+  (navigate's start/goal pairs) by :func:`paired`.
+- :func:`paired`: two methods on the same (seed, start/goal pair) trials: how often only one
+  of them reached the goal, and the exact sign test (McNemar's) on those discordant trials.
 - :func:`markdown_table`: one table per env, methods as rows, ``mean ± std`` cells.
 - :func:`make_figures`: grouped bar charts (one per metric) and learning curves (mean ± std
   over seeds), written as PNG with the non-interactive Agg backend.
@@ -29,7 +32,7 @@ def summarize(rows: list[dict]) -> list[dict]:
     """``{env, method, metric, mean, std, n, n_total}`` over seeds (non-episode rows)."""
     groups: dict[tuple, list] = defaultdict(list)
     for r in rows:
-        if "episode" in r:
+        if "episode" in r or "pair" in r:
             continue
         groups[(r["env"], r["method"], r["metric"])].append(r["value"])
     out = []
@@ -58,6 +61,71 @@ def curve_summary(rows: list[dict]) -> dict[tuple, dict[int, tuple[float, float,
             if v:
                 out[k][e] = (float(np.mean(v)), float(np.std(v)), len(v))
     return out
+
+
+def paired(rows: list[dict], methods: list[str], metric: str = "pair_success") -> list[dict]:
+    """The first of ``methods`` against each other one, trial by trial, per env.
+
+    A trial is a (seed, pair) both methods ran (``metric`` rows with a ``pair`` key, values 1
+    for success and 0 for failure). Per (env, method): ``n`` trials, ``both``, ``neither``,
+    ``only_first`` (the first method reached the goal and this one did not), ``only_other``,
+    and ``p`` the exact two-sided sign test of ``only_first`` against ``only_other`` (McNemar's
+    exact test: under "the two methods are equally good" each discordant trial goes either
+    way with probability 1/2; 1.0 when there are none). Pairing removes the variation
+    between start/goal pairs (some are hard for every method), which the seed-level mean
+    and std of :func:`summarize` keep.
+    """
+    from scipy.stats import binomtest
+
+    if len(methods) < 2:
+        return []
+    by: dict[tuple, float] = {}
+    for r in rows:
+        if r["metric"] == metric and "pair" in r and r["value"] is not None:
+            v = float(r["value"])
+            if v not in (0.0, 1.0):
+                raise ValueError(f"{metric} must be 0 or 1, got {r['value']} in {r}")
+            by[(r["env"], r["method"], int(r["seed"]), int(r["pair"]))] = v
+    first, out = methods[0], []
+    for env in sorted({k[0] for k in by}):
+        mine = {k[2:]: v for k, v in by.items() if k[0] == env and k[1] == first}
+        for other in methods[1:]:
+            theirs = {k[2:]: v for k, v in by.items() if k[0] == env and k[1] == other}
+            trials = sorted(set(mine) & set(theirs))
+            if not trials:
+                continue
+            a = np.array([mine[t] for t in trials])
+            b = np.array([theirs[t] for t in trials])
+            only_first, only_other = int(np.sum(a > b)), int(np.sum(b > a))
+            k = only_first + only_other
+            out.append({
+                "env": env, "first": first, "other": other, "n": len(trials),
+                "both": int(np.sum((a == 1) & (b == 1))),
+                "neither": int(np.sum((a == 0) & (b == 0))),
+                "only_first": only_first, "only_other": only_other,
+                "p": float(binomtest(only_first, k, 0.5).pvalue) if k else 1.0,
+            })  # fmt: skip
+    return out
+
+
+def paired_table(comparisons: list[dict]) -> str:
+    """Markdown of :func:`paired`'s rows (empty string when there are none)."""
+    if not comparisons:
+        return ""
+    first = comparisons[0]["first"]
+    lines = [
+        f"**{first} against each method on the same (seed, start/goal pair) trials**",
+        "",
+        f"| env | method | trials | both reached | only {first} | only the method | neither "
+        "| sign test p |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for c in comparisons:
+        lines.append(
+            f"| {c['env'].replace('sa_envs/', '')} | {c['other']} | {c['n']} | {c['both']} "
+            f"| {c['only_first']} | {c['only_other']} | {c['neither']} | {c['p']:.3g} |"
+        )
+    return "\n".join(lines) + "\n"
 
 
 def _fmt(mean: float, std: float, n: int) -> str:

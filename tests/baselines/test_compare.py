@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pytest
 
 from baselines.compare.cli import main
@@ -18,6 +19,9 @@ QUAD = "sa_envs/QuadX-GatesWind-E1-v0"
 #: Metric -> (low, high) every value must lie in (NaN allowed only where stated).
 RANGES = {
     "success_rate": (0, 1),
+    "pair_success": (0, 1),
+    "pair_steps": (1, math.inf),
+    "pair_goal_distance": (0, math.inf),
     "precision": (0, 1),
     "recall": (0, 1),
     "f1": (0, 1),
@@ -57,7 +61,7 @@ def _run(tmp_path, *args: str) -> dict:
 
 def _metrics(res: dict, method: str) -> dict:
     return {r["metric"]: r["value"] for r in res["rows"] if r["method"] == method
-            and "episode" not in r}  # fmt: skip
+            and "episode" not in r and "pair" not in r}  # fmt: skip
 
 
 def test_navigate_smoke_and_resume(tmp_path, capsys):
@@ -68,7 +72,23 @@ def test_navigate_smoke_and_resume(tmp_path, capsys):
         assert set(EXPERIMENTS["navigate"].metrics) <= set(got)
         assert math.isfinite(got["control_inconsistency"])  # model-based: predicts poses
     assert math.isnan(_metrics(res, "PPO+SA")["control_inconsistency"])  # model-free
-    assert "| SA-PETS |" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "| SA-PETS |" in printed
+    # one row per start/goal pair and per-pair metric; their mean is the success rate
+    pairs = PRESETS["smoke"].pairs
+    for m in ("SA-PETS", "PETS", "Dubins", "PPO+SA"):
+        mine = [r for r in res["rows"] if r["method"] == m and "pair" in r]
+        for metric in ("pair_success", "pair_steps", "pair_goal_distance"):
+            assert sorted(r["pair"] for r in mine if r["metric"] == metric) == list(range(pairs))
+        ok = [r["value"] for r in mine if r["metric"] == "pair_success"]
+        assert np.mean(ok) == _metrics(res, m)["success_rate"]
+    # and SA-PETS against each other method on the same trials, in the JSON and the table
+    assert [(c["other"], c["n"]) for c in res["paired"]] == [
+        ("PETS", pairs), ("Dubins", pairs), ("PPO+SA", pairs)
+    ]  # fmt: skip
+    for c in res["paired"]:
+        assert c["both"] + c["neither"] + c["only_first"] + c["only_other"] == c["n"]
+    assert "against each method on the same (seed, start/goal pair) trials" in printed
     # resume: the same command runs nothing again
     out = tmp_path / "navigate"
     before = {p.name: p.stat().st_mtime_ns for p in (out / "jobs").glob("*.json")}

@@ -12,7 +12,7 @@ import pytest
 import baselines.compare.experiments as experiments
 from baselines.compare.experiments import PAIR_SEED, Job
 from baselines.compare.presets import PRESETS
-from baselines.compare.report import curve_summary, markdown_table, summarize
+from baselines.compare.report import curve_summary, markdown_table, paired, paired_table, summarize
 from sa_agents.rollout import run_episode as real_run_episode
 
 D1 = "sa_envs/UGV-Terrain-D1-v0"
@@ -93,6 +93,70 @@ def test_markdown_table_from_hand_made_rows():
             "| A | **0.75 ± 0.25** | 15 ± 5 | 3 |",
             "| B | 0.3 ± 0.1 | **4 ± 0** | 5 |",
             "| C | – | 7 | – |",
+            "",
+        ]
+    )
+
+
+# ------------------------------------------------------------------ paired trials
+def _pairs(method: str, seed: int, outcomes: list[int], env: str = "E") -> list[dict]:
+    return [{**_row(method, "pair_success", float(v), seed, pair=p), "env": env}
+            for p, v in enumerate(outcomes)]  # fmt: skip
+
+
+PAIR_ROWS = [
+    *_pairs("A", 0, [1, 1, 1, 0, 0]),
+    *_pairs("A", 1, [1, 1, 1, 1, 0]),
+    *_pairs("B", 0, [1, 0, 0, 0, 1]),
+    *_pairs("B", 1, [1, 0, 0, 0, 0]),
+    *_pairs("C", 0, [1, 1, 1, 0, 0]),  # C ran seed 0 only: 5 trials
+    *_pairs("A", 0, [1], env="F"),  # no other method on F: no comparison there
+    _row("A", "pair_steps", 7.0, 0, pair=0),  # another per-pair metric: not read
+]
+
+
+def test_paired_counts_and_sign_test_from_hand_made_rows():
+    got = paired(PAIR_ROWS, ["A", "B", "C"])
+    # A vs B over 10 trials: both reached (0,0) (1,0); only A (0,1) (0,2) (1,1) (1,2) (1,3);
+    # only B (0,4); neither (0,3) (1,4). Sign test: 5 against 1, p = 2 (1 + 6) / 64 = 0.21875
+    assert got == [
+        {"env": "E", "first": "A", "other": "B", "n": 10, "both": 2, "neither": 2,
+         "only_first": 5, "only_other": 1, "p": 0.21875},
+        {"env": "E", "first": "A", "other": "C", "n": 5, "both": 3, "neither": 2,
+         "only_first": 0, "only_other": 0, "p": 1.0},
+    ]  # fmt: skip
+    assert paired(PAIR_ROWS, ["A"]) == []
+    # rows with a pair key stay out of the seed summary and the curves
+    assert summarize(PAIR_ROWS) == [] and curve_summary(PAIR_ROWS) == {}
+
+
+def test_paired_sign_test_matches_scipy_and_is_symmetric():
+    from scipy.stats import binomtest
+
+    rows = [*_pairs("A", 0, [1] * 9 + [0] * 3), *_pairs("B", 0, [0] * 9 + [1] * 3)]
+    (ab,) = paired(rows, ["A", "B"])
+    (ba,) = paired(rows, ["B", "A"])
+    assert (ab["only_first"], ab["only_other"]) == (9, 3) == (ba["only_other"], ba["only_first"])
+    assert ab["p"] == ba["p"] == binomtest(9, 12, 0.5).pvalue
+    assert ab["p"] == pytest.approx(2 * sum(math.comb(12, k) for k in range(4)) / 2**12, rel=1e-12)
+
+
+def test_paired_rejects_a_success_that_is_not_zero_or_one():
+    rows = [*_pairs("A", 0, [1]), _row("B", "pair_success", 0.5, 0, pair=0)]
+    with pytest.raises(ValueError, match="pair_success must be 0 or 1, got 0.5"):
+        paired(rows, ["A", "B"])
+
+
+def test_paired_table_from_hand_made_rows():
+    assert paired_table([]) == ""
+    assert paired_table(paired(PAIR_ROWS, ["A", "B"])) == "\n".join(
+        [
+            "**A against each method on the same (seed, start/goal pair) trials**",
+            "",
+            "| env | method | trials | both reached | only A | only the method | neither "
+            "| sign test p |",
+            "|---|---|---|---|---|---|---|---|",
+            "| E | B | 10 | 2 | 5 | 1 | 2 | 0.219 |",
             "",
         ]
     )
