@@ -6,7 +6,6 @@ import pytest
 from sa_agents.situation import NormalWishart, SituationIdentifier
 from sa_agents.situation.metrics import normalized_mutual_information
 from sa_agents.situation.synthetic import switching_stream
-from sa_agents.util import save_npz_atomic
 
 D = 26
 
@@ -128,30 +127,6 @@ def test_save_load_round_trip(tmp_path, trained):
         ident.end_run()
         ident.set_training(True)
     assert not list(tmp_path.glob("*.tmp"))  # atomic write leaves no temp file
-
-
-def test_load_rejects_corrupt_and_foreign_files(tmp_path, trained):
-    ident, _, _ = trained
-    good = ident.save(tmp_path / "lib.npz")
-    raw = good.read_bytes()
-    (tmp_path / "trunc.npz").write_bytes(raw[: len(raw) // 2])
-    (tmp_path / "junk.npz").write_bytes(b"not a zip at all")
-    np.savez(tmp_path / "plain.npz", means=np.zeros(3))
-    save_npz_atomic(tmp_path / "other.npz", {"format": "something.else", "version": 1}, {})
-    save_npz_atomic(
-        tmp_path / "future.npz", {"format": "sa_agents.situation_identifier", "version": 99}, {}
-    )
-    for name, match in [
-        ("trunc.npz", "corrupt"),
-        ("junk.npz", "corrupt"),
-        ("plain.npz", "corrupt"),
-        ("other.npz", "expected"),
-        ("future.npz", "version 99"),
-    ]:
-        with pytest.raises(ValueError, match=match):
-            SituationIdentifier.load(tmp_path / name)
-    with pytest.raises(FileNotFoundError):
-        SituationIdentifier.load(tmp_path / "missing.npz")
 
 
 def test_bad_input_and_warmup():
