@@ -35,7 +35,7 @@ from baselines.compare.report import (
     paired_table,
 )
 from baselines.compare.report import summarize as summarize_rows
-from baselines.compare.runner import collect_rows, import_modules, run_jobs
+from baselines.compare.runner import collect_rows, import_modules, load_job, run_jobs
 from sa_agents.util import write_json_atomic
 from sa_envs.core.platform import GoalTarget
 
@@ -219,11 +219,20 @@ def _cpus() -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
+    """Re-make table, figures and ``results.json`` from an ``--out`` folder: from its
+    ``results.json``, or, for a run that was stopped before writing one, from its finished
+    ``jobs/`` alone (a partial report: ``"partial": true`` in the JSON)."""
     out = Path(args.out)
+    order = _split(args.methods) if args.methods else None
     try:
         res = json.loads((out / "results.json").read_text())
     except (OSError, ValueError) as e:
-        raise ValueError(f"{out}/results.json is missing or not JSON: {e}") from e
+        res = _results_from_jobs(out, order)
+        if res is None:
+            raise ValueError(
+                f"{out}/results.json is missing or not JSON ({e}), and {out}/jobs/ holds no "
+                "finished job"
+            ) from e
     if res.get("format") != RESULTS_FORMAT:
         raise ValueError(f"{out}/results.json is not an sa-compare results file")
     meta = {
@@ -232,8 +241,32 @@ def _report(args: argparse.Namespace) -> int:
         if k not in ("format", "version", "experiment", "methods", "summary", "paired", "rows")
     }
     rows = collect_rows(out) or res["rows"]
-    print(_write_outputs(out, res["experiment"], res["methods"], rows, meta))
+    methods = res["methods"]
+    if order is not None:
+        unknown = sorted(set(order) - {r["method"] for r in rows})
+        if unknown:
+            raise ValueError(f"--methods {unknown}: no rows of them in {out}")
+        methods = order
+    print(_write_outputs(out, res["experiment"], methods, rows, meta))
     return 0
+
+
+def _results_from_jobs(out: Path, order: list[str] | None) -> dict | None:
+    """What ``results.json`` would say of the finished jobs in ``out/jobs`` (``None`` when
+    there are none): their experiment (one), methods (``order``, else by name), preset."""
+    payloads = [p for p in map(load_job, sorted((out / "jobs").glob("*.json"))) if p]
+    if not payloads:
+        return None
+    experiments = sorted({p["job"]["experiment"] for p in payloads})
+    if len(experiments) > 1:
+        raise ValueError(f"{out}/jobs holds jobs of several experiments: {experiments}")
+    presets = sorted({p.get("preset", "?") for p in payloads})
+    methods = order or sorted({p["job"]["method"] for p in payloads})
+    return {
+        "format": RESULTS_FORMAT, "version": 1, "experiment": experiments[0],
+        "methods": methods, "partial": True, "preset": presets[0] if len(presets) == 1
+        else presets, "jobs": len(payloads), "rows": [],
+    }  # fmt: skip
 
 
 def _list(args: argparse.Namespace) -> int:
@@ -280,6 +313,9 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--no-progress", action="store_true")
     p = sub.add_parser("report", help="re-make table and figures from an --out folder")
     p.add_argument("--out", required=True)
+    p.add_argument("--methods", help="comma-separated: the methods' order in the table (the "
+                   "first is the paired comparison's reference); needed to order a partial "
+                   "report, made from jobs/ when results.json is not there")  # fmt: skip
     p.set_defaults(func=_report)
     sub.add_parser("list", help="methods, experiments, presets").set_defaults(func=_list)
     return ap

@@ -158,6 +158,24 @@ def test_bad_input_is_a_clear_error(tmp_path, capsys, args, message):
     assert message in capsys.readouterr().err
 
 
+def test_report_of_a_stopped_run_is_made_from_its_finished_jobs(tmp_path, capsys):
+    _run(tmp_path, "detect", "--env", D1, "--methods", "joint,filter")
+    out = tmp_path / "detect"
+    full = json.loads((out / "results.json").read_text())
+    (out / "results.json").unlink()  # stopped before the end: only jobs/ is there
+    (out / "table.md").unlink()
+    assert main(["report", "--out", str(out), "--methods", "filter,joint"]) == 0
+    res = json.loads((out / "results.json").read_text())
+    assert res["partial"] is True and res["jobs"] == 2 and res["preset"] == "smoke"
+    assert res["experiment"] == "detect" and res["methods"] == ["filter", "joint"]
+    assert sorted(map(json.dumps, res["rows"])) == sorted(map(json.dumps, full["rows"]))
+    assert sorted(map(json.dumps, res["summary"])) == sorted(map(json.dumps, full["summary"]))
+    table = (out / "table.md").read_text()
+    assert table.index("| filter |") < table.index("| joint |")
+    assert main(["report", "--out", str(out), "--methods", "joint,PETS"]) == 2
+    assert "--methods ['PETS']: no rows of them in" in capsys.readouterr().err
+
+
 def test_report_rejects_a_folder_without_results(tmp_path, capsys):
     assert main(["report", "--out", str(tmp_path)]) == 2
     assert "results.json" in capsys.readouterr().err
