@@ -58,6 +58,9 @@ def test_bad_config_and_steps():
 
 
 def test_quadx_data_source(monkeypatch):
+    # no dataset cache: an sa-compare run earlier in this process leaves its folder set
+    # (experiments.set_data_cache), and a cached entry would stand in for the stubs
+    monkeypatch.setattr(experiments, "_DATA_CACHE", [None])
     calls = []
     monkeypatch.setattr(experiments, "_stream", lambda *a: calls.append("explore") or "E")
     import baselines.gate_flight as gf
