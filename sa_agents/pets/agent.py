@@ -89,6 +89,11 @@ class AgentConfig:
     the env's platform). ``cost``: keyword arguments of the task cost (:func:`task_cost`).
     ``sample``: draw rollout states from each member's Gaussian (PETS) or use its mean.
     ``val_fraction``: held out for early stopping at every retraining.
+    ``relabel``: before every active retraining, recompute the buffer's symbols and
+    situation ids under the dynamics identifier's current library
+    (:meth:`SAPETSAgent.relabel_buffer`); ``False`` trains on the symbols recorded when
+    each transition was taken (the paper's Algorithm 1; with the dynamics filter those
+    change meaning as its refits renumber the entries).
     """
 
     model: ModelSpec | None = None
@@ -98,6 +103,7 @@ class AgentConfig:
     sample: bool = True
     val_fraction: float = 0.1
     seed: int = 0
+    relabel: bool = True
 
 
 class SAPETSAgent:
@@ -250,9 +256,15 @@ class SAPETSAgent:
 
     # ---------------------------------------------------------------- training
     def train_model(self) -> dict:
-        """Fit the ensemble on the whole buffer (situation-weighted NLL when it reads symbols)."""
-        b = self.buffer
+        """Fit the ensemble on the whole buffer (situation-weighted NLL when it reads symbols).
+
+        A model that reads the symbol of a dynamics identifier is fitted on the buffer
+        relabelled under the current library (:meth:`relabel_buffer`, unless
+        ``config.relabel`` is off)."""
         uses = self.config.model.uses_symbol
+        if uses and self.config.relabel and isinstance(self.identifier, DynamicsIdentifier):
+            self.relabel_buffer()
+        b = self.buffer
         return self.model.fit(
             b.states,
             b.actions,
@@ -262,6 +274,51 @@ class SAPETSAgent:
             val_fraction=self.config.val_fraction,
             progress=self.progress,
         )
+
+    def relabel_buffer(self) -> None:
+        """Recompute every buffered transition's symbol and situation id under the
+        dynamics identifier's library as it is now, frozen (nothing is learned).
+
+        Why: the dynamics identifier refits its entries by EM while it learns, and a refit
+        renumbers them, so the symbol recorded with a transition in episode 3 may mean
+        another situation by episode 10; a model fitted on the recorded symbols learns from
+        inputs whose meaning has changed, and acts on symbols of the current meaning. The
+        symbols become those of an online pass over each buffered episode (row t: what the
+        agent would have had before transition t, as when it acts), the ids those of the
+        MAP segmentation (the situation-weighted loss groups by them), as the passive mode
+        labels its dataset (:meth:`train_passive`). With its own tracker, the agent first
+        closes the open run (as :meth:`start_episode` would next), so that the library is
+        the one the next episode acts with; a wrapper closes its run in its own ``reset``.
+        """
+        if not isinstance(self.identifier, DynamicsIdentifier):
+            raise TypeError(
+                f"relabel_buffer needs a DynamicsIdentifier, got {type(self.identifier).__name__}"
+            )
+        if self._own_tracker:
+            self.tracker.reset()
+        if len(self.buffer) == 0 or len(self.identifier.library) == 0:
+            return  # no situation yet: the recorded symbols are the no-situation ones
+        self.buffer = self._annotate(self.buffer, self.identifier.frozen_copy())
+
+    def _annotate(
+        self,
+        ds: TransitionDataset,
+        identifier: DynamicsIdentifier,
+        labels: str = "segment",
+        symbols: str = "online",
+    ) -> TransitionDataset:
+        """``ds`` with the symbols and ids a frozen dynamics ``identifier`` gives it:
+        ``"online"`` (its pass over each episode) or ``"segment"`` (its MAP segmentation),
+        for each of the two columns."""
+        feat = self.tracker.featurizer
+        annotated, _ = annotate_situations(ds, self.layout, identifier, feat)
+        if "segment" in (labels, symbols):
+            seg, _ = annotate_situations(ds, self.layout, identifier, feat, labels="segment")
+            annotated = annotated.with_symbols(
+                (seg if symbols == "segment" else annotated).symbols,
+                (seg if labels == "segment" else annotated).situation_ids,
+            )
+        return annotated
 
     def run_episode(
         self, train: bool = True, seed: int | None = None, max_steps: int | None = None
@@ -360,16 +417,8 @@ class SAPETSAgent:
         feat = self.tracker.featurizer  # what the identifier reads
         annotated, _ = annotate_situations(ds, self.layout, self.identifier, feat)
         if isinstance(self.identifier, DynamicsIdentifier):
-            self.identifier.set_training(False)
-            annotated, _ = annotate_situations(ds, self.layout, self.identifier, feat)
-            if "segment" in (labels, symbols):
-                seg, _ = annotate_situations(
-                    ds, self.layout, self.identifier, feat, labels="segment"
-                )
-                annotated = annotated.with_symbols(
-                    (seg if symbols == "segment" else annotated).symbols,
-                    (seg if labels == "segment" else annotated).situation_ids,
-                )
+            self.identifier.set_training(False)  # a last refit over the dataset, then frozen
+            annotated = self._annotate(ds, self.identifier, labels, symbols)
             self.identifier.set_training(True)
         arrays = dict(annotated.arrays())
         arrays["episodes"] = arrays["episodes"] + self.episode  # keep episodes distinct
@@ -431,6 +480,7 @@ class SAPETSAgent:
                 "sample": cfg.sample,
                 "val_fraction": cfg.val_fraction,
                 "seed": cfg.seed,
+                "relabel": cfg.relabel,
             },
             "model": model_meta,
             "identifier": {
@@ -473,6 +523,7 @@ class SAPETSAgent:
                 sample=bool(c["sample"]),
                 val_fraction=float(c["val_fraction"]),
                 seed=int(c["seed"]),
+                relabel=_saved_flag(c, "relabel", default=True),  # files before it: True
             )
             identifier = _load_identifier(header["identifier"], arrays)
             wrapper = _find_wrapper(env)
@@ -533,6 +584,15 @@ class AgentPolicy:
 
     def predict_next(self, s: np.ndarray, a: np.ndarray) -> np.ndarray | None:
         return self.agent.predict_next(s, a)
+
+
+def _saved_flag(config: dict, key: str, default: bool) -> bool:
+    """A saved boolean setting (``default`` when the file predates it); a value that is not
+    a boolean is a corrupt file."""
+    v = config.get(key, default)
+    if not isinstance(v, bool):
+        raise TypeError(f"config[{key!r}] must be true or false, got {v!r}")
+    return v
 
 
 def mean_next_state(

@@ -41,6 +41,7 @@ Frozen (``training=False``, the test phase) it only filters. The paper's identif
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -662,6 +663,21 @@ class DynamicsIdentifier:
             labels = np.unique(labels, return_inverse=True)[1]
             fit = self._em(X, ep, len(fit.library) - 1, labels)
         return fit
+
+    # ------------------------------------------------------------------ copies
+    def frozen_copy(self) -> DynamicsIdentifier:
+        """A deep copy in the test phase, its library exactly as this one's is now.
+
+        For labelling data under the current library (:meth:`SAPETSAgent.relabel_buffer
+        <sa_agents.pets.agent.SAPETSAgent.relabel_buffer>`) without touching this
+        identifier: its open run, belief, buffer and refit schedule stay as they are, and,
+        unlike ``set_training(False)``, no last refit runs first (which would give the copy
+        entries this identifier does not have)."""
+        twin = copy.deepcopy(self)
+        twin.training = False
+        if isinstance(twin.library, DynamicsLibrary):
+            twin.library.freeze()
+        return twin
 
     # ------------------------------------------------------------------ forks
     def fork(self) -> DynamicsIdentifier:
