@@ -435,7 +435,8 @@ def test_ceiling_report_normalises_by_the_variance_of_the_change(prev):
 
 
 @pytest.mark.parametrize(
-    "prev", [[-1, 0], [0, 1, 0], [0, 2], [[0, 1]], [2, 3], [0.5, 1], [0, 1.9], ["0", "1"]]
+    "prev",
+    [[-1, 0], [0, 1, 0], [0, 2], [[0, 1]], [2, 3], [0.5, 1], [0, 1.9], ["0", "1"], [True, False]],
 )
 def test_ceiling_report_rejects_target_previous_outside_the_inputs(prev):
     """ceiling_report 43 (a negative index), 44 (a wrong length), 49 (index n_inputs),
