@@ -425,9 +425,11 @@ class ContextAgent(SAPETSAgent):
         )  # fmt: skip
 
     def train_model(self) -> dict:
-        return self.model.fit(
+        hist = self.model.fit(
             self.buffer, val_fraction=self.config.val_fraction, progress=self.progress
         )
+        self._fitted_on = self._fit_state()
+        return hist
 
     def save(self, path: str | Path) -> Path:
         raise NotImplementedError("saving a context-model agent is not supported; save "

@@ -94,6 +94,10 @@ class AgentConfig:
     (:meth:`SAPETSAgent.relabel_buffer`); ``False`` trains on the symbols recorded when
     each transition was taken (the paper's Algorithm 1; with the dynamics filter those
     change meaning as its refits renumber the entries).
+    ``final_fit``: when the test phase starts after training, refit the model once on
+    everything training collected, under the library as the freeze left it
+    (:meth:`SAPETSAgent.start_episode`); ``False``: test the model of the last training
+    episode's start, as Algorithm 1 does.
     """
 
     model: ModelSpec | None = None
@@ -104,6 +108,7 @@ class AgentConfig:
     val_fraction: float = 0.1
     seed: int = 0
     relabel: bool = True
+    final_fit: bool = True
 
 
 class SAPETSAgent:
@@ -191,6 +196,7 @@ class SAPETSAgent:
         self.episode = 0
         self.history: list[dict] = []
         self._recording = False
+        self._fitted_on: tuple | None = None  # _fit_state() at the last fit
 
     # ------------------------------------------------------------------ acting
     @property
@@ -236,12 +242,40 @@ class SAPETSAgent:
     def start_episode(self, train: bool) -> None:
         """After ``env.reset``: close the previous run under the previous mode (it may become a
         situation if that was training), then switch (test phase = frozen library). A
-        wrapper closes the run in its own ``reset``."""
+        wrapper closes the run in its own ``reset``.
+
+        When this starts the test phase after training (and ``config.final_fit``), the
+        model is refitted once on the whole buffer if it has changed since the last fit.
+        Why: Algorithm 1 retrains before each training episode, so the last episode's data
+        would never reach the model, and freezing the dynamics filter runs a last EM refit,
+        which renumbers the entries the model's symbols referred to; refitted now (buffer
+        relabelled, :meth:`relabel_buffer`), the tested model knows the frozen library."""
+        was_training = self.identifier.training
         if self._own_tracker:
             self.tracker.reset()  # the first transition brings its previous state (observe)
         self.identifier.set_training(train)
         self.planner.reset()
         self._recording = bool(train)
+        if (
+            was_training
+            and not train
+            and self.config.final_fit
+            and self.model.fitted
+            and self._fit_state() != self._fitted_on
+        ):
+            hist = self.train_model() or {}
+            self._log({"episode": self.episode, "phase": "final fit",
+                       "train_loss": (hist.get("train_loss") or [float("nan")])[-1],
+                       "val_loss": hist.get("best_val_loss", float("nan")),
+                       "fit_epochs": hist.get("epochs", 0),
+                       "situations": len(self.identifier.library),
+                       "steps": len(self.buffer)})  # fmt: skip
+
+    def _fit_state(self) -> tuple[int, int, int]:
+        """What the model's fit depends on besides its seed: the buffer's size and the
+        library's (entries, and the dynamics library's refit count)."""
+        lib = self.identifier.library
+        return len(self.buffer), len(lib), int(getattr(lib, "generation", 0))
 
     def observe(self, s: np.ndarray, a: np.ndarray, s2: np.ndarray, info: dict) -> None:
         """After every env step: record ``(s, theta, a, s')`` when training (theta = the symbol
@@ -265,7 +299,7 @@ class SAPETSAgent:
         if uses and self.config.relabel and isinstance(self.identifier, DynamicsIdentifier):
             self.relabel_buffer()
         b = self.buffer
-        return self.model.fit(
+        hist = self.model.fit(
             b.states,
             b.actions,
             b.next_states,
@@ -274,6 +308,8 @@ class SAPETSAgent:
             val_fraction=self.config.val_fraction,
             progress=self.progress,
         )
+        self._fitted_on = self._fit_state()
+        return hist
 
     def relabel_buffer(self) -> None:
         """Recompute every buffered transition's symbol and situation id under the
@@ -481,6 +517,7 @@ class SAPETSAgent:
                 "val_fraction": cfg.val_fraction,
                 "seed": cfg.seed,
                 "relabel": cfg.relabel,
+                "final_fit": cfg.final_fit,
             },
             "model": model_meta,
             "identifier": {
@@ -524,6 +561,7 @@ class SAPETSAgent:
                 val_fraction=float(c["val_fraction"]),
                 seed=int(c["seed"]),
                 relabel=_saved_flag(c, "relabel", default=True),  # files before it: True
+                final_fit=_saved_flag(c, "final_fit", default=True),
             )
             identifier = _load_identifier(header["identifier"], arrays)
             wrapper = _find_wrapper(env)
@@ -552,6 +590,8 @@ class SAPETSAgent:
             agent.tracker.restore(int(header["situation_id"]), arrays["situation/symbol"])
             agent.episode = int(header["episode"])
             agent.rng.bit_generator.state = header["rng"]
+            if agent.model.fitted:  # the saved model is the one fitted on the saved buffer
+                agent._fitted_on = agent._fit_state()
         except (KeyError, TypeError, RuntimeError) as e:
             raise ValueError(f"{path} is not a valid SA-PETS agent file: {e!r}") from e
         return agent

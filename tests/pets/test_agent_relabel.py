@@ -158,3 +158,56 @@ def test_the_relabel_setting_is_saved_and_checked(tmp_path):
     with pytest.raises(ValueError, match=r"config\['relabel'\] must be true or false, got 'no'"):
         SAPETSAgent.load(bad, env)
     env.close()
+
+
+# ------------------------------------------------------------------------- final fit
+def _counting_fits(agent: SAPETSAgent) -> list[int]:
+    """Record the buffer size of every fit from now on."""
+    sizes: list[int] = []
+    fit = agent.model.fit
+
+    def spy(states, *args, **kw):
+        sizes.append(len(states))
+        return fit(states, *args, **kw)
+
+    agent.model.fit = spy
+    return sizes
+
+
+@pytest.mark.parametrize("identifier", ["filter", "paper"])
+def test_the_test_phase_starts_with_a_fit_on_everything_training_collected(identifier):
+    env = gym.make(UGV)
+    settings = _filter_settings() if identifier == "filter" else None
+    agent = SAPETSAgent(env, tiny_config(**({"identifier": settings} if settings else {})))
+    agent.train(episodes=3, seed=5, max_steps=120)
+    fits = _counting_fits(agent)
+    agent.evaluate(episodes=1, max_steps=20)
+    # one fit, on all three episodes (the last one's 120 rows included), under the library
+    # as the freeze left it (evaluate switches the identifier back to training afterwards)
+    assert fits == [360] and len(agent.buffer) == 360
+    assert agent.history[-2]["phase"] == "final fit" and agent.history[-2]["steps"] == 360
+    if identifier == "filter":
+        want_symbols, want_ids = _frozen_pass(agent)
+        np.testing.assert_array_equal(agent.buffer.symbols, want_symbols)
+        np.testing.assert_array_equal(agent.buffer.situation_ids, want_ids)
+    agent.evaluate(episodes=1, max_steps=20)  # nothing new since: no other fit
+    assert fits == [360]
+    env.close()
+
+
+def test_no_final_fit_when_turned_off_or_after_loading(tmp_path):
+    env = gym.make(UGV)
+    agent = SAPETSAgent(env, tiny_config(final_fit=False))
+    agent.train(episodes=2, seed=5, max_steps=60)
+    fits = _counting_fits(agent)
+    agent.evaluate(episodes=1, max_steps=10)
+    assert fits == []
+    on = SAPETSAgent(env, tiny_config())
+    on.train(episodes=2, seed=5, max_steps=60)
+    on.evaluate(episodes=1, max_steps=10)  # the final fit, then saved with its buffer
+    again = SAPETSAgent.load(on.save(tmp_path / "agent.npz"), env)
+    assert again.config.final_fit is True
+    fits = _counting_fits(again)
+    again.evaluate(episodes=1, max_steps=10)  # the saved model already saw the saved buffer
+    assert fits == []
+    env.close()
