@@ -211,3 +211,23 @@ def test_no_final_fit_when_turned_off_or_after_loading(tmp_path):
     again.evaluate(episodes=1, max_steps=10)  # the saved model already saw the saved buffer
     assert fits == []
     env.close()
+
+
+def test_a_wrapped_env_relabels_and_refits_with_the_wrappers_identifier():
+    """With SituationObservationWrapper the identifier and its tracker are the wrapper's;
+    the agent relabels with them and leaves the wrapper's run to the wrapper."""
+    from sa_agents import SituationObservationWrapper
+
+    settings = {k: v for k, v in _filter_settings().items() if k != "kind"}
+    wrapped = SituationObservationWrapper(gym.make(UGV), preset="filter", **settings)
+    agent = SAPETSAgent(wrapped, tiny_config(identifier=_filter_settings()))
+    assert agent.identifier is wrapped.identifier
+    assert isinstance(agent.identifier, DynamicsIdentifier)
+    agent.train(episodes=3, seed=5, max_steps=120)
+    fits = _counting_fits(agent)
+    agent.evaluate(episodes=1, max_steps=20)
+    assert fits == [360]
+    want_symbols, want_ids = _frozen_pass(agent)
+    np.testing.assert_array_equal(agent.buffer.symbols, want_symbols)
+    np.testing.assert_array_equal(agent.buffer.situation_ids, want_ids)
+    wrapped.close()
