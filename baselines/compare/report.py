@@ -29,7 +29,8 @@ def _finite(xs) -> list[float]:
 
 
 def summarize(rows: list[dict]) -> list[dict]:
-    """``{env, method, metric, mean, std, n, n_total}`` over seeds (non-episode rows)."""
+    """``{env, method, metric, mean, std, n, n_total}`` over seeds (rows without an
+    ``episode`` or ``pair`` key)."""
     groups: dict[tuple, list] = defaultdict(list)
     for r in rows:
         if "episode" in r or "pair" in r:
