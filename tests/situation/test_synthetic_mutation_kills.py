@@ -27,7 +27,11 @@ from sa_agents.situation.synthetic import (
     switching_stream,
 )
 
-GOLD = {"rtol": 1e-12, "atol": 0.0}
+#: golden values to 12 digits. atol too: rng.multivariate_normal factors the covariance by
+#: LAPACK's SVD, whose last bits vary from run to run on one machine (summation order follows
+#: memory alignment), and a value near 0 (here -0.0434) then moved by 2e-13 = 4.6e-12 relative
+#: (a CI run at 0c35f9a)
+GOLD = {"rtol": 1e-12, "atol": 1e-12}
 NEED = "need n_situations >= 2 and n_segments >= 1"
 
 
