@@ -28,9 +28,9 @@ from sa_agents.situation.synthetic import (
 )
 
 #: golden values to 12 digits. atol too: rng.multivariate_normal factors the covariance by
-#: LAPACK's SVD, whose last bits vary from run to run on one machine (summation order follows
-#: memory alignment), and a value near 0 (here -0.0434) then moved by 2e-13 = 4.6e-12 relative
-#: (a CI run at 0c35f9a)
+#: LAPACK's SVD, whose last bits depend on the BLAS kernel OpenBLAS picks for the CPU; on this
+#: session's machine a value near 0 (-0.0434, X[1, 0]) came out 1.6e-13 = 3.8e-12 relative
+#: from the golden one computed on another (CI at 0c35f9a failed on it)
 GOLD = {"rtol": 1e-12, "atol": 1e-12}
 NEED = "need n_situations >= 2 and n_segments >= 1"
 
