@@ -35,7 +35,7 @@ from baselines.compare.report import (
     paired_table,
 )
 from baselines.compare.report import summarize as summarize_rows
-from baselines.compare.runner import collect_rows, import_modules, load_job, run_jobs
+from baselines.compare.runner import collect_rows, finished_jobs, import_modules, run_jobs
 from sa_agents.util import write_json_atomic
 from sa_envs.core.platform import GoalTarget
 
@@ -224,10 +224,11 @@ def _report(args: argparse.Namespace) -> int:
     ``jobs/`` alone (a partial report: ``"partial": true`` in the JSON)."""
     out = Path(args.out)
     order = _split(args.methods) if args.methods else None
+    payloads = finished_jobs(out)
     try:
         res = json.loads((out / "results.json").read_text())
     except (OSError, ValueError) as e:
-        res = _results_from_jobs(out, order)
+        res = _results_from_jobs(out, payloads, order)
         if res is None:
             raise ValueError(
                 f"{out}/results.json is missing or not JSON ({e}), and {out}/jobs/ holds no "
@@ -240,7 +241,7 @@ def _report(args: argparse.Namespace) -> int:
         for k, v in res.items()
         if k not in ("format", "version", "experiment", "methods", "summary", "paired", "rows")
     }
-    rows = collect_rows(out) or res["rows"]
+    rows = [row for p in payloads for row in p["rows"]] or res["rows"]
     methods = res["methods"]
     if order is not None:
         unknown = sorted(set(order) - {r["method"] for r in rows})
@@ -251,10 +252,9 @@ def _report(args: argparse.Namespace) -> int:
     return 0
 
 
-def _results_from_jobs(out: Path, order: list[str] | None) -> dict | None:
-    """What ``results.json`` would say of the finished jobs in ``out/jobs`` (``None`` when
-    there are none): their experiment (one), methods (``order``, else by name), preset."""
-    payloads = [p for p in map(load_job, sorted((out / "jobs").glob("*.json"))) if p]
+def _results_from_jobs(out: Path, payloads: list[dict], order: list[str] | None) -> dict | None:
+    """What ``results.json`` would say of the finished jobs of ``out`` (``None`` when there
+    are none): their experiment (one), methods (``order``, else by name), preset."""
     if not payloads:
         return None
     experiments = sorted({p["job"]["experiment"] for p in payloads})

@@ -191,16 +191,17 @@ def _run_ray(
             finished(job, error=e)
 
 
-def collect_rows(out: Path, jobs: list[Job] | None = None) -> list[dict]:
-    """All rows of the finished jobs under ``out`` (of ``jobs`` only, when given)."""
+def finished_jobs(out: Path, jobs: list[Job] | None = None) -> list[dict]:
+    """The payloads of the finished jobs under ``out`` (of ``jobs`` only, when given;
+    else every valid file in ``out/jobs``, by name)."""
     paths = (
         [job_path(out, j) for j in jobs]
         if jobs is not None
         else sorted((Path(out) / "jobs").glob("*.json"))
     )
-    rows = []
-    for p in paths:
-        payload = load_job(p)
-        if payload is not None:
-            rows.extend(payload["rows"])
-    return rows
+    return [p for p in map(load_job, paths) if p is not None]
+
+
+def collect_rows(out: Path, jobs: list[Job] | None = None) -> list[dict]:
+    """All rows of the finished jobs under ``out`` (of ``jobs`` only, when given)."""
+    return [row for payload in finished_jobs(out, jobs) for row in payload["rows"]]

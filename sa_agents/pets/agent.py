@@ -263,13 +263,7 @@ class SAPETSAgent:
             and self.model.fitted
             and self._fit_state() != self._fitted_on
         ):
-            hist = self.train_model() or {}
-            self._log({"episode": self.episode, "phase": "final fit",
-                       "train_loss": (hist.get("train_loss") or [float("nan")])[-1],
-                       "val_loss": hist.get("best_val_loss", float("nan")),
-                       "fit_epochs": hist.get("epochs", 0),
-                       "situations": len(self.identifier.library),
-                       "steps": len(self.buffer)})  # fmt: skip
+            self._log_fit(self.episode, "final fit", self.train_model(), len(self.buffer))
 
     def _fit_state(self) -> tuple[int, int, int]:
         """What the model's fit depends on besides its seed: the buffer's size and the
@@ -461,12 +455,14 @@ class SAPETSAgent:
         self.buffer.extend(TransitionDataset.from_arrays(arrays))
         self.episode = int(self.buffer.episodes.max()) + 1 if len(self.buffer) else self.episode
         if fit:
-            hist = self.train_model()
-            self._log({"episode": self.episode - 1, "phase": "passive",
-                       "train_loss": hist["train_loss"][-1], "val_loss": hist["best_val_loss"],
-                       "fit_epochs": hist["epochs"], "situations": len(self.identifier.library),
-                       "steps": len(ds)})  # fmt: skip
+            self._log_fit(self.episode - 1, "passive", self.train_model(), len(ds))
         return annotated
+
+    def _log_fit(self, episode: int, phase: str, hist: dict, steps: int) -> None:
+        """One metrics row for a fit outside the episode loop (the trainer's history)."""
+        self._log({"episode": episode, "phase": phase, "train_loss": hist["train_loss"][-1],
+                   "val_loss": hist["best_val_loss"], "fit_epochs": hist["epochs"],
+                   "situations": len(self.identifier.library), "steps": steps})  # fmt: skip
 
     def _log(self, row: dict) -> None:
         row = {k: row.get(k, "") for k in METRIC_FIELDS}
