@@ -376,6 +376,11 @@ class ContextAgent(SAPETSAgent):
         # it a 1-wide one (a quadrotor resmlp would allocate ~100 MB for nothing)
         cfg.model = replace(model.spec, arch="mlp", hidden=1, members=1)
         super().__init__(env, cfg, None, device, metrics_csv, progress)
+        if self.config.planner.matmul_dtype != "float32":
+            raise ValueError(
+                "a context model is rolled step by step, in float32: planner matmul_dtype "
+                f"{self.config.planner.matmul_dtype!r} is for SA-PETS / PETS"
+            )
         self.config.model = model.spec
         self.model = model  # type: ignore[assignment]
         self._recent: deque = deque(maxlen=model.window)

@@ -24,10 +24,11 @@ member layout for the whole horizon, buffers allocated once per rollout
 computed per step) and the reference alternate within every repeat, one torch thread; the
 matmuls are the same in both (the floor: ``--profile``). ``ratio`` is
 library / reference of the medians, ``paired`` the median of the per-repeat ratios (less
-sensitive to the load drifting during the run). ``bf16``: the library with
-``EnsembleDynamics(matmul_dtype=torch.bfloat16)`` on the "mlp" networks, and ``bf16 dev`` the
-largest difference of its first action from the float32 plan, in normalized action units
-(the action box mapped to [-1, 1]).
+sensitive to the load drifting during the run). ``bf16``: the library with the hidden
+layers' matmuls in bf16 (``MPPIConfig(matmul_dtype="bfloat16")``, i.e.
+``EnsembleDynamics(matmul_dtype=torch.bfloat16)``), and ``bf16 dev`` the largest difference
+of its first action from the float32 plan, in normalized action units (the action box mapped
+to [-1, 1]).
 
 Usage: ``python examples/bench_planning.py [--repeats 7] [--device cpu cuda] [--before COMMIT]``
 (default: the CPU, and CUDA too when there is a device; ``--before`` also times the library's
@@ -203,9 +204,9 @@ def dynamics_at(commit: str):
 def bench(
     arch: str, preset_name: str, repeats: int, device: str, before=None, clock: str = "wall"
 ) -> dict:
-    """Seconds per plan step: the library (float32, and its bf16 option on the "mlp"
-    networks), the reference and, with ``before`` (a module from :func:`dynamics_at`), the
-    library's plan with that module's ``EnsembleDynamics``, alternating within each repeat
+    """Seconds per plan step: the library (float32, and its bf16 option), the reference
+    and, with ``before`` (a module from :func:`dynamics_at`), the library's plan with that
+    module's ``EnsembleDynamics``, alternating within each repeat
     (after one warm-up). ``clock``: ``"wall"`` (``time.perf_counter``) or ``"cpu"`` (this
     thread's CPU time, ``time.thread_time``: on one thread the same work, without the time
     other processes hold the core on a loaded machine)."""
@@ -213,7 +214,7 @@ def bench(
     spec, model, cfg, low, high, state, cost = _setup(arch, preset_name, device)
     half = (high - low) / 2
     kinds = ["lib", "ref"] + (["before"] if before else [])
-    kinds += ["bf16"] if spec.arch == "mlp" else []
+    kinds += ["bf16"]
     times: dict[str, list[float]] = {k: [] for k in kinds}
     same, dev, bf16_dev = True, 0.0, 0.0
     for i in range(repeats + 1):
@@ -344,7 +345,7 @@ def _print_row(arch: str, preset_name: str, r: dict) -> None:
         line += " " + cols("before")
     if r.get("bf16"):
         bf = statistics.median(r["bf16"])
-        line += f" {1e3 * bf:>7.1f} {bf / ref:>6.2f} {r['bf16_dev']:>8.3f}"
+        line += f" {1e3 * bf:>7.1f} {bf / ref:>6.2f} {r['bf16_dev']:>8.1e}"
     print(line, flush=True)
 
 

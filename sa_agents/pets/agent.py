@@ -228,6 +228,7 @@ class SAPETSAgent:
             sample=self.config.sample,
             generator=self.planner.generator,
             device=self.device,
+            matmul_dtype=self.config.planner.torch_matmul_dtype,
         )
 
     def predict_next(self, state: np.ndarray, action: np.ndarray) -> np.ndarray | None:

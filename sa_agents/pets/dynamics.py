@@ -45,10 +45,11 @@ class EnsembleDynamics:
         sample: draw the next state from the predicted Gaussian (PETS) or use its mean.
         generator: seeds member draws and Gaussian samples (determinism).
         device: where the rollout runs (the model's device).
-        matmul_dtype: ``torch.bfloat16`` runs the ``"mlp"`` network's wide layers in bf16 in
-            the fused :meth:`rollout` (faster where the hardware has bf16 units, e.g. AMX;
-            plans then differ from float32 by the bf16 rounding). Default float32: the same
-            plans as step by step.
+        matmul_dtype: ``torch.bfloat16`` runs the network's wide (hidden) layers' matmuls in
+            bf16 in the fused :meth:`rollout` (faster where the hardware has bf16 units:
+            AVX512-BF16, AMX, a GPU; plans then differ from float32 by the bf16 rounding).
+            Needs a model the fused rollout can read (a :class:`DynamicsModel`, not a
+            context model). Default float32: the same plans as step by step.
     """
 
     def __init__(
@@ -63,6 +64,11 @@ class EnsembleDynamics:
     ):
         if matmul_dtype not in (torch.float32, torch.bfloat16):
             raise ValueError(f"matmul_dtype must be float32 or bfloat16, got {matmul_dtype}")
+        if matmul_dtype != torch.float32 and not all(hasattr(model, k) for k in _FUSED_NEEDS):
+            raise ValueError(
+                f"matmul_dtype {matmul_dtype} needs the fused rollout of a DynamicsModel; "
+                f"{type(model).__name__} is rolled step by step, in float32"
+            )
         self.matmul_dtype = matmul_dtype
         self.model = model
         self.n_members = int(members)

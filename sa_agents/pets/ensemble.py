@@ -159,14 +159,18 @@ class GroupedForward:
 
     - ``"mlp"``: one ``baddbmm`` per layer on the whole padded batch into its buffer, LeakyReLU
       in place: the operations of :meth:`ProbabilisticEnsemble.forward`, so the numbers are
-      the same to the bit (tested). ``matmul_dtype=torch.bfloat16`` runs the wide layers
-      (both sides >= :data:`BF16_MIN_WIDTH`) in bf16: faster on a CPU with bf16 units,
-      numbers that differ by the bf16 rounding.
+      the same to the bit (tested).
     - ``"resmlp"``: the body and the head run per member on its own rows only (the 1024-wide
       layers are most of the cost, and the padding ~10 % of the rows at a population of
       1024). Within float32 rounding of the padded forward, not to the bit: MKL blocks a
       1024-wide matmul by its number of rows, so a member's rows alone round differently
       from the same rows in the padded batch (~1 ulp; plans differ by ~1e-7).
+
+    ``matmul_dtype=torch.bfloat16`` runs the wide layers' matmuls (both sides >=
+    :data:`BF16_MIN_WIDTH`: the hidden layers) in bf16 and everything else (the narrow input
+    and head layers, activations, LayerNorm, the log-variance bounds) in float32: about
+    twice as fast on a CPU with bf16 units (AVX512-BF16, AMX) or a GPU, numbers that differ
+    by the bf16 rounding (``examples/bench_planning.py`` measures the plans' difference).
 
     The log-variance bounds are always computed on the whole padded head output, the memory
     layout of the padded forward (a vectorized ``softplus`` rounds differently from its
@@ -184,8 +188,6 @@ class GroupedForward:
             raise ValueError(f"need {net.members} non-negative counts, got {counts}")
         if matmul_dtype not in (torch.float32, torch.bfloat16):
             raise ValueError(f"matmul_dtype must be float32 or bfloat16, got {matmul_dtype}")
-        if matmul_dtype != torch.float32 and net.arch != "mlp":
-            raise ValueError(f"matmul_dtype {matmul_dtype} needs the 'mlp' network")
         self.net = net
         m, c = net.members, max(int(n) for n in counts)
         self.shape = (m, c)
@@ -210,6 +212,13 @@ class GroupedForward:
                 h = out
         else:
             self.body_out = torch.zeros(m * c, net.head.in_dim, device=device)
+            # the wide body layers' weights in ``matmul_dtype``, cast once per rollout
+            self.low: dict[int, tuple[Tensor, Tensor]] = {}
+            if matmul_dtype != torch.float32:
+                for layer in (net.inp, *(fc for b in net.blocks for fc in (b.fc1, b.fc2))):
+                    if min(layer.in_dim, layer.out_dim) >= BF16_MIN_WIDTH:
+                        w, b = layer.weight.detach(), layer.bias.detach()
+                        self.low[id(layer)] = (w.to(matmul_dtype), b.to(matmul_dtype))
 
     @torch.no_grad()
     def __call__(self) -> tuple[Tensor, Tensor]:
@@ -242,6 +251,9 @@ class GroupedForward:
         net = self.net
 
         def lin(layer: BatchedLinear, h: Tensor) -> Tensor:
+            low = self.low.get(id(layer))
+            if low is not None:  # bf16 matmul, float32 around it
+                return torch.addmm(low[1][k, 0], h.to(low[0].dtype), low[0][k]).to(h.dtype)
             out = layer.bias.detach()[k].expand(h.shape[0], -1).clone()
             return _addmm_(out, h, layer.weight.detach()[k], layer.bias.detach()[k, 0])
 

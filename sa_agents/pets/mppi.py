@@ -41,6 +41,9 @@ from sa_envs.core.platform import Platform
 DynamicsFn = Callable[[torch.Tensor, torch.Tensor, int], torch.Tensor]
 CostFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 
+#: The precisions of the learned model's matmuls while planning (``MPPIConfig.matmul_dtype``).
+MATMUL_DTYPES = {"float32": torch.float32, "bfloat16": torch.bfloat16}
+
 
 @dataclass(frozen=True)
 class MPPIConfig:
@@ -54,6 +57,12 @@ class MPPIConfig:
     intersection with the env's box. A learned model is only trusted where its data went;
     the quadrotor's gate data commands yaw rates within +-0.75 rad/s (p99) of the env's
     +-pi, and plans that spun the drone left the model's data (``results/quadx-wind/``).
+
+    ``matmul_dtype``: ``"float32"`` (default: plans reproducible to the bit, the same as the
+    step-by-step rollout) or ``"bfloat16"``, the learned model's hidden-layer matmuls in bf16
+    (:class:`~sa_agents.pets.dynamics.EnsembleDynamics`): about 2x faster plans on a CPU with
+    bf16 units (AVX512-BF16, AMX) or a GPU, slower on a CPU without them
+    (``examples/bench_planning.py`` times both and measures how far the plans move).
     """
 
     horizon: int = 10
@@ -64,12 +73,17 @@ class MPPIConfig:
     beta: float = 0.4
     action_low: tuple[float, ...] | None = None
     action_high: tuple[float, ...] | None = None
+    matmul_dtype: str = "float32"
 
     def __post_init__(self) -> None:
         if self.horizon < 1 or self.population < 1 or self.iterations < 1:
             raise ValueError(f"horizon, population and iterations must be >= 1: {self}")
         if not (self.gamma > 0 and self.sigma >= 0 and 0 < self.beta <= 1):
             raise ValueError(f"need gamma > 0, sigma >= 0, 0 < beta <= 1: {self}")
+        if self.matmul_dtype not in MATMUL_DTYPES:
+            raise ValueError(
+                f"matmul_dtype must be one of {sorted(MATMUL_DTYPES)}, got {self.matmul_dtype!r}"
+            )
         for name in ("action_low", "action_high"):
             v = getattr(self, name)
             if v is not None:  # lists from JSON become tuples (the config stays hashable)
@@ -98,6 +112,11 @@ class MPPIConfig:
             raise ValueError(f"the planner's box {lo} / {hi} is empty inside the env's "
                              f"{low} / {high}")  # fmt: skip
         return lo, hi
+
+    @property
+    def torch_matmul_dtype(self) -> torch.dtype:
+        """:attr:`matmul_dtype` as a torch dtype (for ``EnsembleDynamics``)."""
+        return MATMUL_DTYPES[self.matmul_dtype]
 
     def to_dict(self) -> dict:
         d = asdict(self)

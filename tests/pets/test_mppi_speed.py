@@ -86,10 +86,11 @@ def test_plans_unchanged_on_a_fixed_seed(arch):
     assert plans["fused"].shape == (3, 4) and plans["fused"].dtype == np.float64
 
 
-def test_bf16_option_shapes_and_closeness():
-    model = _model("mlp")
+@pytest.mark.parametrize("arch", ["mlp", "resmlp"])
+def test_bf16_option_shapes_and_closeness(arch):
+    model = _model(arch)
     n_out = len(model.spec.targets)  # hidden 128: wide enough for the bf16 layers
-    model.net = type(model.net)(model.features.dim, n_out, members=5, arch="mlp", hidden=128)
+    model.net = type(model.net)(model.features.dim, n_out, members=5, arch=arch, hidden=128)
     s0 = torch.zeros(12)
     actions = torch.rand(40, 5, 4, generator=torch.Generator().manual_seed(2))
     with torch.no_grad():
@@ -100,13 +101,11 @@ def test_bf16_option_shapes_and_closeness():
     torch.testing.assert_close(b16, f32, atol=0.05, rtol=0.05)
 
 
-def test_bf16_needs_the_mlp_and_a_known_dtype():
+def test_bf16_needs_a_known_dtype_and_a_fused_model():
     with pytest.raises(ValueError, match="matmul_dtype"):
         _dyn(_model("mlp"), 0, matmul_dtype=torch.float16)
-    with pytest.raises(ValueError, match="mlp"):
-        _dyn(_model("resmlp"), 0, matmul_dtype=torch.bfloat16).rollout(
-            torch.zeros(12), torch.zeros(4, 3, 4)
-        )
+    with pytest.raises(ValueError, match="fused rollout"):  # rolled step by step: float32
+        EnsembleDynamics(_Stepwise(_dyn(_model("mlp"), 0)), 5, matmul_dtype=torch.bfloat16)
 
 
 def test_bench_device_path_on_cpu():

@@ -71,9 +71,6 @@ def test_grouped_forward_checks_its_arguments():
         GroupedForward(net, [0, 0, 0])
     with pytest.raises(ValueError, match="matmul_dtype"):
         GroupedForward(net, [1, 2, 3], matmul_dtype=torch.float16)
-    res = ProbabilisticEnsemble(4, 2, members=3, arch="resmlp", hidden=8)
-    with pytest.raises(ValueError, match="mlp"):
-        GroupedForward(res, [1, 2, 3], matmul_dtype=torch.bfloat16)
 
 
 def _ground_model(targets=None, device="cpu") -> DynamicsModel:
