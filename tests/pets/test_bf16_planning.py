@@ -4,6 +4,9 @@ agent plans with it and keeps it through save / load, and a context model refuse
 
 from __future__ import annotations
 
+import importlib.util
+from pathlib import Path
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -13,6 +16,7 @@ import torch.nn.functional as F
 import sa_envs  # noqa: F401  (registers the IDs)
 from baselines.cadm import CaDMModel
 from baselines.context_agent import make_context_agent
+from baselines.methods import PlanningMethod
 from sa_agents.pets.agent import AgentConfig, SAPETSAgent
 from sa_agents.pets.ensemble import GroupedForward, ProbabilisticEnsemble
 from sa_agents.pets.model import ModelSpec
@@ -106,6 +110,41 @@ def test_agent_plans_in_bf16_and_keeps_it_through_save_and_load(tmp_path):
         assert loaded.dynamics().matmul_dtype is torch.bfloat16
     finally:
         env.close()
+
+
+def _side_plan_module():
+    path = Path(__file__).parents[2] / "examples" / "bf16_closed_loop.py"
+    spec = importlib.util.spec_from_file_location("bf16_closed_loop", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_side_plan_leaves_the_float32_plan_and_the_planner_state_unchanged():
+    """``examples/bf16_closed_loop.py`` plans in bf16 beside every float32 plan: the action
+    driven and the planner's state after it must be those of a plain float32 plan."""
+    env = gym.make(UGV)
+    try:
+        agent = SAPETSAgent(env, _config("float32"))
+        agent.train(2, seed=0, max_steps=25)
+        method = PlanningMethod(agent)
+        _, info = env.reset(seed=7)
+        agent.start_episode(train=False)
+        p = agent.planner
+        snap = (p.mean.clone(), p.past_action.clone(), p.generator.get_state())
+        plain = [method.act(None, info) for _ in range(3)]
+        after = (p.mean.clone(), p.past_action.clone(), p.generator.get_state())
+        p.mean, p.past_action = snap[0], snap[1]
+        p.generator.set_state(snap[2])
+        side = _side_plan_module()._SidePlan(method)
+        beside = [side.act(None, info) for _ in range(3)]
+    finally:
+        env.close()
+    np.testing.assert_array_equal(np.array(beside), np.array(plain))
+    assert torch.equal(p.mean, after[0]) and torch.equal(p.past_action, after[1])
+    assert torch.equal(p.generator.get_state(), after[2])
+    assert len(side.devs) == 3 and 0 < max(side.devs) < 0.05  # bf16 moved it, a little
+    assert len(side.ms["float32"]) == len(side.ms["bfloat16"]) == 3
 
 
 def test_context_agent_refuses_bf16():
