@@ -36,6 +36,7 @@ from baselines.compare.report import (
 )
 from baselines.compare.report import summarize as summarize_rows
 from baselines.compare.runner import collect_rows, finished_jobs, import_modules, run_jobs
+from sa_agents.pets.mppi import MATMUL_DTYPES
 from sa_agents.util import write_json_atomic
 from sa_envs.core.platform import GoalTarget
 
@@ -70,6 +71,23 @@ def _apply_overrides(preset: Preset, sets: list[str], pairs: int | None) -> Pres
             raise ValueError("--pairs must be >= 1")
         changes["pairs"] = pairs
     return dataclasses.replace(preset, **changes) if changes else preset
+
+
+#: Methods that plan with a context model, rolled step by step in float32 (no bf16).
+_FLOAT32_ONLY = ("PE+LSTM", "CaDM")
+
+
+def _planner_dtype(preset: Preset, dtype: str | None, methods: list[str]) -> Preset:
+    """``--planner-dtype``: the learned models' matmul precision while planning
+    (``MPPIConfig.matmul_dtype``), added to the preset's ``planner_overrides`` (left as it
+    is without the flag, so that earlier runs still resume)."""
+    if dtype is None:
+        return preset
+    if dtype != "float32" and (refused := [m for m in methods if m in _FLOAT32_ONLY]):
+        raise ValueError(f"--planner-dtype {dtype} is for SA-PETS / PETS; "
+                         f"{', '.join(refused)} plan(s) in float32 only")  # fmt: skip
+    overrides = {**preset.planner_overrides, "matmul_dtype": dtype}
+    return dataclasses.replace(preset, planner_overrides=overrides)
 
 
 def _check_counts(args: argparse.Namespace, n_seeds: int) -> None:
@@ -176,6 +194,7 @@ def _run(args: argparse.Namespace) -> int:
     preset = _apply_overrides(get_preset(args.preset), args.set or [], args.pairs)
     envs = _split(args.env) if args.env else list(exp.envs)
     methods = _split(args.methods) if args.methods else list(exp.methods)
+    preset = _planner_dtype(preset, args.planner_dtype, methods)
     n_seeds = args.seeds if args.seeds is not None else preset.seeds
     imports = tuple(args.imports)
     import_modules(imports)
@@ -307,6 +326,10 @@ def build_parser() -> argparse.ArgumentParser:
             metavar="KEY=VALUE",
             help="override a preset field, e.g. --set train_episodes=8",
         )
+        p.add_argument("--planner-dtype", choices=sorted(MATMUL_DTYPES),
+                       help="precision of the learned models' matmuls while planning "
+                            "(default float32; bfloat16: ~2x faster plans on a CPU with "
+                            "bf16 units or a GPU, SA-PETS / PETS only)")  # fmt: skip
         p.add_argument("--data-cache", metavar="DIR", help="where the jobs of a seed share "
                        "their passive training data (default: OUT/data; 'none': every job "
                        "simulates its own)")  # fmt: skip

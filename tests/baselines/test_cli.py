@@ -25,6 +25,10 @@ QUAD = "sa_envs/QuadX-GatesWind-E1-v0"
         (["navigate", "--env", f"{D1},{D1}"], "given more than once"),
         (["navigate", "--env", QUAD], "GatesTarget task"),
         (["navigate", "--env", f"{D1},sa_envs/QuadX-GatesWind-E3-v0"], "GoalTarget"),
+        (
+            ["navigate", "--methods", "PETS,CaDM", "--planner-dtype", "bfloat16"],
+            "CaDM plan(s) in float32 only",
+        ),
     ],
 )
 def test_bad_arguments_are_rejected_before_any_job(tmp_path, capsys, args, message):
@@ -54,3 +58,25 @@ def test_task_type_without_an_annotation_asks_a_reset_env(monkeypatch):
     unannotated = sa_envs.platform_for(D1).with_(task=lambda env, info: goal_task(env, info))
     monkeypatch.setattr(sa_envs, "platform_for", lambda env_id: unannotated)
     assert _task_type(D1) is GoalTarget
+
+
+def test_planner_dtype_reaches_the_agents_planner_and_leaves_the_preset_alone_without_it():
+    import gymnasium as gym
+    import torch
+
+    from baselines.compare.cli import _planner_dtype
+    from baselines.compare.presets import get_preset
+    from baselines.methods import build_method
+
+    smoke = get_preset("smoke")
+    assert _planner_dtype(smoke, None, ["PETS"]) is smoke  # earlier runs still resume
+    preset = _planner_dtype(smoke, "bfloat16", ["SA-PETS", "PETS", "Dubins"])
+    assert preset.planner_overrides == {**smoke.planner_overrides, "matmul_dtype": "bfloat16"}
+    env = gym.make(D1)
+    try:
+        agent = build_method("PETS", env, D1, 0, preset).agent
+        assert agent.config.planner.matmul_dtype == "bfloat16"
+        assert agent.config.planner.population == smoke.planner_overrides["population"]
+        assert agent.dynamics().matmul_dtype is torch.bfloat16
+    finally:
+        env.close()
