@@ -50,7 +50,7 @@ def test_config_to_dict_from_dict_and_with():
     cfg = MPPIConfig(horizon=4, population=8)
     assert cfg.to_dict() == {
         "horizon": 4, "population": 8, "iterations": 2, "gamma": 0.9, "sigma": 0.4, "beta": 0.4,
-        "action_low": None, "action_high": None,
+        "action_low": None, "action_high": None, "matmul_dtype": "float32",
     }  # fmt: skip
     assert MPPIConfig.from_dict(cfg.to_dict()) == cfg
     changed = cfg.with_(sigma=0.1, beta=1.0)
