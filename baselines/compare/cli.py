@@ -79,9 +79,9 @@ _FLOAT32_ONLY = ("PE+LSTM", "CaDM")
 
 def _planner_dtype(preset: Preset, dtype: str | None, methods: list[str]) -> Preset:
     """``--planner-dtype``: the learned models' matmul precision while planning
-    (``MPPIConfig.matmul_dtype``), added to the preset's ``planner_overrides`` (left as it
-    is without the flag, so that earlier runs still resume)."""
-    if dtype is None:
+    (``MPPIConfig.matmul_dtype``), added to the preset's ``planner_overrides``; left as it
+    is without the flag or with the default float32, so that earlier runs still resume."""
+    if dtype is None or (dtype == "float32" and "matmul_dtype" not in preset.planner_overrides):
         return preset
     if dtype != "float32" and (refused := [m for m in methods if m in _FLOAT32_ONLY]):
         raise ValueError(f"--planner-dtype {dtype} is for SA-PETS / PETS; "
@@ -328,7 +328,7 @@ def build_parser() -> argparse.ArgumentParser:
         )
         p.add_argument("--planner-dtype", choices=sorted(MATMUL_DTYPES),
                        help="precision of the learned models' matmuls while planning "
-                            "(default float32; bfloat16: ~2x faster plans on a CPU with "
+                            "(default float32; bfloat16: 1.5-2x faster plans on a CPU with "
                             "bf16 units or a GPU, SA-PETS / PETS only)")  # fmt: skip
         p.add_argument("--data-cache", metavar="DIR", help="where the jobs of a seed share "
                        "their passive training data (default: OUT/data; 'none': every job "

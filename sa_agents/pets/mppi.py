@@ -60,7 +60,7 @@ class MPPIConfig:
 
     ``matmul_dtype``: ``"float32"`` (default: plans reproducible to the bit, the same as the
     step-by-step rollout) or ``"bfloat16"``, the learned model's hidden-layer matmuls in bf16
-    (:class:`~sa_agents.pets.dynamics.EnsembleDynamics`): about 2x faster plans on a CPU with
+    (:class:`~sa_agents.pets.dynamics.EnsembleDynamics`): 1.5-2x faster plans on a CPU with
     bf16 units (AVX512-BF16, AMX) or a GPU, slower on a CPU without them
     (``examples/bench_planning.py`` times both and measures how far the plans move).
     """

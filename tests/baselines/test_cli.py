@@ -70,6 +70,7 @@ def test_planner_dtype_reaches_the_agents_planner_and_leaves_the_preset_alone_wi
 
     smoke = get_preset("smoke")
     assert _planner_dtype(smoke, None, ["PETS"]) is smoke  # earlier runs still resume
+    assert _planner_dtype(smoke, "float32", ["PETS", "CaDM"]) is smoke  # the default
     preset = _planner_dtype(smoke, "bfloat16", ["SA-PETS", "PETS", "Dubins"])
     assert preset.planner_overrides == {**smoke.planner_overrides, "matmul_dtype": "bfloat16"}
     env = gym.make(D1)
