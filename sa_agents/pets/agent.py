@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import csv
 import tempfile
+import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -45,7 +46,7 @@ from sa_agents.pets.buffer import (
 from sa_agents.pets.costs import task_cost
 from sa_agents.pets.dynamics import EnsembleDynamics
 from sa_agents.pets.model import DynamicsModel, ModelSpec
-from sa_agents.pets.mppi import MPPI, MPPIConfig, preset
+from sa_agents.pets.mppi import MPPI, MPPIConfig, bf16_matmul_native, preset
 from sa_agents.rollout import run_episode
 from sa_agents.situation import SituationIdentifier, TransitionFeaturizer
 from sa_agents.situation.dynamics_identifier import DynamicsIdentifier
@@ -191,6 +192,13 @@ class SAPETSAgent:
         self.planner = MPPI(
             self.action_low, self.action_high, cfg.planner, seed=cfg.seed, device=self.device
         )
+        if cfg.planner.matmul_dtype == "bfloat16" and bf16_matmul_native(self.device) is False:
+            warnings.warn(
+                "planner matmul_dtype 'bfloat16' on a CPU without bf16 units (AVX512-BF16, "
+                "AMX): the matmuls are emulated, plans 1.3-18x slower than float32",
+                RuntimeWarning,
+                stacklevel=2,
+            )
         self.buffer = TransitionDataset(self.layout.size, self.action_dim, identifier.symbol_dim)
         self.rng = np.random.default_rng(cfg.seed)
         self.episode = 0

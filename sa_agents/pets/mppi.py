@@ -45,6 +45,21 @@ CostFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 MATMUL_DTYPES = {"float32": torch.float32, "bfloat16": torch.bfloat16}
 
 
+def bf16_matmul_native(device: str | torch.device = "cpu") -> bool | None:
+    """Whether bf16 matmuls run on bf16 units on ``device``: a GPU, or a CPU with
+    AVX512-BF16 or AMX (``True``); a CPU without them (``False``: oneDNN emulates bf16 there;
+    with its ISA capped by ``ONEDNN_MAX_CPU_ISA`` on the development machine, the bf16
+    planner was 1.3x (AVX-512) to 15-18x (AVX2) *slower* than float32,
+    ``results/bench-planning``); ``None`` when this torch cannot tell."""
+    if torch.device(device).type != "cpu":
+        return True
+    checks = [getattr(torch.cpu, f, None) for f in ("_is_avx512_bf16_supported",
+                                                    "_is_amx_tile_supported")]  # fmt: skip
+    if any(c is None for c in checks):
+        return None
+    return any(bool(c()) for c in checks)
+
+
 @dataclass(frozen=True)
 class MPPIConfig:
     """MPPI hyperparameters (names as in the paper's tables).
@@ -61,8 +76,9 @@ class MPPIConfig:
     ``matmul_dtype``: ``"float32"`` (default: plans reproducible to the bit, the same as the
     step-by-step rollout) or ``"bfloat16"``, the learned model's hidden-layer matmuls in bf16
     (:class:`~sa_agents.pets.dynamics.EnsembleDynamics`): 1.5-2x faster plans on a CPU with
-    bf16 units (AVX512-BF16, AMX) or a GPU, slower on a CPU without them
-    (``examples/bench_planning.py`` times both and measures how far the plans move).
+    bf16 units (AVX512-BF16, AMX) or a GPU, 1.3-18x slower on a CPU without them
+    (:func:`bf16_matmul_native`; ``examples/bench_planning.py`` times both and measures how
+    far the plans move).
     """
 
     horizon: int = 10

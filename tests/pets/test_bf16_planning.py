@@ -5,6 +5,7 @@ agent plans with it and keeps it through save / load, and a context model refuse
 from __future__ import annotations
 
 import importlib.util
+import warnings
 from pathlib import Path
 
 import gymnasium as gym
@@ -20,7 +21,7 @@ from baselines.methods import PlanningMethod
 from sa_agents.pets.agent import AgentConfig, SAPETSAgent
 from sa_agents.pets.ensemble import GroupedForward, ProbabilisticEnsemble
 from sa_agents.pets.model import ModelSpec
-from sa_agents.pets.mppi import MPPIConfig
+from sa_agents.pets.mppi import MPPIConfig, bf16_matmul_native
 from sa_agents.wrappers import identifier_defaults
 
 UGV = "sa_envs/UGV-Terrain-D1-v0"
@@ -156,3 +157,27 @@ def test_context_agent_refuses_bf16():
                                encoder_hidden=(16,), backward_hidden=(16,))  # fmt: skip
     finally:
         env.close()
+
+
+@pytest.mark.parametrize("avx512_bf16, amx, native", [(True, False, True), (False, True, True),
+                                                      (False, False, False)])  # fmt: skip
+def test_bf16_on_a_cpu_without_bf16_units_warns(monkeypatch, avx512_bf16, amx, native):
+    monkeypatch.setattr(torch.cpu, "_is_avx512_bf16_supported", lambda: avx512_bf16)
+    monkeypatch.setattr(torch.cpu, "_is_amx_tile_supported", lambda: amx)
+    assert bf16_matmul_native("cpu") is native
+    env = gym.make(UGV)
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            SAPETSAgent(env, _config("bfloat16"))
+            SAPETSAgent(env, _config("float32"))  # float32 never warns
+    finally:
+        env.close()
+    slow = [w for w in caught if "without bf16 units" in str(w.message)]
+    assert len(slow) == (0 if native else 1) and all(w.category is RuntimeWarning for w in slow)
+
+
+def test_bf16_native_answers_none_when_torch_cannot_tell(monkeypatch):
+    monkeypatch.delattr(torch.cpu, "_is_amx_tile_supported", raising=False)
+    assert bf16_matmul_native("cpu") is None
+    assert bf16_matmul_native("cuda") is True  # a GPU has bf16 units (no device needed)
