@@ -329,7 +329,8 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--planner-dtype", choices=sorted(MATMUL_DTYPES),
                        help="precision of the learned models' matmuls while planning "
                             "(default float32; bfloat16: 1.5-2x faster plans on a CPU with "
-                            "bf16 units or a GPU, SA-PETS / PETS only)")  # fmt: skip
+                            "bf16 units or a GPU, 1.3-18x slower on a CPU without them; "
+                            "SA-PETS / PETS only)")  # fmt: skip
         p.add_argument("--data-cache", metavar="DIR", help="where the jobs of a seed share "
                        "their passive training data (default: OUT/data; 'none': every job "
                        "simulates its own)")  # fmt: skip
