@@ -194,8 +194,9 @@ class SAPETSAgent:
         )
         if cfg.planner.matmul_dtype == "bfloat16" and bf16_matmul_native(self.device) is False:
             warnings.warn(
-                "planner matmul_dtype 'bfloat16' on a CPU without bf16 units (AVX512-BF16, "
-                "AMX): the matmuls are emulated, plans 1.3-18x slower than float32",
+                f"planner matmul_dtype 'bfloat16' on {self.device} without bf16 units "
+                "(AVX512-BF16 or AMX on a CPU, Ampere or later on a GPU): the matmuls are "
+                "emulated, plans slower than float32 (1.3-18x measured on CPUs)",
                 RuntimeWarning,
                 stacklevel=2,
             )

@@ -46,13 +46,17 @@ MATMUL_DTYPES = {"float32": torch.float32, "bfloat16": torch.bfloat16}
 
 
 def bf16_matmul_native(device: str | torch.device = "cpu") -> bool | None:
-    """Whether bf16 matmuls run on bf16 units on ``device``: a GPU, or a CPU with
-    AVX512-BF16 or AMX (``True``); a CPU without them (``False``: oneDNN emulates bf16 there;
+    """Whether bf16 matmuls run on bf16 units on ``device``: a GPU with them (Ampere and
+    later, ``torch.cuda.is_bf16_supported``) or a CPU with AVX512-BF16 or AMX (``True``); a
+    CPU without them (``False``: oneDNN emulates bf16 there;
     with its ISA capped by ``ONEDNN_MAX_CPU_ISA`` on the development machine, the bf16
     planner was 1.3x (AVX-512) to 15-18x (AVX2) *slower* than float32,
     ``results/bench-planning``); ``None`` when this torch cannot tell."""
-    if torch.device(device).type != "cpu":
-        return True
+    dev = torch.device(device)
+    if dev.type == "cuda":
+        return bool(torch.cuda.is_bf16_supported()) if torch.cuda.is_available() else None
+    if dev.type != "cpu":
+        return None
     checks = [getattr(torch.cpu, f, None) for f in ("_is_avx512_bf16_supported",
                                                     "_is_amx_tile_supported")]  # fmt: skip
     if any(c is None for c in checks):

@@ -180,4 +180,9 @@ def test_bf16_on_a_cpu_without_bf16_units_warns(monkeypatch, avx512_bf16, amx, n
 def test_bf16_native_answers_none_when_torch_cannot_tell(monkeypatch):
     monkeypatch.delattr(torch.cpu, "_is_amx_tile_supported", raising=False)
     assert bf16_matmul_native("cpu") is None
-    assert bf16_matmul_native("cuda") is True  # a GPU has bf16 units (no device needed)
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    assert bf16_matmul_native("cuda") is None  # no GPU to ask
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    for supported in (True, False):  # Ampere and later / older GPUs
+        monkeypatch.setattr(torch.cuda, "is_bf16_supported", lambda s=supported: s)
+        assert bf16_matmul_native("cuda") is supported
