@@ -64,7 +64,10 @@ class EnsembleDynamics:
     ):
         if matmul_dtype not in (torch.float32, torch.bfloat16):
             raise ValueError(f"matmul_dtype must be float32 or bfloat16, got {matmul_dtype}")
-        if matmul_dtype != torch.float32 and not all(hasattr(model, k) for k in _FUSED_NEEDS):
+        #: whether :meth:`rollout` can fuse the horizon (a model with the DynamicsModel
+        #: internals) or rolls step by step
+        self.fused = all(hasattr(model, k) for k in _FUSED_NEEDS)
+        if matmul_dtype != torch.float32 and not self.fused:
             raise ValueError(
                 f"matmul_dtype {matmul_dtype} needs the fused rollout of a DynamicsModel; "
                 f"{type(model).__name__} is rolled step by step, in float32"
@@ -112,8 +115,7 @@ class EnsembleDynamics:
         state entries. A model without the :class:`DynamicsModel` internals (a context
         model) is rolled step by step.
         """
-        model = self.model
-        if not all(hasattr(model, k) for k in _FUSED_NEEDS):
+        if not self.fused:
             return rollout_steps(self, state, actions)
         b, h = actions.shape[:2]
         dev = self.device
