@@ -15,7 +15,7 @@ from typing import Protocol
 import numpy as np
 import torch
 
-from sa_agents.pets.ensemble import GroupedForward
+from sa_agents.pets.ensemble import MATMUL_DTYPES, GroupedForward
 from sa_agents.pets.inputs import wrap_angle
 from sa_agents.util import single_thread
 from sa_envs.core.state import GROUND_STATE_LAYOUT, StateLayout
@@ -62,7 +62,7 @@ class EnsembleDynamics:
         device: str | torch.device = "cpu",
         matmul_dtype: torch.dtype = torch.float32,
     ):
-        if matmul_dtype not in (torch.float32, torch.bfloat16):
+        if matmul_dtype not in MATMUL_DTYPES.values():
             raise ValueError(f"matmul_dtype must be float32 or bfloat16, got {matmul_dtype}")
         #: whether :meth:`rollout` can fuse the horizon (a model with the DynamicsModel
         #: internals) or rolls step by step

@@ -186,7 +186,7 @@ class GroupedForward:
     ):
         if len(counts) != net.members or min(counts) < 0 or sum(counts) < 1:
             raise ValueError(f"need {net.members} non-negative counts, got {counts}")
-        if matmul_dtype not in (torch.float32, torch.bfloat16):
+        if matmul_dtype not in MATMUL_DTYPES.values():
             raise ValueError(f"matmul_dtype must be float32 or bfloat16, got {matmul_dtype}")
         self.net = net
         m, c = net.members, max(int(n) for n in counts)
@@ -278,3 +278,7 @@ def _addmm_(out: Tensor, x: Tensor, w: Tensor, bias: Tensor) -> Tensor:
 #: Layers narrower than this stay float32 under ``matmul_dtype=torch.bfloat16`` (small
 #: ones take slow bf16 kernels).
 BF16_MIN_WIDTH = 64
+
+#: The precisions of the wide layers' matmuls while planning, by name
+#: (``MPPIConfig.matmul_dtype``, ``EnsembleDynamics``, :class:`GroupedForward`).
+MATMUL_DTYPES = {"float32": torch.float32, "bfloat16": torch.bfloat16}

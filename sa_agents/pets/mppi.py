@@ -35,14 +35,12 @@ import numpy as np
 import torch
 
 from sa_agents.pets.dynamics import rollout_steps
+from sa_agents.pets.ensemble import MATMUL_DTYPES
 from sa_agents.util import single_thread
 from sa_envs.core.platform import Platform
 
 DynamicsFn = Callable[[torch.Tensor, torch.Tensor, int], torch.Tensor]
 CostFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
-
-#: The precisions of the learned model's matmuls while planning (``MPPIConfig.matmul_dtype``).
-MATMUL_DTYPES = {"float32": torch.float32, "bfloat16": torch.bfloat16}
 
 
 def bf16_matmul_native(device: str | torch.device = "cpu") -> bool | None:
