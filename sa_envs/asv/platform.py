@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from sa_envs.asv.simulator import ASVSimulator
 from sa_envs.core.defaults import GROUND_MODELS, dynamics_preset, planner_presets
 from sa_envs.core.explorer import GroundExplorer
 from sa_envs.core.platform import Platform, goal_task
@@ -34,4 +35,5 @@ ASV = Platform(
     explorer=GroundExplorer,
     task=goal_task,
     episode_cap=200,
+    simulator=ASVSimulator,
 )

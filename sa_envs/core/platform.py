@@ -105,6 +105,9 @@ class Platform:
         regressors: extra named regressors of a transition ``(s_prev, a, s)`` for the
             situation models (:class:`~sa_envs.core.regressors.TransitionRegressors`),
             e.g. the ground robot's inverse-dynamics terms; None for none.
+        simulator: builds the privileged :class:`~sa_envs.core.simulator.Simulator` of an
+            env (``simulator(env.unwrapped)``): its own physics, for the ``Sim-MPC``
+            ceilings only; None where the platform has none.
     """
 
     name: str
@@ -120,6 +123,7 @@ class Platform:
     constants: Mapping[str, float] = field(default_factory=dict)
     episode_cap: int = 200
     regressors: TransitionRegressors | None = None
+    simulator: Callable[[Any], Any] | None = None
 
     def __post_init__(self) -> None:
         if not self.name or not isinstance(self.name, str):

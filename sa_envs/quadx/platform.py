@@ -8,6 +8,7 @@ from sa_envs.core.defaults import dynamics_preset, planner_presets
 from sa_envs.core.platform import GatesTarget, Platform
 from sa_envs.core.state import QUADX_STATE_LAYOUT
 from sa_envs.quadx.explorer import HOVER_THRUST, QuadExplorer
+from sa_envs.quadx.simulator import QuadXSimulator
 
 
 def gates_task(env, info: dict) -> GatesTarget:
@@ -64,4 +65,5 @@ QUADX = Platform(
     task=gates_task,
     constants={"hover_thrust": HOVER_THRUST},
     episode_cap=400,
+    simulator=QuadXSimulator,
 )

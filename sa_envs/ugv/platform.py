@@ -8,6 +8,7 @@ from sa_envs.core.platform import Platform, goal_task
 from sa_envs.core.state import GROUND_STATE_LAYOUT, UGV_STATE_LAYOUT
 from sa_envs.ugv.regressors import SKID_STEER_EFFORT
 from sa_envs.ugv.sim import CONTROL_HZ
+from sa_envs.ugv.simulator import UGVSimulator
 
 #: The paper's identifier settings (its hyperparameter table) on the paper's 26-D situation
 #: vector (``state_entries``: the 12 pose and velocity entries, without the motor readings)
@@ -52,4 +53,5 @@ UGV = Platform(
     task=goal_task,
     episode_cap=200,
     regressors=SKID_STEER_EFFORT,
+    simulator=UGVSimulator,
 )

@@ -57,6 +57,10 @@ class UGVSim:
         self.robot: Jackal | None = None
         self.wheel_latents = np.zeros(4, dtype=np.int64)
         self.motors = MotorReadings()
+        #: A surface class that replaces the terrain's under every wheel (``None``: the
+        #: terrain's own); set only by the privileged simulator's nominal world
+        #: (:mod:`sa_envs.ugv.simulator`).
+        self.surface_override: int | None = None
 
     @property
     def client(self):
@@ -119,7 +123,10 @@ class UGVSim:
 
     def _apply_surfaces(self) -> None:
         assert self.robot is not None
-        ids = np.asarray(self.terrain.patch_at(self.robot.wheel_xy()), dtype=np.int64)
+        if self.surface_override is None:
+            ids = np.asarray(self.terrain.patch_at(self.robot.wheel_xy()), dtype=np.int64)
+        else:
+            ids = np.full(4, self.surface_override, dtype=np.int64)
         self.robot.set_surfaces(_FRICTION[ids], _ROLLING[ids])
         self.wheel_latents = ids
 
