@@ -191,6 +191,35 @@ def _oracle_method(env: gym.Env, env_id: str, seed: int, preset: Preset) -> Plan
     return PlanningMethod(SAPETSAgent(env, cfg, identifier=ident))
 
 
+def _true_condition(env: gym.Env, env_id: str, seed: int, preset: Preset) -> PlanningMethod:
+    """SA-PETS whose symbol is a one-hot of the true condition (privileged,
+    :mod:`baselines.true_condition`)."""
+    from baselines.true_condition import TrueConditionAgent
+    from sa_agents.wrappers import identifier_defaults
+
+    spec = ModelSpec.preset(platform_of(env).model("sa"))
+    cfg = _agent_config(env, spec, preset, seed, identifier_defaults(env, "paper"))
+    return PlanningMethod(TrueConditionAgent(env, cfg))
+
+
+class SimMPCMethod(PlanningMethod):
+    """Sim-MPC as a harness method: nothing to train (``trains_by = "nothing"``)."""
+
+    trains_by = "nothing"
+
+
+def _sim_mpc(blind: bool) -> Callable[..., PlanningMethod]:
+    def build(env: gym.Env, env_id: str, seed: int, preset: Preset) -> PlanningMethod:
+        from baselines.sim_mpc import SimMPCAgent, settings_for
+
+        name = platform_of(env).name
+        settings = settings_for(name, preset.sim_mpc_for(name))
+        agent = SimMPCAgent(env, settings, preset.cost_for(name), blind=blind, seed=seed)
+        return SimMPCMethod(agent)
+
+    return build
+
+
 def _dubins(env: gym.Env, env_id: str, seed: int, preset: Preset) -> PlanningMethod:
     from baselines.dubins import DubinsAgent
 
@@ -234,7 +263,7 @@ class MethodInfo:
 
     name: str
     build: Callable[[gym.Env, str, int, Preset], Any]
-    family: str  # "model-based" or "model-free"
+    family: str  # "model-based", "model-free" or "privileged" (reads the env's truth)
     description: str
 
 
@@ -254,6 +283,15 @@ METHODS: dict[str, MethodInfo] = {
         MethodInfo("SA-PETS-oracle", _oracle_method, "model-based",
                    "SA-PETS with the oracle identifier: the filter's entries fitted on the "
                    "true labels (info['latent']) of the training stream, the same filter"),
+        MethodInfo("SA-PETS-true", _true_condition, "privileged",
+                   "SA-PETS whose symbol is a one-hot of the true condition (info['latent']): "
+                   "the model-level ceiling of identification"),
+        MethodInfo("Sim-MPC", _sim_mpc(False), "privileged",
+                   "the same MPPI and cost planning through the env's own physics, hidden "
+                   "condition included: the ceiling of a perfect model"),
+        MethodInfo("Sim-MPC-blind", _sim_mpc(True), "privileged",
+                   "Sim-MPC with the hidden condition replaced by a nominal one (ground robot: "
+                   "the map's most common surface; quadrotor: calm air; boat: a calm lake)"),
         MethodInfo("PETS", _spec_method("pets"), "model-based",
                    "same ensemble without the symbol (PE-RPY inputs on the ground robot)"),
         MethodInfo("PE-Y", _spec_method("pe_y"), "model-based",

@@ -107,6 +107,8 @@ def _train_planning(
 def _train(job: Job, preset: Preset, env: gym.Env, method, dt: float, budget=None):
     """Train ``method``; returns (env to evaluate on, training rows)."""
     rows = []
+    if method.trains_by == "nothing":  # Sim-MPC: its model is the simulator
+        return env, rows
     if method.trains_by == "timesteps":
         curve = method.fit_timesteps(budget or preset.sb3_timesteps)
         rows += [_row(job, "train_return", r["return"], episode=i) for i, r in enumerate(curve)]
@@ -201,7 +203,7 @@ def quadx(job: Job, preset: Preset) -> list[dict]:
     dt = control_dt(env)
     method = build_method(job.method, env, job.env, job.seed, preset)
     cap = min(int(env.unwrapped.max_steps), preset.eval_max_steps)
-    if method.trains_by == "timesteps":
+    if method.trains_by in ("timesteps", "nothing"):
         env, rows = _train(job, preset, env, method, dt, budget=preset.quad_budget)
     else:  # the paper's quadrotor protocol: passive, from a dataset of transitions
         data = _quad_data(job.env, preset.quad_budget, 1000 * job.seed + 1, preset)
@@ -526,3 +528,7 @@ def check_methods(experiment: str, methods: list[str]) -> None:
         free = [m for m in methods if METHODS[m].family == "model-free"]
         if free:
             raise ValueError(f"predict scores dynamics models; {free} have none")
+        privileged = [m for m in methods if METHODS[m].family == "privileged"]
+        if privileged:
+            raise ValueError(f"predict scores learned models from the identifier's symbols; "
+                             f"{privileged} are privileged closed-loop references")  # fmt: skip

@@ -34,9 +34,11 @@ class Preset:
     ``quad_data``: the quadrotor's passive training data, ``"explore"`` (the platform's
     exploratory stream) or ``"gates"`` (gate flight by a noisy PID,
     :mod:`baselines.gate_flight`).
-    Detection: ``detect_steps``. ``explore``: explorer arguments per platform name for the
-    training data (quadrotor attitude set-points up to 0.6 rad). ``cost``: task-cost
-    arguments per platform name (the quadrotor's :class:`~sa_agents.pets.costs.GatesCost`).
+    Detection: ``detect_steps``. ``sim_mpc``: overrides of the privileged Sim-MPC's
+    planner size per platform name (``"*"`` for any). ``explore``: explorer arguments per
+    platform name for the training data (quadrotor attitude set-points up to 0.6 rad).
+    ``cost``: task-cost arguments per platform name (the quadrotor's
+    :class:`~sa_agents.pets.costs.GatesCost`).
     A tilt limit at the data's tilt keeps MPPI inside the region the model was trained on
     (with PyFlyt's 1.2 rad and near-hover data the planner tilted past what the model had
     seen, its one-step error grew tenfold and more, and the inspected E3 episodes crashed
@@ -65,6 +67,7 @@ class Preset:
     seeds: int = 3
     explore: dict = field(default_factory=lambda: {"quadx": {"max_tilt": 0.6}})
     cost: dict = field(default_factory=lambda: {"quadx": {"tilt_limit": 0.6}})
+    sim_mpc: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.quad_data not in QUAD_DATA:
@@ -84,6 +87,11 @@ class Preset:
     def explore_for(self, platform: str) -> dict:
         """The explorer arguments for platform ``platform`` ({} if none)."""
         return dict(self.explore.get(platform, {}))
+
+    def sim_mpc_for(self, platform: str) -> dict:
+        """Overrides of Sim-MPC's settings (:data:`baselines.sim_mpc.SIM_MPC_SETTINGS`) for
+        platform ``platform`` (its own, else ``"*"``; {} if none)."""
+        return dict(self.sim_mpc.get(platform, self.sim_mpc.get("*", {})))
 
     def cost_for(self, platform: str) -> dict:
         """The task-cost arguments for platform ``platform`` ({} if none)."""
@@ -144,6 +152,7 @@ PRESETS: dict[str, Preset] = {
         predict_test_steps=60,
         detect_steps=150,
         seeds=1,
+        sim_mpc={"*": {"population": 3, "horizon": 3, "replan_every": 2}},
     ),
     "quick": Preset(
         name="quick",

@@ -185,7 +185,7 @@ class SAPETSAgent:
             cfg.model,
             self.layout,
             self.action_dim,
-            symbol_dim=identifier.symbol_dim,
+            symbol_dim=self._symbol_dim(),
             seed=cfg.seed,
             device=self.device,
         )
@@ -200,12 +200,17 @@ class SAPETSAgent:
                 RuntimeWarning,
                 stacklevel=2,
             )
-        self.buffer = TransitionDataset(self.layout.size, self.action_dim, identifier.symbol_dim)
+        self.buffer = TransitionDataset(self.layout.size, self.action_dim, self._symbol_dim())
         self.rng = np.random.default_rng(cfg.seed)
         self.episode = 0
         self.history: list[dict] = []
         self._recording = False
         self._fitted_on: tuple | None = None  # _fit_state() at the last fit
+
+    def _symbol_dim(self) -> int:
+        """Size of the symbol the model reads: the identifier's (a privileged subclass,
+        :mod:`baselines.true_condition`, gives the true condition's instead)."""
+        return self.identifier.symbol_dim
 
     # ------------------------------------------------------------------ acting
     @property

@@ -289,8 +289,14 @@ class MPPI:
                 w = w / w.sum()
                 self.mean = torch.einsum("n,nha->ha", w, u)
                 best = min(best, float(-r_max))
+        self.last_info = {"best_cost": best}
+        return self.advance()
+
+    def advance(self) -> np.ndarray:
+        """Commit to the mean's first action without replanning: it becomes the executed
+        action (the noise filter's ``u_{-1}``) and the mean shifts one step. :meth:`plan`
+        ends with it; a controller that replans only every few steps calls it in between."""
         first = self.mean[0].clone()
         self.past_action = first
         self.mean = torch.cat([self.mean[1:], self.mean[-1:]], dim=0)
-        self.last_info = {"best_cost": best}
         return self.to_env(first).cpu().numpy().astype(np.float64)
