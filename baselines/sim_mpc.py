@@ -42,15 +42,28 @@ class SimMPCSettings:
     horizon: int
     iterations: int = 1
     replan_every: int = 1
+    gamma: float | None = None
+    sigma: float | None = None
 
     def __post_init__(self) -> None:
         for k in ("population", "horizon", "iterations", "replan_every"):
             v = getattr(self, k)
             if isinstance(v, bool) or int(v) != v or v < 1:
                 raise ValueError(f"Sim-MPC {k} must be an integer >= 1, got {v!r}")
+        for k in ("gamma", "sigma"):
+            v = getattr(self, k)
+            if v is not None and not (np.isfinite(v) and v > 0):
+                raise ValueError(f"Sim-MPC {k} must be a number > 0 or None, got {v!r}")
+
+    def planner(self, base: MPPIConfig) -> MPPIConfig:
+        """``base`` (the platform's MPPI settings) at this size; gamma and sigma where set."""
+        extra = {k: getattr(self, k) for k in ("gamma", "sigma") if getattr(self, k) is not None}
+        return base.with_(population=self.population, horizon=self.horizon,
+                          iterations=self.iterations, **extra)  # fmt: skip
 
     def with_(self, **changes) -> SimMPCSettings:
-        unknown = sorted(set(changes) - {"population", "horizon", "iterations", "replan_every"})
+        known = {"population", "horizon", "iterations", "replan_every", "gamma", "sigma"}
+        unknown = sorted(set(changes) - known)
         if unknown:
             raise ValueError(f"unknown Sim-MPC setting(s) {unknown}")
         return replace(self, **changes)
@@ -59,10 +72,14 @@ class SimMPCSettings:
 #: Per platform, sized so that 50 ground-robot pairs or 10 quadrotor episodes take about an
 #: hour of one core of the 2-core development machine (measured there: a ground-robot
 #: control step of physics ~3.5 ms, a quadrotor one ~1.5 ms, a boat one ~0.8 ms).
-#: Ground robot: 32 candidates x 15 steps (1.5 s), a plan every 5 steps (0.5 s).
+#: Ground robot: 32 candidates x 15 steps (1.5 s), a plan every 5 steps (0.5 s), with
+#: sharper weights (gamma 10) and wider noise (sigma 0.8) than the learned models' MPPI:
+#: with 32 candidates the platform's gamma 0.9 / sigma 0.4 averaged them to a crawl (D3
+#: pair 0: 0.3 m/s, goal not reached in 40 s; gamma 10 alone: not reached either; gamma 10
+#: and sigma 0.8: reached in 21.8 s at ~0.7 m/s).
 #: Quadrotor: 48 x 20 steps (0.5 s), a plan every 2 steps. Boat: 32 x 20 (2 s), every 5.
 SIM_MPC_SETTINGS: dict[str, SimMPCSettings] = {
-    "ugv": SimMPCSettings(population=32, horizon=15, replan_every=5),
+    "ugv": SimMPCSettings(population=32, horizon=15, replan_every=5, gamma=10.0, sigma=0.8),
     "quadx": SimMPCSettings(population=48, horizon=20, replan_every=2),
     "asv": SimMPCSettings(population=32, horizon=20, replan_every=5),
 }
@@ -111,11 +128,7 @@ class SimMPCAgent(SAPETSAgent):
         seed: int = 0,
     ):
         platform = platform_of(env)
-        planner = MPPIConfig(**platform.planner_settings("cpu")).with_(
-            population=settings.population,
-            horizon=settings.horizon,
-            iterations=settings.iterations,
-        )
+        planner = settings.planner(MPPIConfig(**platform.planner_settings("cpu")))
         ident = identifier_defaults(env, "paper")  # built by the base class, never fed
         super().__init__(env, AgentConfig(planner=planner, identifier=ident, cost=dict(cost or {}),
                                           seed=seed, relabel=False, final_fit=False))  # fmt: skip

@@ -2,9 +2,11 @@
 
 Besides pybullet's state, PyFlyt keeps a control step's state in Python: the Aviary's
 counters, contact array and random stream (motor noise), each drone's setpoint, motor
-throttles, body velocities and its rate PIDs (numba jitclasses, saved field by field), and
-the wind field's active condition. A step here is what the env's ``step`` does to the
-physics: PyFlyt's set-point, then ``env_step_ratio`` Aviary steps.
+throttles, body velocities and its rate PIDs (numba jitclasses, saved field by field). The
+wind field's active condition is not saved: only the env's schedule changes it, and a step
+here never advances the schedule (the nominal world swaps it for its block). A step here
+is what the env's ``step`` does to the physics: PyFlyt's set-point, then
+``env_step_ratio`` Aviary steps.
 
 The nominal world: no wind (the scenario's "nominal" condition, calm air).
 """
@@ -45,8 +47,7 @@ class QuadXSimulator(Simulator):
             fields += value_fields(drone.body)
             for pid in (*drone.PIDs, *drone.z_PIDs):
                 fields += [(pid, k) for k in _PID_FIELDS]
-        fields.append((self.env._wind, "active"))
-        return fields
+        return fields  # the wind's active condition: only the schedule changes it, never here
 
     def step(self, action: np.ndarray) -> np.ndarray:
         a = checked_action(action, self.env.action_space, "[p, q, r, thrust]")
