@@ -24,6 +24,7 @@ import time
 import typing
 from pathlib import Path
 
+from baselines.compare.ceilings import decomposition, decomposition_table
 from baselines.compare.experiments import EXPERIMENTS, Job, check_methods
 from baselines.compare.presets import PRESETS, Preset, get_preset
 from baselines.compare.report import (
@@ -180,9 +181,14 @@ def _write_outputs(out: Path, experiment: str, methods: list[str], rows: list[di
     comparisons = paired(rows, methods)
     if comparisons:
         table += "\n" + paired_table(comparisons)
+    ceilings = decomposition(rows)
+    gaps = decomposition_table(ceilings)
+    if gaps:
+        table += "\n" + gaps
     write_json_atomic(out / "results.json", {
         "format": RESULTS_FORMAT, "version": 1, "experiment": experiment, "methods": methods,
-        **meta, "summary": summary, "paired": comparisons, "rows": rows,
+        **meta, "summary": summary, "paired": comparisons, "decomposition": ceilings,
+        "rows": rows,
     })  # fmt: skip
     (out / "table.md").write_text(table)
     make_figures(summary, curves, exp.metrics, methods, out / "figures")
@@ -258,10 +264,24 @@ def _report(args: argparse.Namespace) -> int:
     meta = {
         k: v
         for k, v in res.items()
-        if k not in ("format", "version", "experiment", "methods", "summary", "paired", "rows")
+        if k
+        not in (
+            "format",
+            "version",
+            "experiment",
+            "methods",
+            "summary",
+            "paired",
+            "decomposition",
+            "rows",
+        )
     }
     rows = [row for p in payloads for row in p["rows"]] or res["rows"]
     methods = res["methods"]
+    for other in args.merge or []:  # another run's rows, for methods this one lacks
+        extra = _merge_rows(Path(other), res["experiment"], {r["method"] for r in rows})
+        rows += extra
+        methods = [*methods, *sorted({r["method"] for r in extra} - set(methods))]
     if order is not None:
         unknown = sorted(set(order) - {r["method"] for r in rows})
         if unknown:
@@ -269,6 +289,18 @@ def _report(args: argparse.Namespace) -> int:
         methods = order
     print(_write_outputs(out, res["experiment"], methods, rows, meta))
     return 0
+
+
+def _merge_rows(folder: Path, experiment: str, have: set[str]) -> list[dict]:
+    """``--merge``: the rows of ``folder``'s results.json whose method ``have`` lacks (the
+    same experiment only)."""
+    try:
+        res = json.loads((folder / "results.json").read_text())
+    except (OSError, ValueError) as e:
+        raise ValueError(f"--merge {folder}: no readable results.json ({e})") from e
+    if res.get("format") != RESULTS_FORMAT or res.get("experiment") != experiment:
+        raise ValueError(f"--merge {folder}: not an sa-compare {experiment} results file")
+    return [r for r in res["rows"] if r["method"] not in have]
 
 
 def _results_from_jobs(out: Path, payloads: list[dict], order: list[str] | None) -> dict | None:
@@ -340,6 +372,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--methods", help="comma-separated: the methods' order in the table (the "
                    "first is the paired comparison's reference); needed to order a partial "
                    "report, made from jobs/ when results.json is not there")  # fmt: skip
+    p.add_argument("--merge", action="append", metavar="DIR", help="add the rows of another "
+                   "run of the same experiment (its results.json) for methods this one lacks, "
+                   "e.g. learned methods beside a run of the ceilings; repeatable")  # fmt: skip
     p.set_defaults(func=_report)
     sub.add_parser("list", help="methods, experiments, presets").set_defaults(func=_list)
     return ap
