@@ -73,13 +73,16 @@ class SimMPCSettings:
 #: hour of one core of the 2-core development machine (measured there: a ground-robot
 #: control step of physics ~3.5 ms, a quadrotor one ~1.5 ms, a boat one ~0.8 ms).
 #: Ground robot: 32 candidates x 15 steps (1.5 s), a plan every 5 steps (0.5 s), with
-#: sharper weights (gamma 10) and wider noise (sigma 0.8) than the learned models' MPPI:
-#: with 32 candidates the platform's gamma 0.9 / sigma 0.4 averaged them to a crawl (D3
-#: pair 0: 0.3 m/s, goal not reached in 40 s; gamma 10 alone: not reached either; gamma 10
-#: and sigma 0.8: reached in 21.8 s at ~0.7 m/s).
+#: much sharper weights (gamma 100: close to taking the best candidate, which an exact model
+#: allows) and wider noise (sigma 0.8) than the learned models' MPPI. With 32 candidates the
+#: platform's gamma 0.9 / sigma 0.4 averaged them to a crawl (D3 pair 0: 0.3 m/s, goal not
+#: reached in 40 s; gamma 10 alone: not reached either; gamma 10 and sigma 0.8: reached in
+#: 21.8 s), and where the robot is slowed every candidate moves alike, so even gamma 10
+#: averaged them to a stop (D3 pairs 0-9: 8 of 10 at gamma 10; pair 3 stuck 13 s at a
+#: wet-leaves border and not reached; at gamma 100 reached in 21.9 s).
 #: Quadrotor: 48 x 20 steps (0.5 s), a plan every 2 steps. Boat: 32 x 20 (2 s), every 5.
 SIM_MPC_SETTINGS: dict[str, SimMPCSettings] = {
-    "ugv": SimMPCSettings(population=32, horizon=15, replan_every=5, gamma=10.0, sigma=0.8),
+    "ugv": SimMPCSettings(population=32, horizon=15, replan_every=5, gamma=100.0, sigma=0.8),
     "quadx": SimMPCSettings(population=48, horizon=20, replan_every=2),
     "asv": SimMPCSettings(population=32, horizon=20, replan_every=5),
 }
