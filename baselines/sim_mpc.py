@@ -70,8 +70,10 @@ class SimMPCSettings:
 
 
 #: Per platform, sized so that 50 ground-robot pairs or 10 quadrotor episodes take about an
-#: hour of one core of the 2-core development machine (measured there: a ground-robot
-#: control step of physics ~3.5 ms, a quadrotor one ~1.5 ms, a boat one ~0.8 ms).
+#: hour of one core of the 2-core development machine, measured there with the other core
+#: busy: a ground-robot control step of physics ~3.5 ms and a restore ~0.05 ms; a
+#: quadrotor step ~7 ms and a restore ~7 ms (pybullet restores every gate's links); a boat
+#: step ~5.6 ms and a restore ~0.4 ms.
 #: Ground robot: 32 candidates x 15 steps (1.5 s), a plan every 5 steps (0.5 s), with
 #: much sharper weights (gamma 100: close to taking the best candidate, which an exact model
 #: allows) and wider noise (sigma 0.8) than the learned models' MPPI. With 32 candidates the
@@ -80,11 +82,12 @@ class SimMPCSettings:
 #: 21.8 s), and where the robot is slowed every candidate moves alike, so even gamma 10
 #: averaged them to a stop (D3 pairs 0-9: 8 of 10 at gamma 10; pair 3 stuck 13 s at a
 #: wet-leaves border and not reached; at gamma 100 reached in 21.9 s).
-#: Quadrotor: 48 x 20 steps (0.5 s), a plan every 2 steps. Boat: 32 x 20 (2 s), every 5.
+#: Quadrotor: 32 x 15 steps (0.375 s), a plan every 3 steps, gamma 100. Boat: 32 x 20 steps
+#: (2 s), a plan every 5 steps, gamma 100.
 SIM_MPC_SETTINGS: dict[str, SimMPCSettings] = {
     "ugv": SimMPCSettings(population=32, horizon=15, replan_every=5, gamma=100.0, sigma=0.8),
-    "quadx": SimMPCSettings(population=48, horizon=20, replan_every=2),
-    "asv": SimMPCSettings(population=32, horizon=20, replan_every=5),
+    "quadx": SimMPCSettings(population=32, horizon=15, replan_every=3, gamma=100.0),
+    "asv": SimMPCSettings(population=32, horizon=20, replan_every=5, gamma=100.0),
 }
 
 

@@ -16,8 +16,14 @@ from __future__ import annotations
 import numpy as np
 
 from sa_envs.core.control import checked_action
-from sa_envs.core.simulator import Simulator, value_fields
+from sa_envs.core.simulator import Simulator
 
+#: What a control step changes in PyFlyt 0.29 (every other attribute is set once when the
+#: Aviary is built; copying all of them made a restore 5x slower). The motors and bodies
+#: draw from the Aviary's ``np_random``, restored in place. The tests check that a rollout
+#: leaves the env as a bare pybullet restore would, bit for bit.
+_AVIARY_FIELDS = ("np_random", "physics_steps", "aviary_steps", "elapsed_time", "contact_array")
+_DRONE_FIELDS = ("setpoint", "pwm", "state", "aux_state")
 _PID_FIELDS = ("_integral", "_prev_error")
 
 
@@ -40,11 +46,10 @@ class QuadXSimulator(Simulator):
         aviary = getattr(self.env, "env", None)
         if aviary is None:
             raise RuntimeError("the env has not been reset: nothing to snapshot")
-        fields = value_fields(aviary)
+        fields = [(aviary, k) for k in _AVIARY_FIELDS]
         for drone in aviary.drones:
-            fields += value_fields(drone)
-            fields += value_fields(drone.motors)
-            fields += value_fields(drone.body)
+            fields += [(drone, k) for k in _DRONE_FIELDS]
+            fields += [(drone.motors, "throttle"), (drone.body, "local_body_velocities")]
             for pid in (*drone.PIDs, *drone.z_PIDs):
                 fields += [(pid, k) for k in _PID_FIELDS]
         return fields  # the wind's active condition: only the schedule changes it, never here
