@@ -13,7 +13,9 @@ With the privileged references beside the learned methods (:mod:`baselines.sim_m
 
 Success is compared pair by pair (navigate's ``pair_success`` rows: the same start/goal
 pair for every method; a method run with several seeds counts each pair's mean over its
-seeds) with the exact sign test on the pairs where the two differ. Where there are no pair
+seeds) with the exact sign test on the pairs where the two differ. Every method is scored
+on the pairs all of them ran (a run merged with ``sa-compare report --merge`` may have
+more). Where there are no pair
 rows (the quadrotor), the gaps are in the job-level ``reward`` (mean over seeds), without a
 test.
 """
@@ -70,6 +72,9 @@ def decomposition(rows: list[dict]) -> list[dict]:
     out = []
     for env in envs:
         by_pair = {m: pairs[(env, m)] for e, m in pairs if e == env}
+        common = set.intersection(*(set(d) for d in by_pair.values())) if by_pair else set()
+        if common:  # every method scored on the same pairs (a merged run may have more)
+            by_pair = {m: {p: v for p, v in d.items() if p in common} for m, d in by_pair.items()}
         kind, metric = ("pairs", "success") if by_pair else ("jobs", "reward")
         scores: dict[str, float] = {}
         n: dict[str, int] = {}

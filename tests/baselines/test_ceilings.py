@@ -44,6 +44,13 @@ def test_gaps_are_paired_differences_with_a_sign_test():
     assert "| condition | Sim-MPC − Sim-MPC-blind | +0.5 | 0.25 |" in table
 
 
+def test_methods_are_scored_on_their_common_pairs():
+    rows = _pairs("Sim-MPC", [1, 0]) + _pairs("Dubins", [0, 0, 1, 1])
+    (d,) = decomposition(rows)
+    assert d["scores"] == {"Sim-MPC": 0.5, "Dubins": 0.0}
+    assert d["n"] == {"Sim-MPC": 2, "Dubins": 2}
+
+
 def test_without_pairs_the_gaps_are_in_the_reward():
     rows = [{"experiment": "quadx", "method": m, "env": "E", "seed": s, "metric": "reward",
              "value": v} for m, s, v in (("Sim-MPC", 0, 300.0), ("Sim-MPC-blind", 0, 200.0),
