@@ -65,9 +65,12 @@ def test_resmlp_bf16_forward_equals_an_independent_bf16_forward():
         f32.input[f32.index] = x
         mean32 = f32()[0][f32.index]
         ref = [_reference_resmlp_bf16(net, 0, x[:4]), _reference_resmlp_bf16(net, 2, x[4:])]
-    torch.testing.assert_close(mean, torch.cat([r[0] for r in ref]), rtol=0, atol=1e-5)
+    # bf16 units give the same sums to 1e-5; where oneDNN emulates bf16 (an AVX2 EPYC
+    # without AVX512-BF16) the grouped and the per-member kernels round differently: 5.6e-5
+    atol = 1e-5 if bf16_matmul_native() else 1e-4
+    torch.testing.assert_close(mean, torch.cat([r[0] for r in ref]), rtol=0, atol=atol)
     torch.testing.assert_close(
-        logvar, torch.cat([r[1].reshape(-1, 3) for r in ref]), rtol=0, atol=1e-5
+        logvar, torch.cat([r[1].reshape(-1, 3) for r in ref]), rtol=0, atol=atol
     )
     assert mean.dtype == logvar.dtype == torch.float32
     err = (mean - mean32).abs().max().item()
