@@ -169,5 +169,5 @@ class SimMPCAgent(SAPETSAgent):
     def predict_next(self, state: np.ndarray, action: np.ndarray) -> None:
         return None  # the simulator predicts exactly; control inconsistency is not scored
 
-    def save(self, path):  # noqa: D102 - privileged, nothing to keep
+    def save(self, path):
         raise NotImplementedError("Sim-MPC has nothing learned to save")

@@ -184,3 +184,16 @@ def test_blind_method_plans_in_the_nominal_world():
     m = build_method("Sim-MPC-blind", env, D3, 0, PRESETS["smoke"])
     assert m.agent.blind and m.agent.dynamics().blind
     assert not build_method("Sim-MPC", gym.make(D3), D3, 0, PRESETS["smoke"]).agent.blind
+
+
+def test_mppi_advance_follows_the_plan_without_replanning():
+    import torch
+
+    from sa_agents.pets.mppi import MPPI, MPPIConfig
+
+    mppi = MPPI(np.array([-1.0, -2.0]), np.array([1.0, 2.0]), MPPIConfig(horizon=3, population=4))
+    mppi.mean = torch.tensor([[0.5, -0.5], [0.25, 1.0], [-1.0, 0.0]])
+    np.testing.assert_array_equal(mppi.advance(), [0.5, -1.0])  # env units
+    np.testing.assert_array_equal(mppi.past_action.numpy(), [0.5, -0.5])
+    np.testing.assert_array_equal(mppi.mean.numpy(), [[0.25, 1.0], [-1.0, 0.0], [-1.0, 0.0]])
+    np.testing.assert_array_equal(mppi.advance(), [0.25, 2.0])
