@@ -52,11 +52,13 @@ def test_rollout_is_the_envs_own_next_states(env_id):
     env.close()
 
 
-@pytest.mark.parametrize("env_id", ["sa_envs/UGV-Terrain-D3-v0", "sa_envs/ASV-LakeWaves-v0"])
+@pytest.mark.parametrize("env_id", ["sa_envs/UGV-Terrain-D4-v0", "sa_envs/ASV-LakeWaves-v0"])
 def test_planning_leaves_the_stream_bit_identical(env_id):
     env = gym.make(env_id)
     acts = _actions(env, 25)
-    env.reset(seed=5)
+    _, info = env.reset(seed=5)
+    if env_id.startswith("sa_envs/UGV"):  # the blind rollouts change the wheels' friction
+        assert (info["wheel_latents"] != simulator_of(env).nominal_condition).all()
     plain = _stream(env, acts)
     env.reset(seed=5)
     planned = _stream(env, acts, plan_at=(0, 3, 10, 11, 20))
