@@ -60,18 +60,6 @@ class TrueConditionAgent(SAPETSAgent):
             self.buffer.add(s, a, s2, sym, latent, latent, self.episode)
         self._latent = latent
 
-    def train_model(self) -> dict:
-        b = self.buffer
-        uses = self.config.model.uses_symbol
-        hist = self.model.fit(
-            b.states, b.actions, b.next_states,
-            symbols=b.symbols if uses else None,
-            situation_ids=b.situation_ids if uses else None,
-            val_fraction=self.config.val_fraction, progress=self.progress,
-        )  # fmt: skip
-        self._fitted_on = self._fit_state()
-        return hist
-
     def train_passive(self, dataset, fit: bool = True, **_: object) -> TransitionDataset:
         """Passive mode: the dataset's own ``latents`` become its symbols and ids."""
         ds = read_dataset(dataset) if not isinstance(dataset, TransitionDataset) else dataset
