@@ -51,8 +51,8 @@ class Snapshot:
 
 
 class ObjectState:
-    """The plain-valued attributes of some objects (arrays, numbers, generators, lists and
-    dicts of them), copied so that they can be put back exactly.
+    """Some objects' attributes (each platform names the ones a step changes), copied so
+    that they can be put back exactly.
 
     Arrays that alias each other stay aliased (one deep copy for all of them); a
     ``numpy.random.Generator`` is never copied but restored in place (its bit generator's
@@ -92,24 +92,6 @@ def _generators(values: list) -> list[np.random.Generator]:
     for v in values:
         visit(v)
     return list(found.values())
-
-
-def value_fields(obj: object, skip: frozenset[str] = frozenset()) -> list[tuple[object, str]]:
-    """``(obj, name)`` for every attribute of ``obj`` holding plain data (see
-    :class:`ObjectState`), except the names in ``skip``."""
-    return [(obj, k) for k, v in vars(obj).items() if k not in skip and _plain(v)]
-
-
-def _plain(v: Any) -> bool:
-    if v is None or isinstance(v, (bool, int, float, str, np.ndarray, np.generic)):
-        return True
-    if isinstance(v, np.random.Generator):
-        return True
-    if isinstance(v, (list, tuple)):
-        return all(_plain(x) for x in v)
-    if isinstance(v, dict):
-        return all(_plain(x) for x in v.values())
-    return False
 
 
 class Simulator(ABC):
