@@ -1,8 +1,8 @@
-"""The README's "Adding an environment" walk-through, run as written.
+"""The "Adding an environment" walk-through (docs/adding-an-environment.md), run as written.
 
-The env module is the README's first code block, written to a temporary module: adding one
-descriptor must give it the contract check, the situation wrapper (both env checkers) and
-the ``sa-compare detect`` and ``predict`` tables.
+The env module is the walk-through's first code block, written to a temporary module:
+adding one descriptor must give it the contract check, the situation wrapper (both env
+checkers) and the ``sa-compare detect`` and ``predict`` tables.
 """
 
 from __future__ import annotations
@@ -18,14 +18,14 @@ import pytest
 
 import sa_envs
 
-README = Path(__file__).resolve().parents[2] / "README.md"
+WALKTHROUGH = Path(__file__).resolve().parents[2] / "docs" / "adding-an-environment.md"
 ENV_ID = "my/WindyHovercraft-v0"
 
 
 def _section_blocks() -> list[str]:
-    text = README.read_text()
-    start = text.index("## Adding an environment")
-    end = text.find("\n## ", start + 1)
+    text = WALKTHROUGH.read_text()
+    start = text.index("# Adding an environment")
+    end = text.find("\n# ", start + 1)
     section = text[start : end if end > 0 else None]
     return re.findall(r"```python\n(.*?)```", section, re.S)
 
@@ -45,7 +45,7 @@ def my_env(tmp_path_factory):
         gym.registry.pop(ENV_ID, None)
 
 
-def test_the_readme_env_keeps_the_contract(my_env):
+def test_the_walkthrough_env_keeps_the_contract(my_env):
     env = gym.make(ENV_ID)
     sa_envs.check_env(env, steps=50)
     assert sa_envs.platform_for(ENV_ID) is my_env.HOVERCRAFT
@@ -55,14 +55,14 @@ def test_the_readme_env_keeps_the_contract(my_env):
     assert info["latent_name"] in ("calm", "crosswind")
 
 
-def test_the_readme_env_gets_a_situation_wrapper(my_env):
+def test_the_walkthrough_env_gets_a_situation_wrapper(my_env):
     from gymnasium.utils.env_checker import check_env as gym_check
     from stable_baselines3.common.env_checker import check_env as sb3_check
 
     from sa_agents import make_situation_env
 
     ns: dict = {}
-    exec(_section_blocks()[1], ns)  # the README's wrapper line
+    exec(_section_blocks()[1], ns)  # the walk-through's wrapper line
     env = ns["env"]
     assert env.identifier.symbol_dim == 2  # residual means of vx, vy (dynamics preset)
     obs, info = env.reset(seed=0)
@@ -74,7 +74,7 @@ def test_the_readme_env_gets_a_situation_wrapper(my_env):
 
 
 @pytest.mark.parametrize("experiment", ["detect", "predict"])
-def test_the_readme_env_gets_detect_and_predict_tables(my_env, tmp_path, experiment):
+def test_the_walkthrough_env_gets_detect_and_predict_tables(my_env, tmp_path, experiment):
     from baselines.compare.cli import main
 
     out = tmp_path / experiment
