@@ -1,17 +1,13 @@
-"""``examples/mutation_score.py``'s bookkeeping, without running mutmut: which tests a
+"""``benchmarks/mutation_score.py``'s bookkeeping, without running mutmut: which tests a
 situation module runs, how a report reads, and that a stopped run is only resumed from the
 workdir made for the same commits."""
 
 from __future__ import annotations
 
 import json
-import sys
-from pathlib import Path
 
+import mutation_score as ms  # benchmarks/ (on pytest's pythonpath)
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
-import mutation_score as ms  # noqa: E402
 
 
 def test_a_module_runs_its_listed_tests_and_its_own_kill_tests_once():

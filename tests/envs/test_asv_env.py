@@ -5,12 +5,12 @@ the dynamics measurably."""
 import gymnasium as gym
 import numpy as np
 import pytest
+from asv_physics import motion_table
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import sa_envs
 from sa_envs.asv.env import SEA_STATES, LakeWavesEnv
-from sa_envs.asv.measure import motion_table
 from sa_envs.core.state import GROUND_STATE_LAYOUT
 
 ENV_ID = "sa_envs/ASV-LakeWaves-v0"
@@ -102,7 +102,7 @@ def test_asv_switches_inside_the_stated_interval():
 
 def test_asv_each_sea_state_changes_the_dynamics_measurably():
     """Same action, same seeds: vertical acceleration, heave and roll-rate spread rank
-    calm < ripples < high_waves with clear gaps (numbers: ``python examples/measure_asv.py``)."""
+    calm < ripples < high_waves with clear gaps (numbers: ``python benchmarks/asv_physics.py``)."""
     calm, rip, high = motion_table(seeds=(0, 1), steps=150)
     assert (calm.name, rip.name, high.name) == SEA_STATES.names
     assert calm.acc_z_std < 1e-3 and calm.heave_std < 1e-4 and calm.roll_rate_std < 1e-3

@@ -3,12 +3,12 @@ vectorized hull wrench against a point-by-point reference, and free floating in 
 
 import numpy as np
 import pytest
+from asv_physics import draft_check, hs_check
 from scipy.integrate import quad
 from scipy.spatial.transform import Rotation
 
 from sa_envs.asv.env import SEA_STATES
 from sa_envs.asv.hull import HullModel, HullSpec, mix
-from sa_envs.asv.measure import draft_check, hs_check
 from sa_envs.asv.waves import GRAVITY, SeaState, WaveField, draw_components, jonswap
 
 WAVY = [SeaState(**c.params) for c in SEA_STATES if c.params["hs"] > 0]

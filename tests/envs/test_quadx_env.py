@@ -7,12 +7,12 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from PyFlyt.gym_envs.quadx_envs.quadx_gates_env import QuadXGatesEnv
+from quadx_wind_effects import measure_scenario
 
 import sa_envs
 from sa_envs.core.state import QUADX_STATE_LAYOUT
 from sa_envs.quadx.env import DEFAULT_DRAG_SCALE, GATE_URDF, QuadXGatesWindEnv
 from sa_envs.quadx.explorer import HOVER_THRUST
-from sa_envs.quadx.measure import measure_scenario
 from sa_envs.quadx.scenarios import SCENARIOS
 
 IDS = [f"sa_envs/QuadX-GatesWind-{s}-v0" for s in ("E1", "E2", "E3")]

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from ugv_effects import maneuver_effect, plane
+from ugv_probe import drive
 
 from sa_envs.core.state import UGV_STATE_LAYOUT
-from sa_envs.ugv.measure import maneuver_effect, plane
-from sa_envs.ugv.probe import drive
 from sa_envs.ugv.robot import (
     NO_LOAD_WHEEL_SPEED,
     STALL_TORQUE,

@@ -154,8 +154,9 @@ def test_wrapper_filter_preset_on_the_ground_robot():
 
 def _drive(surface: str, seed: int, steps: int = 150) -> tuple[np.ndarray, ...]:
     """(s_prev, a, s) of the ground explorer's commands on a flat plane of one surface."""
+    from ugv_effects import plane
+
     from sa_envs.core.explorer import GroundExplorer
-    from sa_envs.ugv.measure import plane
     from sa_envs.ugv.sim import UGVSim
 
     sim, policy, rng = UGVSim(plane(0.0, surface)), GroundExplorer(), np.random.default_rng(seed)

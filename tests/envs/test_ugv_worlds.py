@@ -5,9 +5,9 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
+from ugv_probe import pursuit_action
 
 import sa_envs  # noqa: F401  (registers the IDs)
-from sa_envs.ugv.probe import pursuit_action
 from sa_envs.ugv.surfaces import TERRAIN_CLASSES
 from sa_envs.ugv.worlds import (
     DIFFICULTY_PARAMS,
@@ -135,7 +135,7 @@ def test_patches_take_40_steps_to_cross_at_1_m_s(world):
     """Of the distance a straight drive covers, at least 85 % lies in runs of one surface of
     4 m or more (40 control steps at 1 m/s); the rest is corners and the staircase of a
     boundary met at a glancing angle."""
-    from sa_envs.ugv.measure import patch_run_lengths
+    from ugv_effects import patch_run_lengths
 
     runs = patch_run_lengths(build_world(world))
     assert len(runs) > 100

@@ -117,7 +117,7 @@ def test_agent_plans_in_bf16_and_keeps_it_through_save_and_load(tmp_path):
 
 
 def _side_plan_module():
-    path = Path(__file__).parents[2] / "examples" / "bf16_closed_loop.py"
+    path = Path(__file__).parents[2] / "benchmarks" / "bf16_closed_loop.py"
     spec = importlib.util.spec_from_file_location("bf16_closed_loop", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
@@ -125,7 +125,7 @@ def _side_plan_module():
 
 
 def test_side_plan_leaves_the_float32_plan_and_the_planner_state_unchanged():
-    """``examples/bf16_closed_loop.py`` plans in bf16 beside every float32 plan: the action
+    """``benchmarks/bf16_closed_loop.py`` plans in bf16 beside every float32 plan: the action
     driven and the planner's state after it must be those of a plain float32 plan."""
     env = gym.make(UGV)
     try:

@@ -109,9 +109,9 @@ def test_bf16_needs_a_known_dtype_and_a_fused_model():
 
 
 def test_bench_device_path_on_cpu():
-    """``examples/bench_planning.py --device``: the device-generic code (here on CPU) gives
+    """``benchmarks/planner_speed.py --device``: the device-generic code (here on CPU) gives
     float64 plans, and its plain reference MPPI returns the library's plan."""
-    path = Path(__file__).parents[2] / "examples" / "bench_planning.py"
+    path = Path(__file__).parents[2] / "benchmarks" / "planner_speed.py"
     spec = importlib.util.spec_from_file_location("bench_planning", path)
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)

@@ -159,9 +159,9 @@ def test_float64_planner_plans_like_step_by_step():
 
 
 def test_bench_script_times_library_and_reference_with_the_same_plan():
-    """``examples/bench_planning.py``'s ``bench`` (the CPU-time clock): one repeat of the
+    """``benchmarks/planner_speed.py``'s ``bench`` (the CPU-time clock): one repeat of the
     library and the reference, and their plans equal."""
-    path = Path(__file__).parents[2] / "examples" / "bench_planning.py"
+    path = Path(__file__).parents[2] / "benchmarks" / "planner_speed.py"
     spec = importlib.util.spec_from_file_location("bench_planning_speed", path)
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)

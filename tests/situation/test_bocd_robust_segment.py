@@ -36,7 +36,7 @@ def test_one_huge_vector_is_an_outlier_not_nan():
 
 
 def test_soak_heavy_tails_and_gross_outliers_never_nan():
-    """A short soak (the 10^6-step version: examples/soak_bocd.py, 721 s, no NaN)."""
+    """A short soak (the 10^6-step version: benchmarks/soak_bocd.py, 721 s, no NaN)."""
     rng = np.random.default_rng(1)
     det = MultivariateBOCD(_unit_prior(2), hazard_lambda=100.0, max_run_length=50)
     n = 8_000

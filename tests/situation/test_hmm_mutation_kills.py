@@ -1,5 +1,5 @@
 """Behaviour of ``sa_agents.situation.hmm`` that the exhaustive mutation run of that module
-(``python examples/mutation_score.py --groups situation:hmm --max-mutants``) found unpinned:
+(``python benchmarks/mutation_score.py --groups situation:hmm --max-mutants``) found unpinned:
 input validation and its messages, empty and one-step streams, the filter's outputs, the
 online filter's growth, and the episode-parallel recursions' fall-back on a zero likelihood.
 """

@@ -1,16 +1,11 @@
 """Offline MAP segmentation and the online criterion on series shaped like real logs."""
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
+from segment_series import evaluate  # benchmarks/ (on pytest's pythonpath)
 
 from sa_agents.situation.bocd import _drop_short
 from sa_agents.situation.metrics import changepoint_f1, covering
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "examples"))
-from segment_series import evaluate  # noqa: E402
 
 
 def test_covering_matches_a_hand_computed_value():

@@ -12,7 +12,7 @@ Writes ``bank.json`` (per step: x, y, z, distance to waypoint 3, surface) and ``
 (height and distance over time) under ``--out``. The full five-waypoint mission is
 ``sa-compare curves --methods Sim-MPC --set curve_episodes=1``.
 
-    python examples/inspection_bank.py --out results/ceilings-inspection
+    python benchmarks/inspection_bank.py --out results/ceilings-inspection
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@ lag, and the normalized mutual information between situation ids and the true co
 The same run as ``sa-compare detect`` (:func:`baselines.compare.experiments.detection_scores`:
 episode ``e`` reset with seed ``1000 seed + e``), at any length and for every ID.
 
-    python examples/detect_envs.py [--steps 3000] [--ids sa_envs/QuadX-GatesWind-E3-v0,...]
+    python benchmarks/detect_envs.py [--steps 3000] [--ids sa_envs/QuadX-GatesWind-E3-v0,...]
         [--detectors joint,conditional,dynamics]
 
 ``joint`` and ``conditional`` are the two detectors with the paper's settings; ``dynamics`` is

@@ -18,7 +18,7 @@ the start of every pair so that each mode starts each pair in the same state:
   trace).
 
 Writes ``results.json`` and ``README.md`` (a table) under ``--out``; one line per pair on
-stdout. Usage: ``python examples/bf16_closed_loop.py --env sa_envs/UGV-Terrain-D3-v0
+stdout. Usage: ``python benchmarks/bf16_closed_loop.py --env sa_envs/UGV-Terrain-D3-v0
 --method SA-PETS --seed 0 --out results/bf16-closed-loop/SA-PETS-D3-s0`` (cpu preset, 20
 training episodes and 20 pairs: ~25 min of one core).
 """
@@ -145,7 +145,7 @@ def _readme(r: dict) -> str:
         "",
         f"Preset `{r['preset']}`, {r['train_episodes']} training episodes, {r['pairs']} "
         f"pairs; torch {r['torch']}, {r['cpus']} cpus. Command: `python "
-        f"examples/bf16_closed_loop.py --env {r['env']} --method {r['method']} --seed "
+        f"benchmarks/bf16_closed_loop.py --env {r['env']} --method {r['method']} --seed "
         f"{r['seed']} --preset {r['preset']} --train-episodes {r['train_episodes']} --pairs "
         f"{r['pairs']}`.",
         "",

@@ -1,18 +1,23 @@
-"""Probes of the UGV physics and worlds: open-loop drives on synthetic planes
-(:func:`sa_envs.ugv.measure.plane`) and a straight-line pursuit driver. Used by the tests
-and by ``examples/probe_ugv.py``, which prints the physics-sanity table and the pursuit
-baseline's success on D1-D4.
+"""Probes of the UGV physics and worlds: the physics-sanity table (forward metres and slip,
+1 m/s uphill for 2 s from rest per surface and slope, on the synthetic planes of
+``ugv_effects.plane``) and a straight-line pursuit driver's outcomes on D1-D4. The tests
+(tests/envs/test_ugv_physics.py, test_ugv_worlds.py) use :func:`drive` and
+:func:`pursuit_action`.
+
+    python benchmarks/ugv_probe.py [--episodes 20] [--out ugv_probe.json]
 """
 
 from __future__ import annotations
 
+import argparse
 from collections import Counter
 
 import gymnasium as gym
 import numpy as np
+from ugv_effects import plane
 
 import sa_envs  # noqa: F401  (registers the IDs for pursuit_baseline)
-from sa_envs.ugv.measure import plane
+from sa_agents.util import write_json_atomic
 from sa_envs.ugv.robot import WHEEL_RADIUS
 from sa_envs.ugv.sim import UGVSim
 from sa_envs.ugv.surfaces import TERRAIN_CLASSES
@@ -68,3 +73,33 @@ def pursuit_baseline(env_id: str, episodes: int = 20) -> Counter:
         out[ended[0] if ended else "timeout"] += 1
     env.close()
     return out
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=20, help="pursuit pairs per world")
+    parser.add_argument("--seconds", type=float, default=2.0, help="sanity drive length")
+    parser.add_argument("--out", help="also write the numbers here (JSON)")
+    args = parser.parse_args(argv)
+    print(f"1 m/s uphill for {args.seconds:g} s from rest: forward metres (slip)")
+    rows = sanity_table(args.seconds)
+    for slope in sorted({r[0] for r in rows}):
+        cells = [f"{r[1]} {r[2]:5.2f} ({r[3]:.2f})" for r in rows if r[0] == slope]
+        print(f"  {slope:2.0f} deg: " + ", ".join(cells))
+    pursuit = {}
+    for d in ("D1", "D2", "D3", "D4"):
+        pursuit[d] = dict(pursuit_baseline(f"sa_envs/UGV-Terrain-{d}-v0", args.episodes))
+        print(f"pursuit baseline {d}: {pursuit[d]}")
+    result = {
+        "sanity": [
+            dict(zip(("slope_deg", "surface", "forward_m", "slip"), r, strict=True)) for r in rows
+        ],
+        "pursuit": pursuit,
+    }
+    if args.out:
+        print("wrote", write_json_atomic(args.out, result))
+    return result
+
+
+if __name__ == "__main__":
+    main()

@@ -27,8 +27,8 @@ the entries the identifier itself models.
 
 Writes ``<out>/validity.json`` (rows, the command, versions) and ``<out>/table.md``.
 
-    python examples/validity_report.py                                   # all nine IDs
-    python examples/validity_report.py --ids sa_envs/UGV-Terrain-D1-v0 --train-steps 2000
+    python benchmarks/validity_report.py                                   # all nine IDs
+    python benchmarks/validity_report.py --ids sa_envs/UGV-Terrain-D1-v0 --train-steps 2000
 """
 
 from __future__ import annotations

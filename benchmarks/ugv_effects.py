@@ -3,8 +3,9 @@
 Each manoeuvre holds one command from rest on a plane of one surface class (flat, or facing
 up a slope) and averages the control steps of a window after the start-up transient:
 achieved forward speed and yaw rate, wheel slip, and motor effort, with their step-to-step
-standard deviation (the noise a detector has to see through). ``examples/condition_effects.py``
-prints the table; the physics tests use the same function.
+standard deviation (the noise a detector has to see through). ``condition_effects.py``
+prints the table; the physics tests (tests/envs/test_ugv_*.py) use the same functions. A
+library of functions, not a script: no CLI of its own.
 
 Wheel slip is a speed (m/s): per side, the wheel rim speed ``r * omega_wheel`` minus the
 ground speed of that side's track line ``vx -/+ wz * track / 2``, absolute and averaged over

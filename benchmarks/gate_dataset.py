@@ -6,7 +6,7 @@ One ``.npz`` per env and budget (a ``TransitionDataset``: versioned JSON header,
 with the generation time, episodes, gates per episode, crashes and the state coverage
 (speed and tilt percentiles).
 
-    python examples/gate_dataset.py --envs E1 --steps 20000 100000 --out results/gate-data
+    python benchmarks/gate_dataset.py --envs E1 --steps 20000 100000 --out results/gate-data
     sa-compare quadx --set quad_data=gates --set quad_budget=100000 ...   # the same data
 
 The harness draws the same data itself (``quad_data=gates``: seed ``1000 seed + 1``).

@@ -1,6 +1,11 @@
 """Before (B: tracker/features at 1a1182f) vs after (A), interleaved per env and repeat."""
-import json, os, subprocess, sys
+import json
+import os
+import subprocess
+import sys
+
 import numpy as np
+
 ids = sys.argv[1].split(","); steps = int(sys.argv[2]); reps = int(sys.argv[3])
 env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
 res = {}

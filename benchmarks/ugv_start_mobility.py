@@ -8,7 +8,7 @@ forward, full speed back, and forward at 1 m/s while turning at +-pi/4 rad/s. Th
 *trapped* when none moves the robot ``--escape`` metres. Prints, per world, the trapped
 pairs with the surface under the start and its slope, and writes JSON to ``--out``.
 
-    python examples/ugv_start_mobility.py --pairs 50 --out results/ceilings-ugv/mobility.json
+    python benchmarks/ugv_start_mobility.py --pairs 50 --out results/ceilings-ugv/mobility.json
 """
 
 from __future__ import annotations

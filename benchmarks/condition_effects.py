@@ -1,6 +1,6 @@
 """What each hidden condition does to the robot: the effects tables in the README.
 
-- **Ground robot** (:mod:`sa_envs.ugv.measure`): per surface, the achieved forward speed,
+- **Ground robot** (:mod:`ugv_effects`): per surface, the achieved forward speed,
   yaw rate, wheel slip and motor effort for straight 0.5 and 1.0 m/s, a turn on the spot
   (1 rad/s) and an arc (0.6 m/s, 0.6 rad/s), held from rest on flat ground and facing up
   a 15 deg slope; mean over steps 10-40 and the step-to-step std.
@@ -16,7 +16,7 @@ std_b^2) / 2)`` (how many noise widths apart), and the largest ratio of spreads
 its mean); a pair is distinct when its means are more than 2 noise widths apart or its
 spreads differ by more than a factor 2.
 
-    python examples/condition_effects.py [--only ugv|quadx|asv] [--json results/effects.json]
+    python benchmarks/condition_effects.py [--only ugv|quadx|asv] [--json results/effects.json]
 """
 
 from __future__ import annotations
@@ -28,9 +28,9 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+from ugv_effects import MANEUVERS, QUANTITIES, effects_table
 
 import sa_envs  # noqa: F401  (registers the IDs)
-from sa_envs.ugv.measure import MANEUVERS, QUANTITIES, effects_table
 
 #: Long enough that the schedule never switches inside a measurement.
 NO_SWITCH = (10**6, 10**6)

@@ -30,7 +30,7 @@ layers' matmuls in bf16 (``MPPIConfig(matmul_dtype="bfloat16")``, i.e.
 of its first action from the float32 plan, in normalized action units (the action box mapped
 to [-1, 1]).
 
-Usage: ``python examples/bench_planning.py [--repeats 7] [--device cpu cuda] [--before COMMIT]``
+Usage: ``python benchmarks/planner_speed.py [--repeats 7] [--device cpu cuda] [--before COMMIT]``
 (default: the CPU, and CUDA too when there is a device; ``--before`` also times the library's
 ``EnsembleDynamics`` as it was at a git commit, in the same run: before/after a change).
 On the CPU the default clock is the thread's CPU time (``--clock cpu``: one thread does the

@@ -1,7 +1,7 @@
 """How the ``dynamics`` identifier preset was chosen: detection F1 and identification NMI
 against ``info["latent"]`` for a grid of settings, on tuning streams that no evaluation uses.
 
-The streams are those of ``examples/symbol_nll.py`` (same explorers) with ``--seed 9``:
+The streams are those of ``benchmarks/symbol_nll.py`` (same explorers) with ``--seed 9``:
 training stream from env seed 9000, test stream from 9500; ``symbol_nll.py`` reports seeds
 0-2 (env seeds 0-2500), ``detect_envs.py`` seed 1. For every setting: the identifier runs in
 training mode over the training stream, then frozen over the test stream; printed are the
@@ -9,10 +9,10 @@ number of situations, NMI(ids, latent) on both streams (ids causal: row t gets t
 before transition t), changepoint F1 (+-10 steps) on both and the fraction of test rows
 without a situation.
 
-    python examples/identify_envs.py                                  # the preset itself
-    python examples/identify_envs.py --env sa_envs/QuadX-GatesWind-E3-v0 \\
+    python benchmarks/identify_envs.py                                  # the preset itself
+    python benchmarks/identify_envs.py --env sa_envs/QuadX-GatesWind-E3-v0 \\
         --grid '{"tau": [1.5, 2, 3], "library_floor": [0.3, 1]}'
-    python examples/identify_envs.py --preset paper --grid '{"tau": [2, 8, 200]}'
+    python benchmarks/identify_envs.py --preset paper --grid '{"tau": [2, 8, 200]}'
 """
 
 from __future__ import annotations

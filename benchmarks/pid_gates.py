@@ -11,7 +11,7 @@ next gate" after the *last* gate is passed and raises ``IndexError`` (an empty g
 so a run that completes the course would crash. :func:`guard_last_gate` makes that colouring
 a no-op when no gate is left; the env itself should skip it (see the report of issue 13).
 
-    python examples/pid_gates.py [--episodes 10] [--envs calm-E1 E1 E2 E3] [--out DIR]
+    python benchmarks/pid_gates.py [--episodes 10] [--envs calm-E1 E1 E2 E3] [--out DIR]
 """
 
 from __future__ import annotations

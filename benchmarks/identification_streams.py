@@ -9,7 +9,7 @@ Seeds: *tuning* streams use seed 9 (training from env seed 9000, test from 9500)
 evaluation seeds are k = 0, 1, 2 (training from 1000 k, test from 1000 k + 500): no setting
 is chosen on an evaluation stream.
 
-    python examples/identification_streams.py --env sa_envs/QuadX-GatesWind-E3-v0 --seeds 9 0 1
+    python benchmarks/identification_streams.py --env sa_envs/QuadX-GatesWind-E3-v0 --seeds 9 0 1
 """
 
 from __future__ import annotations

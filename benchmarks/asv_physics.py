@@ -1,18 +1,21 @@
-"""Measurements behind the README's numbers for ``sa_envs/ASV-LakeWaves-v0``.
+"""The boat's physics checks and effects for ``sa_envs/ASV-LakeWaves-v0``: still-water draft
+against Archimedes, the significant wave height each sea state's components reproduce, the
+boat's motion statistics per sea state under one fixed action, and env steps per second (no
+rendering). The physics tests (tests/envs/test_asv_*.py) use the same functions, so the
+printed numbers are the tested ones.
 
-``python -m sa_envs.asv.measure`` prints: the still-water draft against Archimedes, the
-significant wave height each sea state's components reproduce, the boat's motion statistics
-per sea state under one fixed action, and env steps per second (no rendering). The tests use
-the same functions, so the printed numbers are the tested ones.
+    python benchmarks/asv_physics.py [--seeds 3] [--steps 150] [--speed-steps 2000] [--out F]
 """
 
 from __future__ import annotations
 
+import argparse
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from sa_agents.util import write_json_atomic
 from sa_envs.asv.env import SEA_STATES, LakeWavesEnv
 from sa_envs.asv.waves import SeaState, draw_components, jonswap
 
@@ -161,3 +164,51 @@ def steps_per_second(steps: int = 2000, seed: int = 0, **env_kwargs) -> tuple[fl
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     env.close()
     return steps / wall, steps / cpu
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=3, help="motion table: seeds 0..N-1")
+    parser.add_argument("--steps", type=int, default=150, help="motion table: steps per run")
+    parser.add_argument("--settle-s", type=float, default=10.0, help="draft check: seconds")
+    parser.add_argument("--speed-steps", type=int, default=2000)
+    parser.add_argument("--out", help="also write the numbers here (JSON)")
+    args = parser.parse_args(argv)
+    d = draft_check(args.settle_s)
+    print(
+        f"draft: measured keel depth {d.keel_depth * 1000:.2f} mm, Archimedes "
+        f"{d.archimedes * 1000:.2f} mm, max tilt after settling {d.max_tilt_deg:.4f} deg"
+    )
+    hs = hs_check()
+    for h in hs:
+        print(
+            f"Hs {h.name}: requested {h.requested:.3f} m, spectrum {h.spectrum:.3f}, "
+            f"components {h.components:.3f}, 4*std of record {h.record:.3f}"
+        )
+    print(f"motion, action [0.5, 0], {args.steps} steps, mean of seeds 0-{args.seeds - 1}:")
+    print(
+        "  sea state    heave_std  acc_z_std  roll_std  pitch_std  wx_std  wy_std  surge"
+        "      vy_std  wz_std"
+    )
+    motions = motion_table(tuple(range(args.seeds)), args.steps)
+    for m in motions:
+        print(
+            f"  {m.name:11s}  {m.heave_std:8.4f}m  {m.acc_z_std:6.3f}m/s2  {m.roll_std_deg:6.2f}deg"
+            f"  {m.pitch_std_deg:6.2f}deg  {m.roll_rate_std:6.3f}  {m.pitch_rate_std:6.3f}"
+            f"  {m.surge_mean:5.2f}m/s  {m.sway_std:6.3f}  {m.yaw_rate_std:6.3f}"
+        )
+    wall, cpu = steps_per_second(args.speed_steps)
+    print(f"steps/s (10 Hz control, 100 Hz physics, no rendering): {wall:.0f} wall, {cpu:.0f} CPU")
+    result = {
+        "draft": asdict(d),
+        "hs": [asdict(h) for h in hs],
+        "motion": [asdict(m) for m in motions],
+        "steps_per_s": {"wall": wall, "cpu": cpu},
+    }
+    if args.out:
+        print("wrote", write_json_atomic(args.out, result))
+    return result
+
+
+if __name__ == "__main__":
+    main()

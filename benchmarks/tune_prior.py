@@ -5,7 +5,7 @@ the mean strength kappa) it runs MultivariateBOCD on seeded d = 26 piecewise-Gau
 switching streams (F1 within 10 steps) and on iid streams (false alarms). The defaults of
 ``NormalWishart.from_data`` are the row ``differences, m = 2d, kappa = 0.1``.
 
-    python examples/tune_prior.py
+    python benchmarks/tune_prior.py
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 For each env and evaluation seed k: the unsupervised :class:`DynamicsIdentifier` learns online
 (training mode) on an exploratory training stream (env seeds from 1000 k), is saved,
 reloaded frozen and run on a held-out test stream (env seeds from 1000 k + 500; streams from
-``examples/identification_streams.py``, cached). Scored on the test stream against
+``benchmarks/identification_streams.py``, cached). Scored on the test stream against
 ``info["latent"]``: NMI of the filtered ids (every row), changepoint precision / recall / F1
 within 10 steps and the median lag (true switches inside episodes; resets are not
 switches). Beside it, the oracle (the same entries fitted on the training labels, the same
@@ -21,9 +21,9 @@ the boat unchanged, nothing merges) and, on the quadrotor, ``confirm_prob=0.9`` 
 needs the new MAP's posterior >= 0.9: E3 F1 0.75 -> 0.79, lag 4; on the boat 0.33 -> 0.31,
 so not there). ``--set`` overrides them.
 
-    python examples/identify_hidden.py --env sa_envs/QuadX-GatesWind-E3-v0 --seeds 0 1 2 \\
+    python benchmarks/identify_hidden.py --env sa_envs/QuadX-GatesWind-E3-v0 --seeds 0 1 2 \\
         --out results/identification
-    python examples/identify_hidden.py --seeds 9 --set '{"n_situations": 3}'   # tuning
+    python benchmarks/identify_hidden.py --seeds 9 --set '{"n_situations": 3}'   # tuning
 """
 
 from __future__ import annotations

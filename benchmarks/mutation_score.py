@@ -4,7 +4,7 @@ Not run in CI: it takes tens of minutes. Needs ``mutmut`` (3.x) in the environme
 is deliberately *not* in the ``dev`` extra::
 
     pip install "mutmut>=3.10,<4"
-    OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 python examples/mutation_score.py
+    OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 python benchmarks/mutation_score.py
 
 What it does, per group (``--groups``, default all four):
 
@@ -34,8 +34,8 @@ score = killed / (killed + survived + timeout), timeouts counted as not killed; 
 
 The committed report (``results/mutation/``) was made in two runs at one source commit::
 
-    python examples/mutation_score.py --commit 40e5e29      # before/: about an hour here
-    python examples/mutation_score.py --commit 40e5e29 --rerun-survivors \
+    python benchmarks/mutation_score.py --commit 40e5e29      # before/: about an hour here
+    python benchmarks/mutation_score.py --commit 40e5e29 --rerun-survivors \
         --kill-tests-from d44764b                             # report.*: the kill tests added
 
 The second keeps the first run's mutants and kills and runs only its survivors again,
@@ -327,7 +327,7 @@ def configure(dest: Path, mutate: list[str], tests: list[str]) -> list[str]:
         'source_paths = ["sa_agents", "sa_envs", "baselines"]\n'
         f"only_mutate = {json.dumps(mutate)}\n"
         'pytest_add_cli_args = ["-p", "no:cacheprovider"]\n'
-        'also_copy = ["examples"]\n'  # tests/situation/test_segment_series.py imports one
+        'also_copy = ["benchmarks"]\n'  # tests/situation/test_segment_series.py imports one
         f"pytest_add_cli_args_test_selection = {json.dumps(present)}\n"
     )
     with open(dest / "pyproject.toml", "a", encoding="utf-8") as f:
@@ -535,7 +535,7 @@ def write_report(out: Path, groups: dict[str, dict]) -> None:
     lines = [
         "# Mutation score (mutmut)",
         "",
-        "Written by `python examples/mutation_score.py`; see that script for how it runs.",
+        "Written by `python benchmarks/mutation_score.py`; see that script for how it runs.",
         "score = killed / (killed + survived + timeout).",
         "",
     ]

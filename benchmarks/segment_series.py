@@ -13,7 +13,7 @@ Missing values are skipped online (the online API takes finite vectors only) and
 ``segment``. Every series uses the Normal-Wishart run model, on ``y`` (levels, Nile) or on
 its increments ``y_t - y_t-1`` (trend: a slope change is a change of the mean increment).
 
-    python examples/segment_series.py [--seeds 5] [--out results/identification]
+    python benchmarks/segment_series.py [--seeds 5] [--out results/identification]
 """
 
 from __future__ import annotations
@@ -100,7 +100,7 @@ def main() -> None:
     print(table)
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
-        cmd = f"python examples/segment_series.py --seeds {args.seeds} --out {args.out}"
+        cmd = f"python benchmarks/segment_series.py --seeds {args.seeds} --out {args.out}"
         (args.out / "series.json").write_text(json.dumps({"command": cmd, "rows": rows}, indent=1))
         (args.out / "series.md").write_text(f"Command: `{cmd}`\n\n{table}\n")
 

@@ -19,7 +19,8 @@ of steps *and* resets together ("with refits"; it needs ``--steps`` of at least 
 switched to the test phase (``set_training(False)``), timed the same-steps way on
 ``--steps`` fresh steps.
 
-    python examples/bench_envs.py [--steps 1000] [--repeats 3] [--ids sa_envs/UGV-Terrain-D1-v0,...]
+    python benchmarks/env_speed.py [--steps 1000] [--repeats 3] \\
+        [--ids sa_envs/UGV-Terrain-D1-v0,...]
 """
 
 from __future__ import annotations

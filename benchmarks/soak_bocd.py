@@ -5,8 +5,8 @@ and, at 0.2 % of the steps, a gross outlier of magnitude 1e4-1e12. The detector 
 produce a non-finite run-length posterior; gross outliers are reported (``outlier=True``)
 and left out. ``tests/situation/test_bocd_robust_segment.py`` runs an 8,000-step version.
 
-    python examples/soak_bocd.py              # 10^6 steps, a few minutes on one core
-    python examples/soak_bocd.py --steps 100000
+    python benchmarks/soak_bocd.py              # 10^6 steps, a few minutes on one core
+    python benchmarks/soak_bocd.py --steps 100000
 """
 
 from __future__ import annotations

@@ -1,7 +1,12 @@
-import timeit, numpy as np, sys
-import sa_envs, gymnasium as gym
+import timeit
+
+import gymnasium as gym
+import numpy as np
+
+import sa_envs
 from sa_agents.situation import TransitionFeaturizer
 from sa_agents.situation.tracker import SituationTracker, no_situation
+
 res = []
 for env_id in ["sa_envs/UGV-Terrain-D1-v0", "sa_envs/QuadX-GatesWind-E3-v0", "sa_envs/ASV-LakeWaves-v0"]:
     p = sa_envs.platform_for(env_id)

@@ -9,7 +9,7 @@ on a noisy shared machine).
    :class:`DynamicsIdentifier` with 10 situations, frozen (test phase: the filter only) and
    training (the pruned conditional BOCD as well; EM refits not included).
 
-    python examples/bench_situation.py [--steps 600] [--repeats 5] [--identifiers]
+    python benchmarks/situation_speed.py [--steps 600] [--repeats 5] [--identifiers]
 """
 
 from __future__ import annotations

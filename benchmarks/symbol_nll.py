@@ -31,10 +31,10 @@ For each env whose hidden condition switches (default: ``sa_envs/QuadX-GatesWind
 Prints a markdown table (mean +- std over seeds) and writes JSON rows
 ``{method, env, seed, metric, value}`` plus the table to ``--out``.
 
-    python examples/symbol_nll.py                 # CPU default: 480-560 s on 2 cores
-    python examples/symbol_nll.py --preset dynamics   # the dynamics identifier preset
-    python examples/symbol_nll.py --seeds 0 --train-steps 1500 --test-steps 600   # quick look
-    python examples/symbol_nll.py --from-json results/symbol_nll.json            # re-print
+    python benchmarks/symbol_nll.py                 # CPU default: 480-560 s on 2 cores
+    python benchmarks/symbol_nll.py --preset dynamics   # the dynamics identifier preset
+    python benchmarks/symbol_nll.py --seeds 0 --train-steps 1500 --test-steps 600   # quick look
+    python benchmarks/symbol_nll.py --from-json results/symbol_nll.json            # re-print
 
 Default model: the 3x200 "mlp" ensemble for both platforms (``--quad-arch resmlp
 --quad-hidden 1024`` is the paper's quadrotor network; GPU-sized).
