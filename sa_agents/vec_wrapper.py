@@ -40,7 +40,7 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
-from sa_agents.situation.identifier import SituationIdentifier, SituationStep
+from sa_agents.situation.base import Identifier, SituationStep
 from sa_agents.situation.tracker import SituationTracker, no_situation
 from sa_agents.wrappers import build_tracker, state_from_info, with_symbol_space
 from sa_envs.core.platform import Platform
@@ -48,42 +48,21 @@ from sa_envs.core.state import StateLayout
 
 
 def can_fork(identifier: Any) -> bool:
-    """Whether :func:`fork_identifier` can share this identifier's library."""
-    own_fork = callable(getattr(identifier, "fork", None))
-    return isinstance(identifier, SituationIdentifier) or own_fork
-
-
-def fork_identifier(identifier: SituationIdentifier) -> SituationIdentifier:
-    """A new run state (detector, window) with ``identifier``'s settings, prior and library
-    (the same objects: what either adds, both see). Needs the prior. An identifier of another
-    class shares its library through its own ``fork()``."""
-    if not isinstance(identifier, SituationIdentifier):
-        return identifier.fork()
-    if identifier.prior is None:
-        raise RuntimeError("the identifier has no prior yet (still warming up): nothing to share")
-    sym = identifier.encoder.config()
-    encoding = sym.pop("encoding")
-    fork = SituationIdentifier(
-        identifier.dim,
-        prior=identifier.prior,
-        training=identifier.training,
-        symbol=encoding,
-        symbol_kwargs=sym,
-        **identifier.config,
-    )
-    fork.library = identifier.library
-    return fork
+    """Whether the identifier can share its library with other streams (``fork()``)."""
+    if isinstance(identifier, Identifier):
+        return identifier.can_fork
+    return callable(getattr(identifier, "fork", None))
 
 
 class SharedRun:
     """One sub-env's run state on a shared identifier (the tracker's identifier for sub-envs
-    other than the first): a :func:`fork_identifier` made once the shared one has its prior;
+    other than the first): the shared one's ``fork()``, made once it has its prior;
     the shared identifier's training mode governs it."""
 
-    def __init__(self, shared: SituationIdentifier):
+    def __init__(self, shared: Identifier):
         self.shared = shared
         self.dim = shared.dim
-        self.run: SituationIdentifier | None = None
+        self.run: Identifier | None = None
         self._waiting: list[np.ndarray] = []  # current run's vectors, before the prior
 
     @property
@@ -93,9 +72,9 @@ class SharedRun:
     def symbol_of(self, situation_id: int) -> np.ndarray:
         return self.shared.symbol_of(situation_id)
 
-    def _synced(self) -> SituationIdentifier | None:
+    def _synced(self) -> Identifier | None:
         if self.run is None and self.shared.prior is not None:
-            self.run = fork_identifier(self.shared)
+            self.run = self.shared.fork()
             waiting, self._waiting = self._waiting, []
             for x in waiting:
                 self.run.step(x)
@@ -150,7 +129,7 @@ class SituationVecEnvWrapper(VecEnvWrapper):
         self._share(first.identifier)
         self._actions: np.ndarray | None = None
 
-    def _share(self, identifier: SituationIdentifier) -> None:
+    def _share(self, identifier: Identifier) -> None:
         """Sub-env 0 steps ``identifier``; every other sub-env a run state sharing it."""
         if self.num_envs > 1 and not can_fork(identifier):
             raise TypeError(
@@ -167,12 +146,12 @@ class SituationVecEnvWrapper(VecEnvWrapper):
         ]
 
     @property
-    def identifier(self) -> SituationIdentifier:
+    def identifier(self) -> Identifier:
         """The shared identifier (its library is every sub-env's); save it for the test phase."""
         return self.trackers[0].identifier
 
     @identifier.setter
-    def identifier(self, identifier: SituationIdentifier) -> None:
+    def identifier(self, identifier: Identifier) -> None:
         """Use another identifier (e.g. a loaded library): every sub-env starts a new run."""
         self._share(identifier)
         for t in self.trackers:

@@ -25,9 +25,11 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from sa_agents.situation import SituationIdentifier, TransitionFeaturizer
-from sa_agents.situation.factory import load_identifier
-from sa_agents.situation.regressor_features import REGRESSORS_KEY, featurizer_for
+from sa_agents.situation import TransitionFeaturizer
+from sa_agents.situation.base import Identifier
+from sa_agents.situation.config import IdentifierConfig, action_dim_of
+from sa_agents.situation.presets import default_preset, identifier_presets, preset_config
+from sa_agents.situation.registry import as_config, config_class, load_identifier
 from sa_agents.situation.tracker import Featurizer, SituationTracker
 from sa_envs.core.platform import Platform
 from sa_envs.core.state import StateLayout
@@ -50,18 +52,20 @@ class SituationObservationWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     Args:
         env: an env with a flat ``Box`` observation space.
-        identifier: a :class:`SituationIdentifier`; default: a new one sized for the featurizer,
-            built with the platform's ``preset`` and ``identifier_kwargs``.
+        identifier: an identifier object (any registered kind); default: a new one sized for
+            the featurizer, built from ``config`` (an
+            :class:`~sa_agents.situation.config.IdentifierConfig`; default the platform's
+            ``preset``) changed by ``identifier_kwargs``.
         featurizer: ``(s_prev, a, s) -> x``; default: :class:`TransitionFeaturizer` on
             ``env.unwrapped.state_layout``. A plain function needs ``dim=`` or gets its
             identifier at the first step, sized from the first vector.
         state_fn: ``(obs, info) -> state``; default: ``info["state"]``.
-        preset: the platform's identifier preset (``env.unwrapped.platform``) a new
-            identifier starts from; default: the platform's ``default_identifier``
-            (``"filter"`` on every ``sa_envs`` platform; ``"paper"`` for the paper's);
-            ``identifier_kwargs`` override single settings.
+        preset: the platform's identifier preset a new identifier starts from
+            (:mod:`sa_agents.situation.presets`); default ``"filter"`` on every ``sa_envs``
+            platform (``"paper"`` for the paper's); ``identifier_kwargs`` change single
+            settings.
         dim: the situation vector length, for a featurizer without a ``.dim``.
-        library: a file saved by ``SituationIdentifier.save``: its identifier is loaded,
+        library: a file saved by an identifier's ``save``: its identifier is loaded,
             frozen unless ``training=True`` (test phase).
         training: without ``library``, the new identifier's mode (default: training).
 
@@ -73,7 +77,7 @@ class SituationObservationWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def __init__(
         self,
         env: gym.Env,
-        identifier: SituationIdentifier | None = None,
+        identifier: Identifier | None = None,
         featurizer: Featurizer | None = None,
         state_fn: StateFn | None = None,
         preset: str | None = None,
@@ -98,13 +102,13 @@ class SituationObservationWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self.observation_space = with_symbol_space(space, self.tracker.symbol_dim)
 
     @property
-    def identifier(self) -> SituationIdentifier | None:
+    def identifier(self) -> Identifier | None:
         """The tracker's identifier (``None`` until the first step for a featurizer of unknown
         size); assign a loaded one of the same sizes to use its library."""
         return self.tracker.identifier
 
     @identifier.setter
-    def identifier(self, identifier: SituationIdentifier) -> None:
+    def identifier(self, identifier: Identifier) -> None:
         self.tracker.identifier = identifier
 
     @property
@@ -146,139 +150,121 @@ def build_tracker(
     action_space: gym.Space,
     layout: StateLayout | None = None,
     platform: Platform | None = None,
-    identifier: SituationIdentifier | None = None,
+    identifier: Identifier | None = None,
     featurizer: Featurizer | None = None,
     preset: str | None = None,
     dim: int | None = None,
     library: str | Path | None = None,
     training: bool | None = None,
-    **identifier_kwargs: Any,
+    config: IdentifierConfig | None = None,
+    **settings: Any,
 ) -> SituationTracker:
     """The :class:`SituationTracker` of an env with this action space, state layout and
     platform (what both situation wrappers build; arguments as theirs).
 
-    Without a featurizer, the one the platform's ``preset`` selects from
-    (:func:`~sa_agents.situation.regressor_features.featurizer_for`), or without a platform
-    a :class:`TransitionFeaturizer` on ``layout`` (``ValueError`` if there is none).
-    Without an identifier or a ``library``, a new one: the platform's ``preset`` settings
-    overridden by ``identifier_kwargs`` (for the conditional detector, ``n_inputs``
-    defaults to the featurizer's regressors). ``preset=None``: the platform's
-    ``default_identifier``; with a ``library``, the preset it was saved with (its
-    metadata), so its vectors are built as they were.
+    Three ways in: an ``identifier`` object (used as it is, on a plain
+    :class:`TransitionFeaturizer` unless a featurizer is given); a saved ``library``
+    (loaded, frozen unless ``training``, on the featurizer of the preset it was saved with
+    unless another ``preset`` is named); or a new identifier from ``config`` (default: the
+    platform's ``preset``, :func:`identifier_defaults`), changed by ``settings``, built by
+    :meth:`~sa_agents.situation.config.IdentifierConfig.build_tracker`.
     """
-    named = preset is not None  # a library without a named preset brings its own
-    if preset is None and platform is not None:
-        preset = platform.default_identifier
-    if isinstance(action_space, gym.spaces.Box):
-        action_dim = int(np.prod(action_space.shape))
-    elif isinstance(action_space, gym.spaces.Discrete):
-        action_dim = 1
-    else:
-        raise TypeError(f"unsupported action space {action_space}")
     if featurizer is None and layout is None:
         raise ValueError("env.unwrapped has no state_layout: pass featurizer=(s_prev, a, s) -> x")
-    own_featurizer = featurizer is None
     if library is not None:
-        if identifier is not None or identifier_kwargs:
+        if identifier is not None or config is not None or settings:
             raise TypeError("identifier settings come from the saved library; drop the kwargs")
-        identifier = load_identifier(
-            library,
-            training=bool(training),
-            platform=getattr(platform, "name", None),
-            state_layout=None if platform is None else list(platform.state_layout.names),
+        return _library_tracker(
+            action_space, layout, platform, featurizer, preset, dim, library, training
         )
-        saved = identifier.metadata.get("preset")
-        if not named and platform is not None and saved in platform.identifier:
-            preset = saved  # the featurizer the library's vectors were built with
-    # the platform's settings of the preset: a new identifier's, and the columns the
-    # featurizer must build (for a library, those of the preset it was saved with)
-    defaults = None
-    if platform is not None and (identifier is None or library is not None):
-        defaults = identifier_defaults(platform, preset)
-    if own_featurizer:
-        if defaults is not None:
-            featurizer = featurizer_for(platform, defaults, action_dim)
+    if identifier is not None:
+        if config is not None or settings or training is not None:
+            given = [*settings, *(["config"] if config is not None else []),
+                     *(["training"] if training is not None else [])]  # fmt: skip
+            raise TypeError(f"identifier given, so these are not used: {sorted(given)}")
+        if featurizer is None:
+            featurizer = TransitionFeaturizer(layout, action_dim_of(action_space))
+        return SituationTracker(featurizer, identifier, action_space=action_space, dim=dim)
+    if platform is not None and preset is None:
+        preset = default_preset(platform)
+    cfg = _new_config(platform, preset, config, settings)
+    return cfg.build_tracker(
+        action_space, platform, layout=layout, featurizer=featurizer, dim=dim,
+        training=True if training is None else bool(training), preset=preset,
+    )  # fmt: skip
+
+
+def _new_config(
+    platform: Platform | None, preset: str | None, config: Any, settings: dict[str, Any]
+) -> IdentifierConfig:
+    """A new identifier's config: ``config`` or the preset's, with ``settings`` changed
+    (a ``kind=`` other than the preset's starts from that kind's defaults)."""
+    if config is None:
+        if platform is None:
+            if preset not in (None, "paper"):
+                raise ValueError(f"preset={preset!r} needs an env with a platform descriptor")
+            config = as_config(None)
         else:
-            featurizer = TransitionFeaturizer(layout, action_dim)
-    if library is not None:
-        if getattr(featurizer, "dim", identifier.dim) != identifier.dim:
-            raise ValueError(
-                f"{library} holds an identifier for {identifier.dim}-D vectors, this env builds "
-                f"{featurizer.dim}-D ones with preset={preset!r}: saved with another preset?"
-            )
-    elif identifier is not None:
-        if identifier_kwargs or training is not None:
-            extra = sorted([*identifier_kwargs, *(["training"] if training is not None else [])])
-            raise TypeError(f"identifier given, so these are not used: {extra}")
-    else:
-        if defaults is not None:  # REGRESSORS_KEY said which featurizer; not a setting
-            settings = {k: v for k, v in defaults.items() if k != REGRESSORS_KEY}
-            identifier_kwargs = {**settings, **identifier_kwargs}
-        elif preset not in (None, "paper"):
-            raise ValueError(f"preset={preset!r} needs an env with a platform descriptor")
-        if training is not None:
-            identifier_kwargs["training"] = training
-        if identifier_kwargs.get("detector") == "conditional" or (
-            identifier_kwargs.get("kind") == "filter"
-        ):
-            identifier_kwargs.setdefault("n_inputs", getattr(featurizer, "input_dim", None))
-        if platform is not None:  # saved with the library, checked when it is loaded
-            identifier_kwargs.setdefault(
-                "metadata",
-                {
-                    "platform": platform.name,
-                    "featurizer_dim": getattr(featurizer, "dim", None),
-                    "state_layout": list(platform.state_layout.names),
-                    "preset": preset,
-                },
-            )
-    return SituationTracker(
-        featurizer, identifier, action_space=action_space, dim=dim, **identifier_kwargs
+            config = preset_config(platform, preset)
+    config = as_config(config)
+    kind = settings.pop("kind", config.kind)
+    if kind != config.kind:
+        config = config_class(kind)()
+    return config.replace(**settings) if settings else config
+
+
+def _library_tracker(
+    action_space: gym.Space,
+    layout: StateLayout | None,
+    platform: Platform | None,
+    featurizer: Featurizer | None,
+    preset: str | None,
+    dim: int | None,
+    library: str | Path,
+    training: bool | None,
+) -> SituationTracker:
+    """A tracker on a saved library, with the featurizer its vectors were built with."""
+    identifier = load_identifier(
+        library,
+        training=bool(training),
+        platform=getattr(platform, "name", None),
+        state_layout=None if platform is None else list(platform.state_layout.names),
     )
+    saved = identifier.metadata.get("preset")
+    if preset is None and platform is not None:
+        known = saved in identifier_presets(platform)
+        preset = saved if known else default_preset(platform)
+    if featurizer is None:
+        if platform is not None:
+            featurizer = preset_config(platform, preset).featurizer(
+                platform, action_dim_of(action_space)
+            )
+        else:
+            featurizer = TransitionFeaturizer(layout, action_dim_of(action_space))
+    if getattr(featurizer, "dim", identifier.dim) != identifier.dim:
+        raise ValueError(
+            f"{library} holds an identifier for {identifier.dim}-D vectors, this env builds "
+            f"{featurizer.dim}-D ones with preset={preset!r}: saved with another preset?"
+        )
+    return SituationTracker(featurizer, identifier, action_space=action_space, dim=dim)
 
 
-def identifier_defaults(env: gym.Env | str | Platform, preset: str | None = None) -> dict[str, Any]:
-    """``SituationIdentifier`` settings for an env (or registered env ID) from its platform
-    descriptor (``env.unwrapped.platform.identifier``): ``preset="filter"`` (dynamics models
-    and a filter over them), ``"paper"`` (the paper's), ``"dynamics"`` (segment on the
-    entries the hidden condition acts on); None: the platform's ``default_identifier``
-    (``"filter"`` where it has one). A preset naming
-    ``targets`` becomes the identifier's ``select`` / ``n_inputs`` for the platform's
-    :class:`TransitionFeaturizer`; one naming ``state_entries`` selects the columns of those
-    entries (and every action): the ground robot's paper preset sees the paper's 26-D vector
-    although its state also holds motor readings. A preset with ``"inputs": "regressors"``
-    regresses its targets on the platform's regressors alone; its settings then carry
-    ``"regressors": True``, and :func:`~sa_agents.situation.regressor_features.featurizer_for`
-    gives the featurizer they select from. ``TypeError`` for an env without a descriptor."""
+def identifier_defaults(
+    env: gym.Env | str | Platform, preset: str | None = None
+) -> IdentifierConfig:
+    """The identifier config of an env's (or registered env ID's) platform preset, with its
+    named state entries resolved to the columns of the platform's featurizer
+    (:meth:`IdentifierConfig.resolve <sa_agents.situation.config.IdentifierConfig.resolve>`):
+    ``preset="filter"`` (dynamics models and a filter over them), ``"paper"`` (the paper's),
+    ``"dynamics"`` (segment on the entries the hidden condition acts on); None: the
+    platform's default (``"filter"`` where it has one). ``.replace(**changes)`` gives a
+    variant; ``.featurizer(platform)`` the featurizer its columns index. ``TypeError`` for an
+    env without a descriptor."""
     import sa_envs
 
     platform = sa_envs.platform_for(env)
-    cfg = platform.identifier_settings(preset)
-    targets = cfg.pop("targets", None)
-    entries = cfg.pop("state_entries", None)
-    regress = cfg.pop("inputs", "state") == "regressors"
-    if targets is not None or entries is not None or regress:
-        if regress:
-            cfg[REGRESSORS_KEY] = True
-        feat = featurizer_for(platform, cfg)
-        ni = feat.input_dim
-        kept = list(range(feat.state_feature_dim))
-        if entries is not None:
-            kept = _feature_columns(feat, entries)
-        actions = list(range(feat.state_feature_dim, feat.state_feature_dim + feat.action_dim))
-        inputs = feat.regressor_columns if regress else kept + actions
-        outputs = kept if targets is None else _feature_columns(feat, targets)
-        cfg["select"] = inputs + [ni + i for i in outputs]
-        if targets is not None or regress:
-            cfg["n_inputs"] = len(inputs)
-    return cfg
-
-
-def _feature_columns(feat: TransitionFeaturizer, entries) -> list[int]:
-    """Columns of ``f(s)`` that come from the named state entries (an angle gives two)."""
-    names = feat.state_feature_names
-    cols = [i for n in entries for i, f in enumerate(names) if f in (n, f"sin_{n}", f"cos_{n}")]
-    return sorted(cols)
+    cfg = preset_config(platform, preset)
+    return cfg.resolve(cfg.featurizer(platform))
 
 
 def make_situation_env(
@@ -291,7 +277,7 @@ def make_situation_env(
 ) -> SituationObservationWrapper:
     """``gym.make(env_id)`` wrapped with a situation identifier, in one line.
 
-    With ``library`` (a file saved by ``SituationIdentifier.save``) the saved identifier is
+    With ``library`` (a file saved by an identifier's ``save``) the saved identifier is
     loaded, frozen unless ``training=True`` (test phase). Without it a new identifier is built
     with the platform's ``preset`` settings (:func:`identifier_defaults`), overridden by
     ``identifier_kwargs``. The result re-creates itself from ``env.spec``.

@@ -25,7 +25,9 @@ from typing import Any
 import numpy as np
 
 from sa_agents.rollout import ExplorerPolicy, run_steps
-from sa_agents.situation import SituationIdentifier, TransitionFeaturizer
+from sa_agents.situation import TransitionFeaturizer
+from sa_agents.situation.base import Identifier
+from sa_agents.situation.registry import as_config
 from sa_agents.situation.tracker import SituationTracker
 from sa_agents.util import load_npz_checked, save_npz_atomic
 
@@ -246,12 +248,12 @@ ANNOTATIONS = ("online", "segment")
 def annotate_situations(
     ds: TransitionDataset,
     layout: Any,
-    identifier: SituationIdentifier | None = None,
+    identifier: Identifier | None = None,
     featurizer: Any = None,
     *,
     labels: str = "online",
     **identifier_kwargs: Any,
-) -> tuple[TransitionDataset, SituationIdentifier]:
+) -> tuple[TransitionDataset, Identifier]:
     """Label every row of ``ds`` with a situation (passive mode).
 
     ``labels="online"`` (default): feed ``ds`` in order through the identifier. Row t gets
@@ -275,7 +277,12 @@ def annotate_situations(
     feat = TransitionFeaturizer(layout, ds.action_dim) if featurizer is None else featurizer
     if labels == "segment":
         return _annotate_segmented(ds, feat, identifier), identifier
-    tracker = SituationTracker(feat, identifier, **identifier_kwargs)
+    if identifier is None:
+        tracker = SituationTracker(feat, config=as_config(None, **identifier_kwargs))
+    elif identifier_kwargs:
+        raise TypeError(f"identifier given, so these are not used: {sorted(identifier_kwargs)}")
+    else:
+        tracker = SituationTracker(feat, identifier)
     n = len(ds)
     symbols = np.zeros((n, tracker.symbol_dim))
     ids = np.full(n, -1, dtype=np.int64)

@@ -42,99 +42,33 @@ per platform):
 
 from __future__ import annotations
 
-import math
-from collections.abc import Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from sa_agents.situation.base import Identifier, SituationStep
 from sa_agents.situation.bocd import MultivariateBOCD, RegressionBOCD
+from sa_agents.situation.config import LIBRARY_MODELS, PaperConfig
 from sa_agents.situation.library import Situation, SituationLibrary
 from sa_agents.situation.normal_wishart import NormalWishart
 from sa_agents.situation.regression import MatrixNormalInverseWishart
 from sa_agents.situation.stats import shrunk_covariance
 from sa_agents.situation.symbol import SymbolEncoder
-from sa_agents.situation.validation import as_vector, check_metadata, saved_dim_and_metadata
+from sa_agents.situation.validation import as_vector, saved_dim_and_metadata
 from sa_agents.util import load_npz_checked, save_npz_atomic
 
 FORMAT = "sa_agents.situation_identifier"
 VERSION = 1
 
-#: The run models a detector can use: the paper's joint model of the situation vectors, or
-#: the conditional (dynamics-only) regression model, which needs ``n_inputs``.
-#: What library entries model: the joint Gaussian of the (selected) vectors (the paper's),
-#: the dynamics regression of each run, or the Gaussian of the residuals of the prior's
-#: pooled dynamics (both need the conditional detector).
-LIBRARY_MODELS = ("joint", "conditional", "residual")
+__all__ = ["LIBRARY_MODELS", "DETECTORS", "SituationIdentifier", "SituationStep"]
 
+#: The run models a detector can use (and the prior each needs): the paper's joint model of
+#: the situation vectors, or the conditional (dynamics-only) regression, which needs
+#: ``n_inputs``.
 DETECTORS = {
     "joint": (MultivariateBOCD, NormalWishart),
     "conditional": (RegressionBOCD, MatrixNormalInverseWishart),
 }
-
-
-@dataclass(frozen=True)
-class SituationStep:
-    """The identifier's answer for one situation vector (``id = -1``: no situation yet)."""
-
-    id: int
-    symbol: np.ndarray
-    distance: float
-    changepoint: bool
-    changepoint_at: int | None
-    run_length: int
-    created: int | None
-    #: the filter's belief over situations (the dynamics identifier; empty otherwise)
-    posterior: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    #: posterior probability of ``id`` (0 where there is none)
-    probability: float = 0.0
-
-    def as_info(self) -> dict:
-        return {
-            "id": self.id,
-            "symbol": self.symbol.copy(),
-            "distance": self.distance,
-            "changepoint": self.changepoint,
-            "changepoint_at": self.changepoint_at,
-            "run_length": self.run_length,
-            "created": self.created,
-            "posterior": np.array(self.posterior, dtype=np.float64),
-            "probability": self.probability,
-        }
-
-
-def _check_settings(
-    hazard_lambda, tau, min_support, max_run_length, warmup, shrinkage, min_variance, confirm
-) -> None:
-    """``ValueError`` naming the first setting that cannot work (at construction, not at the
-    step where it would fail)."""
-
-    def number(name, v):
-        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-            raise ValueError(f"{name} must be a number, got {v!r}")
-        if not math.isfinite(float(v)):
-            raise ValueError(f"{name} must be finite, got {v!r}")
-        return float(v)
-
-    def integer(name, v, low):
-        if number(name, v) != int(v) or int(v) < low:
-            raise ValueError(f"{name} must be an integer >= {low}, got {v!r}")
-
-    if number("hazard_lambda", hazard_lambda) <= 1.0:
-        raise ValueError(f"hazard_lambda must be > 1 (hazard 1/lambda), got {hazard_lambda!r}")
-    if number("tau", tau) <= 0.0:
-        raise ValueError(f"tau must be > 0, got {tau!r}")
-    integer("min_support", min_support, 2)
-    integer("confirm", confirm, 1)
-    if max_run_length is not None:
-        integer("max_run_length", max_run_length, 1)
-    if warmup is not None:
-        integer("warmup", warmup, 2)
-    if not 0.0 <= number("shrinkage", shrinkage) <= 1.0:
-        raise ValueError(f"shrinkage must be in [0, 1], got {shrinkage!r}")
-    if number("min_variance", min_variance) <= 0.0:
-        raise ValueError(f"min_variance must be > 0, got {min_variance!r}")
 
 
 class _Window:
@@ -188,51 +122,43 @@ class _Window:
         return k, float(self.dist_sum[k] / self.n)
 
 
-class SituationIdentifier:
+class SituationIdentifier(Identifier):
     """Streams situation vectors in; returns the current situation id and its symbol.
 
     ``prior=None`` builds the detector's Normal-Wishart prior from the first ``warmup``
     vectors (:meth:`NormalWishart.from_data`), then replays them. Paper defaults: hazard
     lambda 60, tau 80 (ground robot) / 200 (quadrotor), min_support 60 / 40.
+
+    Settings come as a :class:`~sa_agents.situation.config.PaperConfig` (``config=``) or as
+    its fields (keyword arguments, which also change a given config).
     """
+
+    FORMAT = FORMAT
 
     def __init__(
         self,
         dim: int,
-        prior: NormalWishart | None = None,
-        hazard_lambda: float = 60.0,
-        tau: float = 80.0,
-        min_support: int = 60,
-        max_run_length: int | None = 300,
-        warmup: int | None = None,
+        prior: NormalWishart | MatrixNormalInverseWishart | None = None,
+        *,
+        config: PaperConfig | None = None,
         training: bool = True,
-        symbol: str = "logmgf",
-        symbol_kwargs: dict | None = None,
-        shrinkage: float = 0.1,
-        min_variance: float = 1e-6,
-        confirm: int = 5,
-        detector: str = "joint",
-        n_inputs: int | None = None,
-        select: Sequence[int] | None = None,
-        library_model: str = "joint",
-        match: str = "mahalanobis",
-        match_window: int | None = None,
-        refine: bool = False,
-        library_floor: float = 0.0,
-        symbol_source: str = "library",
-        prior_kwargs: dict | None = None,
         metadata: dict | None = None,
+        **settings,
     ):
         self.dim = int(dim)
         #: what the vectors are (``platform``, ``featurizer_dim``, ``state_layout`` names):
         #: saved with the library and checked on load (:meth:`check_compatible`)
         self.metadata = dict(metadata or {})
-        sel = None if select is None else [int(i) for i in select]
-        if sel is not None and (not sel or min(sel) < 0 or max(sel) >= self.dim):
+        config = PaperConfig(**settings) if config is None else config.replace(**settings)
+        if not isinstance(config, PaperConfig):
+            raise TypeError(f"config must be a PaperConfig, got {type(config).__name__}")
+        sel = None if config.select is None else list(config.select)
+        if sel is not None and (min(sel) < 0 or max(sel) >= self.dim):
             raise ValueError(f"select must be indices into the {self.dim} vector entries")
         self._select = None if sel is None else np.array(sel, dtype=np.int64)
         selected = self.dim if sel is None else len(sel)
-        if detector == "conditional" and (n_inputs is None or not 0 < n_inputs < selected):
+        n_inputs = config.n_inputs
+        if config.detector == "conditional" and (n_inputs is None or not 0 < n_inputs < selected):
             raise ValueError(
                 "the conditional detector needs n_inputs: how many leading entries of the "
                 "situation vector are regressors (f(s_prev) and a)"
@@ -240,67 +166,23 @@ class SituationIdentifier:
         self._model_inputs = 0 if n_inputs is None else int(n_inputs)
         #: length of the vectors the detector and library see (after ``select``)
         self.model_dim = selected
-        if library_model not in LIBRARY_MODELS:
-            raise ValueError(
-                f"library_model must be one of {LIBRARY_MODELS}, got {library_model!r}"
-            )
-        if library_model != "joint" and detector != "conditional":
-            raise ValueError(
-                f"library_model={library_model!r} needs detector='conditional' (its prior)"
-            )
-        if symbol_source not in ("library", "run"):
-            raise ValueError(f"symbol_source must be 'library' or 'run', got {symbol_source!r}")
-        if symbol_source == "run" and symbol == "onehot":
-            raise ValueError("a one-hot symbol needs library ids: use symbol_source='library'")
-        if library_floor < 0:
-            raise ValueError(f"library_floor must be >= 0, got {library_floor}")
-        floor_ok = library_model == "residual" or (library_model == "joint" and detector == "joint")
-        if library_floor > 0 and not floor_ok:
-            raise ValueError(
-                "library_floor scales the prior's noise covariance: it needs the joint library "
-                "with the joint detector, or the residual library"
-            )
-        if detector not in DETECTORS:
-            raise ValueError(f"unknown detector {detector!r}; choose from {sorted(DETECTORS)}")
-        prior_type = DETECTORS[detector][1]
+        prior_type = DETECTORS[config.detector][1]
         if prior is not None and not isinstance(prior, prior_type):
-            raise TypeError(f"the {detector} detector needs a {prior_type.__name__} prior")
+            raise TypeError(f"the {config.detector} detector needs a {prior_type.__name__} prior")
         if prior is not None and prior.dim != self.model_dim:
             raise ValueError(
                 f"prior has dimension {prior.dim}, identifier expects {self.model_dim}"
             )
-        if match_window is not None and int(match_window) < 1:
-            raise ValueError(f"match_window must be >= 1 or None, got {match_window}")
-        _check_settings(
-            hazard_lambda=hazard_lambda, tau=tau, min_support=min_support,
-            max_run_length=max_run_length, warmup=warmup, shrinkage=shrinkage,
-            min_variance=min_variance, confirm=confirm,
-        )  # fmt: skip
-        self.config = {
-            "hazard_lambda": float(hazard_lambda),
-            "tau": float(tau),
-            "min_support": int(min_support),
-            "max_run_length": max_run_length,
-            "warmup": int(warmup) if warmup is not None else max(2 * self.model_dim, 50),
-            "shrinkage": float(shrinkage),
-            "min_variance": float(min_variance),
-            "confirm": int(confirm),
-            "detector": detector,
-            "n_inputs": None if n_inputs is None else int(n_inputs),
-            "select": sel,
-            "library_model": library_model,
-            "match": match,
-            "match_window": None if match_window is None else int(match_window),
-            "refine": bool(refine),
-            "library_floor": float(library_floor),
-            "symbol_source": symbol_source,
-            "prior_kwargs": dict(prior_kwargs or {}),
-        }
+        if config.warmup is None:
+            config = config.replace(warmup=max(2 * self.model_dim, 50))
+        #: the settings (:class:`~sa_agents.situation.config.PaperConfig`), warm-up resolved
+        self.config = config
         #: length of the vectors the library holds: the residuals for ``library_model="residual"``
-        self.library_dim = (
-            self.model_dim - self._model_inputs if library_model == "residual" else self.model_dim
+        residual = config.library_model == "residual"
+        self.library_dim = self.model_dim - self._model_inputs if residual else self.model_dim
+        self.encoder = SymbolEncoder(
+            self.library_dim, config.symbol, **(config.symbol_kwargs or {})
         )
-        self.encoder = SymbolEncoder(self.library_dim, symbol, **(symbol_kwargs or {}))
         self.prior = prior
         self.library = self._new_library()
         self.detector: MultivariateBOCD | RegressionBOCD | None = None
@@ -314,11 +196,11 @@ class SituationIdentifier:
 
     @property
     def tau(self) -> float:
-        return self.config["tau"]
+        return self.config.tau
 
     @property
     def min_support(self) -> int:
-        return self.config["min_support"]
+        return self.config.min_support
 
     @property
     def symbol_dim(self) -> int:
@@ -329,27 +211,27 @@ class SituationIdentifier:
         prior: its regression, and its expected noise covariance for the floor)."""
         c = self.config
         floor = None
-        if self.prior is not None and c["library_floor"] > 0:
+        if self.prior is not None and c.library_floor > 0:
             if isinstance(self.prior, MatrixNormalInverseWishart):
                 q = self.prior.n_outputs
                 noise = self.prior.Psi / (self.prior.nu - q - 1.0)
             else:
                 noise = self.prior.scale / (self.prior.nu - self.model_dim - 1.0)
-            floor = c["library_floor"] * noise
-        conditional = c["library_model"] == "conditional" and self.prior is not None
+            floor = c.library_floor * noise
+        conditional = c.library_model == "conditional" and self.prior is not None
         return SituationLibrary(
             self.library_dim,
-            c["shrinkage"],
-            c["min_variance"],
+            c.shrinkage,
+            c.min_variance,
             regression_prior=self.prior if conditional else None,
-            match=c["match"],
+            match=c.match,
             floor=floor,
         )
 
     def _to_library(self, x: np.ndarray) -> np.ndarray:
         """The library's view of a (selected) vector: itself, or its residual under the
         prior's pooled dynamics ``y - M^T [z; 1]`` for ``library_model="residual"``."""
-        if self.config["library_model"] != "residual":
+        if self.config.library_model != "residual":
             return x
         assert isinstance(self.prior, MatrixNormalInverseWishart)
         ni = self.prior.n_inputs
@@ -365,22 +247,22 @@ class SituationIdentifier:
 
     def _make_detector(self) -> None:
         c = self.config
-        self.detector = DETECTORS[c["detector"]][0](
+        self.detector = DETECTORS[c.detector][0](
             self.prior,
-            hazard_lambda=c["hazard_lambda"],
-            max_run_length=c["max_run_length"],
-            confirm=c["confirm"],
+            hazard_lambda=c.hazard_lambda,
+            max_run_length=c.max_run_length,
+            confirm=c.confirm,
         )
 
     def symbol_of(self, situation_id: int) -> np.ndarray:
         return self.encoder(self.library[situation_id] if situation_id >= 0 else None)
 
     def _result(self, changepoint=False, changepoint_at=None, created=None) -> SituationStep:
-        sid, dist = self._window.closest(self.library, self.config["match_window"])
+        sid, dist = self._window.closest(self.library, self.config.match_window)
         return SituationStep(
             id=sid,
             symbol=self.symbol_of(sid)
-            if self.config["symbol_source"] == "library"
+            if self.config.symbol_source == "library"
             else self._run_symbol(),
             distance=dist,
             changepoint=changepoint,
@@ -395,10 +277,10 @@ class SituationIdentifier:
         if self.detector is None or self._window.n == 0:
             return self.encoder(None)
         tail = self._window.data
-        w = self.config["match_window"]
+        w = self.config.match_window
         if w is not None:
             tail = tail[-w:]
-        cov = shrunk_covariance(tail, self.config["shrinkage"], self.config["min_variance"])
+        cov = shrunk_covariance(tail, self.config.shrinkage, self.config.min_variance)
         return self.encoder(Situation(-1, tail.mean(axis=0), cov, len(tail)))
 
     def step(self, x: np.ndarray) -> SituationStep:
@@ -408,21 +290,21 @@ class SituationIdentifier:
             x = x[self._select]
         if self.detector is None:
             self._warm.append(x)
-            if len(self._warm) < self.config["warmup"]:
+            if len(self._warm) < self.config.warmup:
                 # placeholder: the library is empty until the prior exists
                 self._window.append(np.zeros(self.library_dim), self.library)
                 return self._result()
             warm = np.array(self._warm)
-            if self.config["detector"] == "conditional":
+            if self.config.detector == "conditional":
                 self.prior = MatrixNormalInverseWishart.from_data(
-                    warm, self._model_inputs, **self.config["prior_kwargs"]
+                    warm, self._model_inputs, **self.config.prior_kwargs
                 )
             else:
                 self.prior = NormalWishart.from_data(
-                    warm, min_variance=self.config["min_variance"], **self.config["prior_kwargs"]
+                    warm, min_variance=self.config.min_variance, **self.config.prior_kwargs
                 )
             self._make_detector()
-            if self.config["library_model"] != "joint" or self.config["library_floor"] > 0:
+            if self.config.library_model != "joint" or self.config.library_floor > 0:
                 self.library = self._new_library()  # empty: nothing is added before the prior
                 self.set_training(self.training)
             current_run = self._warm[self._warm_run_start :]
@@ -456,7 +338,7 @@ class SituationIdentifier:
             return None
         k, dist = self.library.closest(run)
         if dist < self.tau:
-            if self.config["refine"]:
+            if self.config.refine:
                 self.library.merge_run(k, run)
             return None
         return self.library.add_run(run).id
@@ -473,16 +355,31 @@ class SituationIdentifier:
         self._warm_run_start = len(self._warm)  # warm-up data pool across runs
         return created
 
+    def fork(self) -> SituationIdentifier:
+        """A new run state (detector, window) with this identifier's settings, prior and
+        library (the same objects: what either adds, both see). Needs the prior."""
+        if self.prior is None:
+            raise RuntimeError(
+                "the identifier has no prior yet (still warming up): nothing to share"
+            )
+        fork = SituationIdentifier(
+            self.dim, prior=self.prior, training=self.training, config=self.config
+        )
+        fork.library = self.library
+        return fork
+
     # ------------------------------------------------------------ persistence
     def save(self, path: str | Path) -> Path:
         """Save prior, library and configuration to a versioned ``.npz`` (atomic write)."""
         if self.prior is None:
             raise RuntimeError("nothing to save yet: the prior is still warming up")
+        config = self.config.own_settings()
+        del config["symbol"], config["symbol_kwargs"]  # saved as the encoder's, below
         header = {
             "format": FORMAT,
             "version": VERSION,
             "dim": self.dim,
-            "config": self.config,
+            "config": config,
             "symbol": self.encoder.config(),
             "metadata": self.metadata,
         }
@@ -491,11 +388,6 @@ class SituationIdentifier:
         arrays = self.library.to_arrays()
         arrays.update({f"prior_{k}": v for k, v in prior_arrays.items()})
         return save_npz_atomic(path, header, arrays)
-
-    def check_compatible(self, **expected) -> None:
-        """``ValueError`` when the saved ``metadata`` (e.g. ``platform``, ``featurizer_dim``,
-        ``state_layout``) differs from the caller's; keys missing on either side are skipped."""
-        check_metadata(self.metadata, expected)
 
     @classmethod
     def load(cls, path: str | Path, training: bool = False, **expected) -> SituationIdentifier:
@@ -510,8 +402,10 @@ class SituationIdentifier:
             prior_type = DETECTORS[cfg.get("detector", "joint")][1]
             prior_arrays = {k[6:]: v for k, v in arrays.items() if k.startswith("prior_")}
             prior = prior_type.from_state(header["prior"], prior_arrays)
-            encoding = sym.pop("encoding")
-            ident = cls(dim, prior=prior, training=True, symbol=encoding, symbol_kwargs=sym, **cfg)
+            config = PaperConfig.from_dict(
+                {**cfg, "symbol": sym.pop("encoding"), "symbol_kwargs": sym}
+            )
+            ident = cls(dim, prior=prior, training=True, config=config)
             empty = ident._new_library()
             lib = SituationLibrary.from_arrays(
                 arrays,

@@ -21,6 +21,8 @@ acts on with :meth:`TransitionFeaturizer.dynamics_selection` (for example the qu
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from sa_agents.situation.dynamics_identifier import DynamicsIdentifier
@@ -265,7 +267,7 @@ def oracle_identifier(
     settings = {**settings, "n_situations": None}
     settings["max_situations"] = max(len(values), int(settings.get("max_situations", 8)))
     ident = OracleDynamicsIdentifier(dim, n_inputs, select=sel, training=False, **settings)
-    ident.prior = MNIW.from_data(Xs, n_inputs, strength=ident.config["prior_strength"])
+    ident.prior = MNIW.from_data(Xs, n_inputs, strength=ident.config.prior_strength)
     lib = DynamicsLibrary(ident.prior)
     for v in values:
         lib.add_run(Xs[labels == v])
@@ -273,3 +275,35 @@ def oracle_identifier(
     ident.detector = ident._make_detector(ident.prior)
     ident.set_training(False)
     return ident
+
+
+def oracle_identifier_for(env_id: str, data: Any) -> OracleDynamicsIdentifier:
+    """The "filter" preset's identifier for ``env_id`` (its featurizer, settings and metadata,
+    as :class:`~sa_agents.wrappers.SituationObservationWrapper` builds them) with one entry
+    per true condition, fitted on ``data.latents`` (a
+    :class:`~sa_agents.pets.buffer.TransitionDataset` of ``env_id``, e.g. an exploratory
+    stream), frozen (:func:`oracle_identifier`). ``ValueError`` for fewer than 2
+    transitions, a step without ``info["latent"]`` or an env without a "filter" preset."""
+    import gymnasium as gym
+
+    from sa_agents.wrappers import SituationObservationWrapper
+
+    if len(data) < 2:
+        raise ValueError(f"the oracle needs at least 2 labelled transitions, got {len(data)}")
+    if (data.latents < 0).any():
+        raise ValueError(
+            f"{env_id} does not report info['latent'] on every step: the oracle fits its "
+            "entries on those labels"
+        )
+    probe = SituationObservationWrapper(gym.make(env_id), preset="filter")
+    try:
+        feat, cfg = probe.featurizer, probe.identifier.config.own_settings()
+        meta = probe.identifier.metadata
+    finally:
+        probe.close()
+    rows = zip(data.states, data.actions, data.next_states, strict=True)
+    X = np.array([feat(s, a, s2) for s, a, s2 in rows])
+    sel, ni = cfg.pop("select"), cfg.pop("n_inputs")
+    return oracle_identifier(
+        X, data.latents, X.shape[1], ni, select=sel, episodes=data.episodes, metadata=meta, **cfg
+    )

@@ -17,7 +17,6 @@ import numpy as np
 
 from sa_agents.situation.features import TransitionFeaturizer
 from sa_agents.situation.validation import as_vector
-from sa_envs.core.platform import Platform
 from sa_envs.core.regressors import TransitionRegressors
 
 
@@ -93,34 +92,3 @@ class RegressorFeaturizer:
 
 
 Featurizer = TransitionFeaturizer | RegressorFeaturizer
-
-#: Key of identifier settings (from ``sa_agents.wrappers.identifier_defaults``) saying that
-#: the settings' column selection is over the featurizer *with* the platform's regressors.
-REGRESSORS_KEY = "regressors"
-
-
-def featurizer_for(
-    platform: Platform, settings: dict | None = None, action_dim: int | None = None
-) -> Featurizer:
-    """The situation featurizer that identifier ``settings`` of ``platform`` select columns
-    from: with the platform's regressors where ``settings["regressors"]`` is true (presets
-    with ``"inputs": "regressors"``), the plain one otherwise. ``action_dim`` defaults to
-    the platform's."""
-    if not isinstance(platform, Platform):
-        raise TypeError(f"platform must be a Platform, got {type(platform).__name__}")
-    n = platform.action_dim if action_dim is None else int(action_dim)
-    base = TransitionFeaturizer(platform.state_layout, n)
-    if not (settings or {}).get(REGRESSORS_KEY):
-        return base
-    if platform.regressors is None:
-        raise ValueError(f"platform {platform.name!r} declares no regressors")
-    return RegressorFeaturizer(base, platform.regressors)
-
-
-def split_settings(
-    platform: Platform, settings: dict, action_dim: int | None = None
-) -> tuple[Featurizer, dict]:
-    """(featurizer, identifier settings without the featurizer key): what a tracker or
-    agent builds from :func:`~sa_agents.wrappers.identifier_defaults`' output."""
-    feat = featurizer_for(platform, settings, action_dim)
-    return feat, {k: v for k, v in settings.items() if k != REGRESSORS_KEY}

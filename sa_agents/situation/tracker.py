@@ -20,9 +20,8 @@ from typing import Any, Protocol
 import gymnasium as gym
 import numpy as np
 
-from sa_agents.situation.factory import make_identifier, symbol_dim_of
+from sa_agents.situation.base import SituationStep, no_situation
 from sa_agents.situation.features import TransitionFeaturizer
-from sa_agents.situation.identifier import SituationStep
 from sa_agents.situation.regressor_features import RegressorFeaturizer
 from sa_agents.situation.validation import as_vector
 from sa_envs.core.control import checked_action
@@ -31,7 +30,8 @@ Featurizer = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
 
 class Identifier(Protocol):
-    """What a tracker needs of an identifier (:class:`SituationIdentifier` has it)."""
+    """What a tracker needs of an identifier (every
+    :class:`~sa_agents.situation.base.Identifier` has it, and so has a shared run state)."""
 
     dim: int
 
@@ -43,19 +43,6 @@ class Identifier(Protocol):
     def end_run(self) -> int | None: ...
 
     def symbol_of(self, situation_id: int) -> np.ndarray: ...
-
-
-def no_situation(symbol: np.ndarray, created: int | None = None) -> SituationStep:
-    """The result before any situation exists: id -1, ``symbol`` (zeros), no run yet."""
-    return SituationStep(
-        id=-1,
-        symbol=np.array(symbol, dtype=np.float64),
-        distance=float("inf"),
-        changepoint=False,
-        changepoint_at=None,
-        run_length=0,
-        created=created,
-    )
 
 
 def action_vector(action: Any, space: gym.Space | None) -> np.ndarray:
@@ -94,12 +81,13 @@ class SituationTracker:
     Args:
         featurizer: ``(s_prev, a, s) -> x``: a :class:`~sa_agents.situation.TransitionFeaturizer`
             or any function.
-        identifier: the identifier the vectors go to; default: a new
-            :class:`SituationIdentifier` built with ``identifier_kwargs`` for vectors of
-            length ``dim`` (default ``featurizer.dim``; a plain function without one gets its
-            identifier at the first step, sized from the first vector).
+        identifier: the identifier the vectors go to; or none, and ``config``: an
+            :class:`~sa_agents.situation.config.IdentifierConfig` that builds one for
+            vectors of length ``dim`` (default ``featurizer.dim``; a plain function without
+            one gets its identifier at the first step, sized from the first vector).
         action_space: actions are recorded as the env applied them (clipped to this ``Box``).
         dim: the vector length, for a featurizer without a ``.dim``.
+        training, metadata: a new identifier's mode and metadata.
     """
 
     def __init__(
@@ -107,9 +95,11 @@ class SituationTracker:
         featurizer: Featurizer,
         identifier: Identifier | None = None,
         *,
+        config: Any = None,
         action_space: gym.Space | None = None,
         dim: int | None = None,
-        **identifier_kwargs: Any,
+        training: bool = True,
+        metadata: dict | None = None,
     ):
         if not callable(featurizer):
             raise TypeError(f"featurizer must be callable (s_prev, a, s) -> x, got {featurizer!r}")
@@ -122,17 +112,16 @@ class SituationTracker:
             raise ValueError(f"dim={dim} but the featurizer builds {feat_dim}-D vectors")
         self._dim = int(dim) if dim is not None else feat_dim
         self._identifier: Identifier | None = None
-        self._identifier_kwargs = dict(identifier_kwargs)
+        self._new: tuple[Any, bool, dict | None] | None = None  # built at the first step
+        if (identifier is None) == (config is None):
+            raise TypeError("give a tracker an identifier or a config to build one, not both")
         if identifier is not None:
-            if identifier_kwargs:
-                raise TypeError(
-                    f"identifier given, so these are not used: {sorted(identifier_kwargs)}"
-                )
             self.identifier = identifier
         elif self._dim is not None:
-            self.identifier = make_identifier(int(self._dim), **identifier_kwargs)
+            self.identifier = config.build(int(self._dim), training=training, metadata=metadata)
         else:
-            self._symbol_dim = symbol_dim_of(identifier_kwargs)
+            self._symbol_dim = config.symbol_dim()
+            self._new = (config, training, metadata)
         self._prev: np.ndarray | None = None
         self._box = _BoxAction(action_space) if isinstance(action_space, gym.spaces.Box) else None
         self.current: SituationStep = no_situation(self._none_symbol())
@@ -246,8 +235,9 @@ class SituationTracker:
         x = np.asarray(x)
         if x.ndim != 1 or x.size < 1:
             raise ValueError(f"the featurizer must return a 1-D vector, got shape {x.shape}")
-        ident = make_identifier(x.size, **self._identifier_kwargs)
-        if ident.symbol_dim != self._symbol_dim:  # pragma: no cover (symbol_dim_of's promise)
+        cfg, training, metadata = self._new
+        ident = cfg.build(x.size, training=training, metadata=metadata)
+        if ident.symbol_dim != self._symbol_dim:  # pragma: no cover (symbol_dim()'s promise)
             raise RuntimeError("symbol size changed when the identifier was built")
         self.identifier = ident
 

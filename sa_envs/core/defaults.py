@@ -1,11 +1,4 @@
-"""Settings several platforms share: the project's dynamics-identifier recipe and the
-paper's planner presets.
-
-Dynamics identifier ("dynamics" preset): segment and identify on the dynamics of the state
-entries the hidden condition acts on (each platform names them as ``targets``), regressed
-on all of ``f(s_prev)`` and ``a``; the library holds Gaussians of the residuals of the
-pooled dynamics. Chosen on streams of env seeds 9000-9500 (``examples/identify_envs.py``),
-never on the evaluation seeds.
+"""Settings several platforms share: the paper's planner presets and model choices.
 
 Planner presets: the paper's (N 1500 ground / 1024 quadrotor, H 20, 2 iterations) and this
 project's CPU preset (H 20 / N 500: at equal compute, H 20 / N 500 reached 9 of 12 obstacle
@@ -15,20 +8,6 @@ scenes against 3 for H 10 / N 1000; ``examples/bench_planning.py``).
 from __future__ import annotations
 
 from typing import Any
-
-DYNAMICS_COMMON: dict[str, Any] = {
-    "detector": "conditional",
-    "library_model": "residual",
-    "refine": True,
-    "library_floor": 1.0,
-    "warmup": 300,
-    "symbol": "mean",
-}
-
-
-def dynamics_preset(targets: tuple[str, ...], **settings: Any) -> dict[str, Any]:
-    """The "dynamics" identifier preset on ``targets`` with per-platform ``settings``."""
-    return {**DYNAMICS_COMMON, **settings, "targets": tuple(targets)}
 
 
 def planner_presets(paper_population: int) -> dict[str, dict[str, Any]]:

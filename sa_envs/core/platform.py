@@ -1,12 +1,12 @@
 """What a robot platform *is*, in one place: the descriptor every consumer reads.
 
-Each ``sa_envs`` env carries its :class:`Platform` at ``env.unwrapped.platform``. Everything
-that used to be keyed on env-ID prefixes or layout comparisons reads it instead: the state
-layout, the control period, what the actions mean, the identifier settings (the paper's and
-the project's), the planner presets, which dynamics-model inputs apply, the exploratory
+Each ``sa_envs`` env carries its :class:`Platform` at ``env.unwrapped.platform``, and every
+consumer reads it instead of keying on env IDs: the state layout, the control period, what
+the actions mean, the planner presets, which dynamics-model inputs apply, the exploratory
 policy, the task geometry the planner's cost is built from, and platform constants such as
-the quadrotor's hover thrust. Adding a platform is adding one descriptor
-(``README.md``, "Adding an environment").
+the quadrotor's hover thrust. Adding a platform is adding one descriptor ("Adding an
+environment" in the docs). How a platform's situations are identified is the agents'
+business: its identifier presets live in ``sa_agents.situation.presets``.
 
 Only plain data and numpy live here (``sa_envs`` never imports ``sa_agents``): planner
 presets are ``MPPIConfig`` keyword dicts, model choices are ``ModelSpec`` preset names, and
@@ -25,10 +25,6 @@ import numpy as np
 
 from sa_envs.core.regressors import TransitionRegressors
 from sa_envs.core.state import StateLayout
-
-#: What a preset's situation models regress on: ``"state"``, ``[f(s_prev), a]`` (default);
-#: ``"regressors"``, the platform's :class:`TransitionRegressors` alone.
-INPUT_KINDS = ("state", "regressors")
 
 
 class Explorer(Protocol):
@@ -88,13 +84,6 @@ class Platform:
         action_names: one name per action entry, in order.
         action_doc: what the actions mean (units, frames).
         control_dt: seconds per env step.
-        identifier: ``SituationIdentifier`` settings per preset name (at least ``"paper"``).
-            A preset may name ``targets``: state entries the hidden condition acts on,
-            which ``sa_agents.wrappers`` turns into the identifier's selection; and
-            ``state_entries``: the only state entries the identifier sees (in both
-            ``f(s_prev)`` and ``f(s)``, with every action), e.g. the paper's 12 entries of
-            a platform whose state has more; and ``"inputs": "regressors"``: regress the
-            targets on the platform's ``regressors`` alone instead of ``[f(s_prev), a]``.
         planner: ``MPPIConfig`` keyword arguments per preset name (``"paper"``, ``"cpu"``).
         models: ``ModelSpec`` preset name per model role (``"sa"``, ``"pets"`` and, where the
             inputs apply, the ablations ``"pe_y"``, ``"pe_rpy_vw"``, ``"full"``).
@@ -115,7 +104,6 @@ class Platform:
     action_names: tuple[str, ...]
     action_doc: str
     control_dt: float
-    identifier: Mapping[str, Mapping[str, Any]]
     planner: Mapping[str, Mapping[str, Any]]
     models: Mapping[str, str]
     explorer: Callable[..., Explorer]
@@ -132,23 +120,9 @@ class Platform:
             raise ValueError(f"{self.name}: control_dt must be > 0, got {self.control_dt}")
         if not self.action_names:
             raise ValueError(f"{self.name}: action_names is empty")
-        if "paper" not in self.identifier:
-            raise ValueError(f"{self.name}: identifier settings need a 'paper' preset")
         for role in ("sa", "pets"):
             if role not in self.models:
                 raise ValueError(f"{self.name}: models needs a {role!r} entry")
-        for preset, cfg in self.identifier.items():
-            inputs = cfg.get("inputs", "state")
-            if inputs not in INPUT_KINDS:
-                raise ValueError(
-                    f"{self.name}: preset {preset!r} inputs must be one of {INPUT_KINDS}, "
-                    f"got {inputs!r}"
-                )
-            if inputs == "regressors" and self.regressors is None:
-                raise ValueError(f"{self.name}: preset {preset!r} needs the platform's regressors")
-            for t in (*cfg.get("targets", ()), *cfg.get("state_entries", ())):
-                self.state_layout.index(t)  # KeyError naming the bad entry
-        object.__setattr__(self, "identifier", _frozen(self.identifier))
         object.__setattr__(self, "planner", _frozen(self.planner))
         object.__setattr__(self, "models", MappingProxyType(dict(self.models)))
         object.__setattr__(self, "constants", MappingProxyType(dict(self.constants)))
@@ -156,25 +130,6 @@ class Platform:
     @property
     def action_dim(self) -> int:
         return len(self.action_names)
-
-    @property
-    def default_identifier(self) -> str:
-        """The identifier preset a wrapper or agent starts from when none is named:
-        ``"filter"`` (dynamics models learned without labels, a filter over them: the one
-        that recovers the hidden condition) where the platform has it, else ``"paper"``."""
-        return "filter" if "filter" in self.identifier else "paper"
-
-    def identifier_settings(self, preset: str | None = None) -> dict[str, Any]:
-        """A copy of the identifier settings of ``preset`` (None: :attr:`default_identifier`);
-        ``ValueError`` if unknown."""
-        if preset is None:
-            preset = self.default_identifier
-        if preset not in self.identifier:
-            raise ValueError(
-                f"platform {self.name!r} has no identifier preset {preset!r}; "
-                f"have {sorted(self.identifier)}"
-            )
-        return dict(self.identifier[preset])
 
     def planner_settings(self, preset: str) -> dict[str, Any]:
         """A copy of the ``MPPIConfig`` keyword arguments of ``preset``."""

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sa_envs.core.defaults import dynamics_preset, planner_presets
+from sa_envs.core.defaults import planner_presets
 from sa_envs.core.platform import GatesTarget, Platform
 from sa_envs.core.state import QUADX_STATE_LAYOUT
 from sa_envs.quadx.explorer import HOVER_THRUST, QuadExplorer
@@ -35,30 +35,14 @@ def _poses(world, bodies) -> tuple[np.ndarray, np.ndarray]:
     return pos, np.asarray(rot, dtype=np.float64).reshape(-1, 3, 3)
 
 
-#: The paper's identifier settings and the dynamics preset: a wind is a force, so it acts on
-#: the velocities. The "cpu" planner is meant for a 3 x 200 mlp (the paper's 1024-wide
-#: resmlp is seconds per step on a CPU).
+#: The quadrotor (identifier presets: :mod:`sa_agents.situation.presets`). The "cpu" planner
+#: is meant for a 3 x 200 mlp (the paper's 1024-wide resmlp is seconds per step on a CPU).
 QUADX = Platform(
     name="quadx",
     state_layout=QUADX_STATE_LAYOUT,
     action_names=("p", "q", "r", "thrust"),
     action_doc="body rates [rad/s] in [-pi, pi] and thrust in [0, 0.8] (PyFlyt mode 0)",
     control_dt=1.0 / 40.0,
-    identifier={
-        "paper": {"hazard_lambda": 60.0, "tau": 200.0, "min_support": 40},
-        "dynamics": dynamics_preset(
-            ("vx", "vy", "vz"), hazard_lambda=30.0, tau=2.0, min_support=15
-        ),  # fmt: skip
-        "filter": {
-            "kind": "filter",
-            "targets": ("vx", "vy", "vz"),
-            "hazard_lambda": 30.0,
-            "n_situations": 4,
-            "merge_below": 2.0,
-            "confirm": 5,
-            "confirm_prob": 0.9,
-        },  # fmt: skip
-    },
     planner=planner_presets(1024),
     models={"sa": "quadx_sa", "pets": "quadx_pets"},
     explorer=QuadExplorer,
