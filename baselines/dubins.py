@@ -46,7 +46,7 @@ class DubinsAgent(SAPETSAgent):
         return self.kinematics
 
     def act(self, state: np.ndarray, info: dict) -> np.ndarray:
-        cost = task_cost(self.env, info, **self.config.cost)
+        cost = task_cost(self.env, info, self.config.cost)
         return self.planner.plan(np.asarray(state, dtype=np.float64), self.kinematics, cost)
 
     def predict_next(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:

@@ -26,6 +26,7 @@ import numpy as np
 import torch
 
 from sa_agents.pets.agent import AgentConfig, SAPETSAgent
+from sa_agents.pets.cost_config import CostConfig
 from sa_agents.pets.costs import task_cost
 from sa_agents.pets.mppi import MPPIConfig
 from sa_agents.wrappers import identifier_defaults
@@ -129,14 +130,14 @@ class SimMPCAgent(SAPETSAgent):
         self,
         env: gym.Env,
         settings: SimMPCSettings,
-        cost: dict | None = None,
+        cost: CostConfig | dict | None = None,
         blind: bool = False,
         seed: int = 0,
     ):
         platform = platform_of(env)
         planner = settings.planner(MPPIConfig(**platform.planner_settings("cpu")))
         ident = identifier_defaults(env, "paper")  # built by the base class, never fed
-        super().__init__(env, AgentConfig(planner=planner, identifier=ident, cost=dict(cost or {}),
+        super().__init__(env, AgentConfig(planner=planner, identifier=ident, cost=cost,
                                           seed=seed, relabel=False, final_fit=False))  # fmt: skip
         self.settings = settings
         self.blind = bool(blind)
@@ -153,7 +154,7 @@ class SimMPCAgent(SAPETSAgent):
         self._steps += 1
         if not replan:
             return self.planner.advance()
-        cost = task_cost(self.env, info, **self.config.cost)
+        cost = task_cost(self.env, info, self.config.cost)
         return self.planner.plan(np.asarray(state, dtype=np.float64), self._dynamics, cost)
 
     def dynamics(self) -> SimDynamics:

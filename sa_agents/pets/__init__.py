@@ -10,6 +10,7 @@ from sa_agents.pets.buffer import annotate_situations as annotate_situations
 from sa_agents.pets.buffer import collect as collect
 from sa_agents.pets.buffer import read_dataset as read_dataset
 from sa_agents.pets.buffer import write_dataset as write_dataset
+from sa_agents.pets.cost_config import CostConfig as CostConfig
 from sa_agents.pets.costs import GatesCost as GatesCost
 from sa_agents.pets.costs import GoalCost as GoalCost
 from sa_agents.pets.costs import task_cost as task_cost

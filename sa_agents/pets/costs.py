@@ -11,18 +11,23 @@ the cost sums over the predicted states ``1..H``.
   the gate, an aim point beside the gate's bars and the bars as obstacles (what made PETS
   fly the course on E1: ``results/pets-gates-E1/README.md``).
 - :func:`task_cost` builds the right one from a live env's platform descriptor and its last
-  ``info``.
+  ``info``, with the settings of a :class:`~sa_agents.pets.cost_config.CostConfig` (whose
+  defaults are the constructors' defaults here).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 import torch
 
+from sa_agents.pets.cost_config import GATES_SETTINGS, GOAL_SETTINGS, CostConfig
 from sa_envs.core.platform import GatesTarget, GoalTarget, platform_of
 from sa_envs.core.state import GROUND_STATE_LAYOUT, QUADX_STATE_LAYOUT, StateLayout
+
+_D = CostConfig()  # the settings' defaults
 
 
 def _sticky(fail: torch.Tensor) -> torch.Tensor:
@@ -51,11 +56,11 @@ class GoalCost:
         self,
         goal: np.ndarray,
         obstacles: np.ndarray | None = None,
-        rho: float = 1.0,
-        barrier_range: float = 1.0,
-        min_clearance: float = 1e-3,
-        flip_angle: float = 0.9,
-        failure_penalty: float = 100.0,
+        rho: float = _D.rho,
+        barrier_range: float = _D.barrier_range,
+        min_clearance: float = _D.min_clearance,
+        flip_angle: float = _D.flip_angle,
+        failure_penalty: float = _D.failure_penalty,
         layout: StateLayout = GROUND_STATE_LAYOUT,
     ):
         self.goal = torch.as_tensor(np.asarray(goal, dtype=np.float32).reshape(-1)[:2])
@@ -135,25 +140,25 @@ class GatesCost:
         self,
         gates: np.ndarray,
         reach_distance: float = 0.21,
-        crash_height: float = 0.1,
-        tilt_limit: float = 1.2,
-        out_of_range: float = 8.0,
-        failure_penalty: float = 100.0,
+        crash_height: float = _D.crash_height,
+        tilt_limit: float = _D.tilt_limit,
+        out_of_range: float = _D.out_of_range,
+        failure_penalty: float = _D.failure_penalty,
         layout: StateLayout = QUADX_STATE_LAYOUT,
         dt: float = 1.0 / 40.0,
-        lateral_weight: float = 0.0,
-        speed_limit: float = float("inf"),
-        speed_weight: float = 0.0,
-        terminal_weight: float = 0.0,
+        lateral_weight: float = _D.lateral_weight,
+        speed_limit: float = _D.speed_limit,
+        speed_weight: float = _D.speed_weight,
+        terminal_weight: float = _D.terminal_weight,
         frames: np.ndarray | None = None,
-        aim_offset: float = 0.0,
-        aim_reach: float = float("inf"),
+        aim_offset: float = _D.aim_offset,
+        aim_reach: float = _D.aim_reach,
         action_low: np.ndarray | None = None,
         action_high: np.ndarray | None = None,
-        action_weight: float = 0.0,
-        bar_margin: float = 0.0,
-        bar_radius: float = 0.07,
-        bar_weight: float = 10.0,
+        action_weight: float = _D.action_weight,
+        bar_margin: float = _D.bar_margin,
+        bar_radius: float = _D.bar_radius,
+        bar_weight: float = _D.bar_weight,
         passed: np.ndarray | None = None,
         passed_frames: np.ndarray | None = None,
     ):
@@ -165,45 +170,17 @@ class GatesCost:
         self.gates = torch.as_tensor(g)
         self.aim_offset = float(aim_offset)
         self.aim_reach = float(aim_reach)
-        self.normals: torch.Tensor | None = None  # [n, 3] signed offset directions
-        if self.aim_offset:
-            if frames is None:
-                raise ValueError("aim_offset needs the gates' frames")
-            f = np.asarray(frames, dtype=np.float64).reshape(-1, 3, 3)
-            if f.shape[0] != g.shape[0]:
-                raise ValueError(f"{f.shape[0]} frames for {g.shape[0]} gates")
-            x = f[:, :, 0]  # each gate's local x axis (its plane's normal) in the world
-            side = np.ones(len(g))
-            if len(g) > 1:
-                ahead = np.einsum("ki,ki->k", g[1:] - g[:-1], x[:-1])
-                side[:-1] = np.where(ahead >= 0.0, 1.0, -1.0)
-            # the last gate's side is the drone's, chosen at call time
-            self.normals = torch.as_tensor((x * side[:, None]).astype(np.float32))
+        #: [n, 3] signed offset directions of the aim points (None: aim at the centres)
+        self.normals = _aim_normals(g, frames) if self.aim_offset else None
         self.action_weight = float(action_weight)
-        lo = -np.inf if action_low is None else np.asarray(action_low, dtype=np.float32)
-        hi = np.inf if action_high is None else np.asarray(action_high, dtype=np.float32)
-        lo, hi = np.broadcast_arrays(np.float32(lo) if np.ndim(lo) == 0 else lo, hi)
-        self.action_low = torch.tensor(lo, dtype=torch.float32)
-        self.action_high = torch.tensor(hi, dtype=torch.float32)
+        self.action_low, self.action_high = _action_box(action_low, action_high)
         self.bar_margin = float(bar_margin)
         self.bar_radius = float(bar_radius)
         self.bar_weight = float(bar_weight)
         self.obstacles: tuple[torch.Tensor, torch.Tensor] | None = None
         if self.bar_margin:
-            if frames is None:
-                raise ValueError("bar_margin needs the gates' frames")
-            centres = [g.astype(np.float64)]
-            rots = [np.asarray(frames, dtype=np.float64).reshape(-1, 3, 3)]
-            if passed is not None and passed_frames is not None and len(passed):
-                centres.append(np.asarray(passed, dtype=np.float64).reshape(-1, 3))
-                rots.append(np.asarray(passed_frames, dtype=np.float64).reshape(-1, 3, 3))
-            c, r = np.concatenate(centres), np.concatenate(rots)
-            self.obstacles = (torch.as_tensor(c, dtype=torch.float32),
-                              torch.as_tensor(r, dtype=torch.float32))  # fmt: skip
-        seg = np.linalg.norm(np.diff(g, axis=0), axis=1) if len(g) > 1 else np.zeros(0)
-        # remaining[k]: path length from gate k through the last gate; remaining[n] = 0
-        remaining = np.concatenate([np.cumsum(seg[::-1])[::-1], [0.0, 0.0]]).astype(np.float32)
-        self.remaining = torch.as_tensor(remaining[: len(g) + 1])
+            self.obstacles = _gate_bodies(g, frames, passed, passed_frames)
+        self.remaining = _remaining_path(g)
         self.reach_distance = float(reach_distance)
         self.crash_height = float(crash_height)
         self.tilt_limit = float(tilt_limit)
@@ -292,30 +269,91 @@ _BAR_CENTRES = torch.tensor([[0.0, 0.225, 0.0], [0.0, 0.0, 0.225]])
 _BAR_HALF = torch.tensor([[0.025, 0.025, 0.2], [0.025, 0.25, 0.025]])
 
 
-def task_cost(env: Any, info: dict, **kwargs: Any) -> GoalCost | GatesCost:
+def _aim_normals(g: np.ndarray, frames: np.ndarray | None) -> torch.Tensor:
+    """Per gate, its plane's normal pointing to the side the next gate lies on (the last
+    gate's: +x, flipped to the drone's side at call time)."""
+    if frames is None:
+        raise ValueError("aim_offset needs the gates' frames")
+    f = np.asarray(frames, dtype=np.float64).reshape(-1, 3, 3)
+    if f.shape[0] != g.shape[0]:
+        raise ValueError(f"{f.shape[0]} frames for {g.shape[0]} gates")
+    x = f[:, :, 0]  # each gate's local x axis (its plane's normal) in the world
+    side = np.ones(len(g))
+    if len(g) > 1:
+        ahead = np.einsum("ki,ki->k", g[1:] - g[:-1], x[:-1])
+        side[:-1] = np.where(ahead >= 0.0, 1.0, -1.0)
+    return torch.as_tensor((x * side[:, None]).astype(np.float32))
+
+
+def _action_box(low: np.ndarray | None, high: np.ndarray | None) -> tuple[torch.Tensor, ...]:
+    """The commands' trusted range as float32 tensors (``None``: unbounded)."""
+    lo = -np.inf if low is None else np.asarray(low, dtype=np.float32)
+    hi = np.inf if high is None else np.asarray(high, dtype=np.float32)
+    lo, hi = np.broadcast_arrays(np.float32(lo) if np.ndim(lo) == 0 else lo, hi)
+    return torch.tensor(lo, dtype=torch.float32), torch.tensor(hi, dtype=torch.float32)
+
+
+def _gate_bodies(
+    g: np.ndarray,
+    frames: np.ndarray | None,
+    passed: np.ndarray | None,
+    passed_frames: np.ndarray | None,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Centres ``[G, 3]`` and rotations ``[G, 3, 3]`` of the remaining and passed gates."""
+    if frames is None:
+        raise ValueError("bar_margin needs the gates' frames")
+    centres = [g.astype(np.float64)]
+    rots = [np.asarray(frames, dtype=np.float64).reshape(-1, 3, 3)]
+    if passed is not None and passed_frames is not None and len(passed):
+        centres.append(np.asarray(passed, dtype=np.float64).reshape(-1, 3))
+        rots.append(np.asarray(passed_frames, dtype=np.float64).reshape(-1, 3, 3))
+    c, r = np.concatenate(centres), np.concatenate(rots)
+    return torch.as_tensor(c, dtype=torch.float32), torch.as_tensor(r, dtype=torch.float32)
+
+
+def _remaining_path(g: np.ndarray) -> torch.Tensor:
+    """``[n + 1]``: the path length from gate ``k`` through the last gate; 0 at ``n``."""
+    seg = np.linalg.norm(np.diff(g, axis=0), axis=1) if len(g) > 1 else np.zeros(0)
+    remaining = np.concatenate([np.cumsum(seg[::-1])[::-1], [0.0, 0.0]]).astype(np.float32)
+    return torch.as_tensor(remaining[: len(g) + 1])
+
+
+def task_cost(
+    env: Any,
+    info: dict,
+    config: CostConfig | Mapping[str, Any] | None = None,
+    **overrides: Any,
+) -> GoalCost | GatesCost:
     """The cost of the task ``env`` is on now (call again when the target changes).
 
     The env's platform descriptor says what the task is (``platform.task(env, info)``): a
     :class:`~sa_envs.core.platform.GatesTarget` gives :class:`GatesCost` on the remaining
-    gates, a :class:`~sa_envs.core.platform.GoalTarget` gives :class:`GoalCost` with its
-    obstacles. ``kwargs`` go to the cost's constructor.
+    gates (its gate radius and the platform's control step unless ``config`` sets them), a
+    :class:`~sa_envs.core.platform.GoalTarget` gives :class:`GoalCost` with its obstacles.
+    ``config``: the settings (a :class:`CostConfig` or a dict of its fields; ``None``: the
+    defaults); ``overrides``: settings that replace the config's. ``ValueError`` for an
+    unknown setting or one the task's cost does not read.
     """
+    cfg = CostConfig.coerce(config)
+    if overrides:
+        cfg = cfg.with_(**overrides)
     u = env.unwrapped
     platform = platform_of(u)
     target = platform.task(u, info)
     layout = platform.state_layout
     if isinstance(target, GatesTarget):
+        kwargs = cfg.settings_for(GATES_SETTINGS, "gates")
         kwargs.setdefault("reach_distance", target.reach_distance)
         kwargs.setdefault("dt", platform.control_dt)
-        if kwargs.get("aim_offset") or kwargs.get("bar_margin"):
-            if target.frames is None and kwargs.get("frames") is None:
+        if cfg.aim_offset or cfg.bar_margin:
+            if target.frames is None:
                 raise ValueError("aim_offset / bar_margin need the gates' frames, which this "
                                  "env's task does not give")  # fmt: skip
-            kwargs.setdefault("frames", target.frames)
-        if kwargs.get("bar_margin"):
-            kwargs.setdefault("passed", target.passed)
-            kwargs.setdefault("passed_frames", target.passed_frames)
+            kwargs["frames"] = target.frames
+        if cfg.bar_margin:
+            kwargs.update(passed=target.passed, passed_frames=target.passed_frames)
         return GatesCost(target.gates, layout=layout, **kwargs)
     if isinstance(target, GoalTarget):
+        kwargs = cfg.settings_for(GOAL_SETTINGS, "goal")
         return GoalCost(target.goal, target.obstacles, layout=layout, **kwargs)
     raise TypeError(f"no planner cost for a {type(target).__name__} task")
