@@ -32,6 +32,7 @@ import tempfile
 import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -49,10 +50,10 @@ from sa_agents.pets.dynamics import EnsembleDynamics
 from sa_agents.pets.model import DynamicsModel, ModelSpec
 from sa_agents.pets.mppi import MPPI, MPPIConfig, bf16_matmul_native, preset
 from sa_agents.rollout import run_episode
-from sa_agents.situation import SituationIdentifier, TransitionFeaturizer
+from sa_agents.situation.base import Identifier
+from sa_agents.situation.config import IdentifierConfig
 from sa_agents.situation.dynamics_identifier import DynamicsIdentifier
-from sa_agents.situation.factory import load_identifier, make_identifier
-from sa_agents.situation.regressor_features import REGRESSORS_KEY, split_settings
+from sa_agents.situation.registry import as_config, load_identifier, make_identifier
 from sa_agents.situation.tracker import SituationTracker
 from sa_agents.util import load_npz_checked, save_npz_atomic
 from sa_agents.wrappers import SituationObservationWrapper, identifier_defaults
@@ -87,9 +88,11 @@ class AgentConfig:
     """Everything needed to rebuild an agent (saved with it).
 
     ``planner`` may be a preset name ("paper", "cpu"), resolved for the env's platform.
-    ``identifier``: :class:`SituationIdentifier` keyword arguments (default: the paper's for
-    the env's platform). ``cost``: the task cost's settings (:class:`CostConfig`; a dict of
-    its fields is converted on assignment, ``ValueError`` for an unknown or bad one).
+    ``identifier``: an :class:`~sa_agents.situation.config.IdentifierConfig` (or plain
+    settings with an optional ``"kind"``; default: the platform's default preset,
+    :func:`~sa_agents.wrappers.identifier_defaults`). ``cost``: the task cost's settings
+    (:class:`CostConfig`; a dict of its fields is converted on assignment, ``ValueError``
+    for an unknown or bad one).
     ``sample``: draw rollout states from each member's Gaussian (PETS) or use its mean.
     ``val_fraction``: held out for early stopping at every retraining.
     ``relabel``: before every active retraining, recompute the buffer's symbols and
@@ -105,7 +108,7 @@ class AgentConfig:
 
     model: ModelSpec | None = None
     planner: MPPIConfig | str = "cpu"
-    identifier: dict | None = None
+    identifier: IdentifierConfig | dict | None = None
     cost: CostConfig = field(default_factory=CostConfig)
     sample: bool = True
     val_fraction: float = 0.1
@@ -136,7 +139,7 @@ class SAPETSAgent:
         self,
         env: gym.Env,
         config: AgentConfig | None = None,
-        identifier: SituationIdentifier | None = None,
+        identifier: Identifier | None = None,
         device: str | torch.device = "cpu",
         metrics_csv: str | Path | None = None,
         progress: bool = False,
@@ -168,17 +171,14 @@ class SAPETSAgent:
                 raise ValueError("the env's wrapper has its own identifier; do not pass another")
             self.tracker = wrapped.tracker
         else:
-            kwargs = cfg.identifier
-            if kwargs is None:
-                kwargs = identifier_defaults(env)
-            if kwargs.get(REGRESSORS_KEY):  # the settings select from the regressor featurizer
-                featurizer, kwargs = split_settings(self.platform, kwargs, self.action_dim)
+            if cfg.identifier is None:
+                settings = identifier_defaults(env)
             else:
-                featurizer = TransitionFeaturizer(self.layout, self.action_dim)
+                settings = as_config(cfg.identifier)
+            featurizer = settings.featurizer(self.platform, self.action_dim)
             if identifier is None:
-                if kwargs.get("kind") == "filter":  # the dynamics filter: regressors first
-                    kwargs = {"n_inputs": featurizer.input_dim, **kwargs}
-                identifier = make_identifier(featurizer.dim, **kwargs)
+                settings = settings.resolve(settings.featurizer(self.platform), featurizer)
+                identifier = settings.build(featurizer.dim)
             if identifier.dim != featurizer.dim:
                 raise ValueError(f"identifier has dim {identifier.dim}, env needs {featurizer.dim}")
             self.tracker = SituationTracker(featurizer, identifier, action_space=space)
@@ -221,7 +221,7 @@ class SAPETSAgent:
 
     # ------------------------------------------------------------------ acting
     @property
-    def identifier(self) -> SituationIdentifier:
+    def identifier(self) -> Identifier:
         """The situation identifier (the wrapper's, when the env is wrapped)."""
         return self.tracker.identifier
 
@@ -529,7 +529,7 @@ class SAPETSAgent:
             "config": {
                 "model": cfg.model.to_dict(),
                 "planner": cfg.planner.to_dict(),
-                "identifier": cfg.identifier,
+                "identifier": _plain_identifier_settings(cfg.identifier),
                 "cost": cfg.cost.to_dict(),
                 "sample": cfg.sample,
                 "val_fraction": cfg.val_fraction,
@@ -541,9 +541,7 @@ class SAPETSAgent:
             "identifier": {
                 "saved": has_library,
                 "dim": ident.dim,
-                "config": ident.config,
-                "symbol": ident.encoder.config() if hasattr(ident, "encoder") else None,
-                "kind": "filter" if isinstance(ident, DynamicsIdentifier) else "paper",
+                "config": ident.config.to_dict(),
                 "training": ident.training,
             },
             "situation_id": self.tracker.current.id,
@@ -690,23 +688,20 @@ def _find_wrapper(env: gym.Env) -> SituationObservationWrapper | None:
     return None
 
 
-def _load_identifier(meta: dict, arrays: dict[str, np.ndarray]) -> SituationIdentifier:
+def _plain_identifier_settings(settings: Any) -> dict | None:
+    """``AgentConfig.identifier`` as plain settings for a file's header."""
+    return settings.to_dict() if isinstance(settings, IdentifierConfig) else settings
+
+
+def _load_identifier(meta: dict, arrays: dict[str, np.ndarray]) -> Identifier:
     """The saved library, or (saved during warm-up, before a prior existed) a fresh one."""
     if meta["saved"]:
         with tempfile.TemporaryDirectory() as tmp:
             p = Path(tmp) / "identifier.npz"
             p.write_bytes(arrays["identifier"].tobytes())
             return load_identifier(p, training=bool(meta["training"]))
-    if meta.get("kind") == "filter":
-        return DynamicsIdentifier(
-            int(meta["dim"]), training=bool(meta["training"]), **meta["config"]
-        )
-    sym = dict(meta["symbol"])
-    encoding = sym.pop("encoding")
-    return SituationIdentifier(
-        int(meta["dim"]),
-        training=bool(meta["training"]),
-        symbol=encoding,
-        symbol_kwargs=sym,
-        **meta["config"],
-    )
+    settings = {"kind": meta.get("kind", "paper"), **meta["config"]}
+    if meta.get("symbol") and settings["kind"] == "paper" and "symbol_kwargs" not in settings:
+        sym = dict(meta["symbol"])  # files before typed configs: the encoder's settings
+        settings["symbol"], settings["symbol_kwargs"] = sym.pop("encoding"), sym
+    return make_identifier(int(meta["dim"]), settings, training=bool(meta["training"]))
