@@ -229,64 +229,23 @@ class EnsembleTrainer:
         """
         if bootstrap not in BOOTSTRAPS:
             raise ValueError(f"bootstrap must be one of {BOOTSTRAPS}, got {bootstrap!r}")
-        st, gen, dev = self.settings, self.generator, self.device
+        st = self.settings
         trained = [ensemble, *modules]
-        n, n_tr, M = targets.shape[0], rows.train.shape[0], ensemble.members
-        boot = rows.train[torch.randint(0, n_tr, (M, n_tr), generator=gen).to(dev)]
-        row_weights = weights
-        if bootstrap == "counts":
-            counts = torch.zeros(M, n, device=dev)
-            counts.scatter_add_(1, boot, torch.ones(M, n_tr, device=dev))
-            row_weights = counts if weights is None else counts * weights
-        params = [p for m in trained for p in m.parameters()]
-        opt = torch.optim.Adam(params, lr=st.lr, weight_decay=st.weight_decay)
+        boot, row_weights = self._bootstrap(rows.train, targets.shape[0], ensemble.members,
+                                            weights, bootstrap)  # fmt: skip
+        step = _Step(ensemble, forward, targets, row_weights, bootstrap == "resample",
+                     tuple(aux_losses), self._optimizer(trained), st.bound_coef)  # fmt: skip
         sched = None
         if st.lr_plateau:
-            sched = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, factor=0.1, patience=10)
+            sched = torch.optim.lr_scheduler.ReduceLROnPlateau(step.opt, factor=0.1, patience=10)
         hist: dict = {"train_loss": [], "val_loss": [], "lr": []}
         hist.update({f"{a.name}_loss": [] for a in aux_losses})
         stopper = EarlyStopping(trained, st.patience, st.min_epochs)
-        bar = None
-        if progress:
-            from tqdm.auto import tqdm
-
-            bar = tqdm(total=st.max_epochs, desc=desc, leave=False)
+        bar = _progress_bar(progress, st.max_epochs, desc)
         with single_thread():
             for epoch in range(st.max_epochs):
-                for m in trained:
-                    m.train()
-                if bootstrap == "resample":
-                    order = torch.argsort(torch.rand(M, n_tr, generator=gen), dim=1).to(dev)
-                    epoch_rows = torch.gather(boot, 1, order)
-                else:
-                    epoch_rows = rows.train[torch.randperm(n_tr, generator=gen).to(dev)]
-                tot, cnt = 0.0, 0
-                aux_tot = [0.0] * len(aux_losses)
-                for start in range(0, n_tr, st.batch_size):
-                    batch = epoch_rows[..., start : start + st.batch_size]
-                    pred = forward(batch)
-                    w = None
-                    if row_weights is not None:
-                        w = row_weights[batch] if bootstrap == "resample" else row_weights[:, batch]
-                    loss = gaussian_nll(pred.mean, pred.logvar, targets[batch], w)
-                    full = loss + st.bound_coef * ensemble.bound_penalty()
-                    for i, aux in enumerate(aux_losses):
-                        term = aux.fn(batch, pred)
-                        full = full + aux.weight * term
-                        aux_tot[i] += float(term.detach()) * batch.shape[-1]
-                    opt.zero_grad(set_to_none=True)
-                    full.backward()
-                    opt.step()
-                    tot += float(loss.detach()) * batch.shape[-1]
-                    cnt += batch.shape[-1]
-                hist["train_loss"].append(tot / cnt)
-                for aux, t in zip(aux_losses, aux_tot, strict=True):
-                    hist[f"{aux.name}_loss"].append(t / cnt)
-                v = hist["train_loss"][-1]
-                if rows.val.shape[0]:
-                    v = self.loss(trained, forward, targets, rows.val, weights)
-                hist["val_loss"].append(v)
-                hist["lr"].append(opt.param_groups[0]["lr"])
+                v = self._epoch(step, trained, self._epoch_rows(boot, rows.train, bootstrap),
+                                rows.val, weights, hist)  # fmt: skip
                 if sched is not None:
                     sched.step(v)
                 stop = stopper.update(epoch, v)
@@ -303,6 +262,58 @@ class EnsembleTrainer:
         hist.update(epochs=len(hist["val_loss"]), best_epoch=stopper.best_epoch,
                     best_val_loss=stopper.best)  # fmt: skip
         return hist
+
+    def _epoch(
+        self,
+        step: _Step,
+        trained: Sequence[nn.Module],
+        epoch_rows: Tensor,
+        val: Tensor,
+        weights: Tensor | None,
+        hist: dict,
+    ) -> float:
+        """One training epoch, its losses and learning rate appended to ``hist``; the
+        validation loss (the training loss without validation rows)."""
+        for m in trained:
+            m.train()
+        train_loss, aux_means = step.epoch(epoch_rows, self.settings.batch_size)
+        hist["train_loss"].append(train_loss)
+        for aux, t in zip(step.aux_losses, aux_means, strict=True):
+            hist[f"{aux.name}_loss"].append(t)
+        v = train_loss
+        if val.shape[0]:
+            v = self.loss(trained, step.forward, step.targets, val, weights)
+        hist["val_loss"].append(v)
+        hist["lr"].append(step.opt.param_groups[0]["lr"])
+        return v
+
+    def _bootstrap(
+        self, train: Tensor, n: int, members: int, weights: Tensor | None, bootstrap: str
+    ) -> tuple[Tensor, Tensor | None]:
+        """Each member's resample ``[M, n_tr]`` of the training rows, and the row weights
+        the minibatches read: ``weights``, times each member's draw counts ``[M, n]`` with
+        ``bootstrap="counts"``."""
+        dev, n_tr = self.device, train.shape[0]
+        boot = train[torch.randint(0, n_tr, (members, n_tr), generator=self.generator).to(dev)]
+        if bootstrap != "counts":
+            return boot, weights
+        counts = torch.zeros(members, n, device=dev)
+        counts.scatter_add_(1, boot, torch.ones(members, n_tr, device=dev))
+        return boot, counts if weights is None else counts * weights
+
+    def _epoch_rows(self, boot: Tensor, train: Tensor, bootstrap: str) -> Tensor:
+        """One epoch's row order: each member's resample shuffled (``[M, n_tr]``), or the
+        training rows shuffled once for all members (``[n_tr]``)."""
+        gen, dev = self.generator, self.device
+        if bootstrap == "resample":
+            order = torch.argsort(torch.rand(*boot.shape, generator=gen), dim=1).to(dev)
+            return torch.gather(boot, 1, order)
+        return train[torch.randperm(train.shape[0], generator=gen).to(dev)]
+
+    def _optimizer(self, trained: Sequence[nn.Module]) -> torch.optim.Adam:
+        st = self.settings
+        params = [p for m in trained for p in m.parameters()]
+        return torch.optim.Adam(params, lr=st.lr, weight_decay=st.weight_decay)
 
     @staticmethod
     @torch.no_grad()
@@ -323,3 +334,59 @@ class EnsembleTrainer:
             w = None if weights is None else weights[r]
             tot += float(gaussian_nll(pred.mean, pred.logvar, targets[r], w)) * r.shape[0]
         return tot / rows.shape[0]
+
+
+def _progress_bar(progress: bool, total: int, desc: str) -> Any:
+    """A tqdm bar over the epochs when ``progress`` (tqdm is imported only then)."""
+    if not progress:
+        return None
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc=desc, leave=False)
+
+
+@dataclass(frozen=True)
+class _Step:
+    """What every minibatch of one fit needs: the forward pass, the targets and weights,
+    the auxiliary terms and the optimizer."""
+
+    ensemble: ProbabilisticEnsemble
+    forward: Callable[[Tensor], Prediction]
+    targets: Tensor
+    row_weights: Tensor | None
+    resample: bool  # row weights indexed per row (resample) or per member and row (counts)
+    aux_losses: tuple[AuxLoss, ...]
+    opt: torch.optim.Optimizer
+    bound_coef: float
+
+    def epoch(self, epoch_rows: Tensor, batch_size: int) -> tuple[float, list[float]]:
+        """One pass over ``epoch_rows`` in minibatches; the mean training loss (without the
+        penalty and auxiliary terms) and each auxiliary term's mean."""
+        tot, cnt = 0.0, 0
+        aux_tot = [0.0] * len(self.aux_losses)
+        for start in range(0, epoch_rows.shape[-1], batch_size):
+            batch = epoch_rows[..., start : start + batch_size]
+            loss, terms = self.minibatch(batch)
+            tot += loss * batch.shape[-1]
+            cnt += batch.shape[-1]
+            for i, term in enumerate(terms):
+                aux_tot[i] += term * batch.shape[-1]
+        return tot / cnt, [t / cnt for t in aux_tot]
+
+    def minibatch(self, batch: Tensor) -> tuple[float, list[float]]:
+        """One optimizer step on ``batch``; its NLL and auxiliary terms (detached)."""
+        pred = self.forward(batch)
+        w = None
+        if self.row_weights is not None:
+            w = self.row_weights[batch] if self.resample else self.row_weights[:, batch]
+        loss = gaussian_nll(pred.mean, pred.logvar, self.targets[batch], w)
+        full = loss + self.bound_coef * self.ensemble.bound_penalty()
+        terms = []
+        for aux in self.aux_losses:
+            term = aux.fn(batch, pred)
+            full = full + aux.weight * term
+            terms.append(float(term.detach()))
+        self.opt.zero_grad(set_to_none=True)
+        full.backward()
+        self.opt.step()
+        return float(loss.detach()), terms
