@@ -290,8 +290,8 @@ class SAPETSAgent:
     def _fit_state(self) -> tuple[int, int, int]:
         """What the model's fit depends on besides its seed: the buffer's size and the
         library's (entries, and the dynamics library's refit count)."""
-        lib = self.identifier.library
-        return len(self.buffer), len(lib), int(getattr(lib, "generation", 0))
+        ident = self.identifier
+        return len(self.buffer), ident.n_situations, ident.library_version
 
     def observe(self, s: np.ndarray, a: np.ndarray, s2: np.ndarray, info: dict) -> None:
         """After every env step: record ``(s, theta, a, s')`` when training (theta = the symbol
@@ -348,7 +348,7 @@ class SAPETSAgent:
             )
         if self._own_tracker:
             self.tracker.reset()
-        if len(self.buffer) == 0 or len(self.identifier.library) == 0:
+        if len(self.buffer) == 0 or self.identifier.n_situations == 0:
             return  # no situation yet: the recorded symbols are the no-situation ones
         self.buffer = self._annotate(self.buffer, self.identifier.frozen_copy())
 
@@ -385,7 +385,7 @@ class SAPETSAgent:
             "return": ep.ret,
             "success": int(ep.success),
             "steps": ep.steps,
-            "situations": len(self.identifier.library),
+            "situations": self.identifier.n_situations,
             "train_loss": fit["train_loss"][-1] if fit else float("nan"),
             "val_loss": fit.get("best_val_loss", float("nan")),
             "fit_epochs": fit.get("epochs", 0),
@@ -484,7 +484,7 @@ class SAPETSAgent:
         """One metrics row for a fit outside the episode loop (the trainer's history)."""
         self._log({"episode": episode, "phase": phase, "train_loss": hist["train_loss"][-1],
                    "val_loss": hist["best_val_loss"], "fit_epochs": hist["epochs"],
-                   "situations": len(self.identifier.library), "steps": steps})  # fmt: skip
+                   "situations": self.identifier.n_situations, "steps": steps})  # fmt: skip
 
     def _log(self, row: dict) -> None:
         row = {k: row.get(k, "") for k in METRIC_FIELDS}
@@ -518,7 +518,7 @@ class SAPETSAgent:
         arrays["planner/generator"] = self.planner.generator.get_state().numpy()
         arrays["situation/symbol"] = np.asarray(self.symbol)
         ident = self.identifier
-        has_library = ident.prior is not None
+        has_library = ident.can_save
         if has_library:
             with tempfile.TemporaryDirectory() as tmp:
                 p = ident.save(Path(tmp) / "identifier.npz")

@@ -85,6 +85,22 @@ class Identifier(ABC):
     def symbol_dim(self) -> int:
         """Length of every symbol it returns (fixed at construction)."""
 
+    @property
+    @abstractmethod
+    def n_situations(self) -> int:
+        """Situations the library holds now."""
+
+    @property
+    def can_save(self) -> bool:
+        """Whether :meth:`save` has a library to write (False while it is still warming up)."""
+        return True
+
+    @property
+    def library_version(self) -> int:
+        """Changes whenever existing situations are renumbered or refitted (a model trained
+        on their symbols then needs refitting); 0 for a library that only grows."""
+        return 0
+
     @abstractmethod
     def step(self, x: np.ndarray) -> SituationStep:
         """Feed one situation vector (length ``dim``); the situation now."""

@@ -187,6 +187,19 @@ class DynamicsIdentifier(FilterMixin, GrowthMixin, RefitMixin, Identifier):
     def __len__(self) -> int:
         return len(self.library)
 
+    @property
+    def n_situations(self) -> int:
+        return len(self.library)
+
+    @property
+    def can_save(self) -> bool:
+        return self.prior is not None
+
+    @property
+    def library_version(self) -> int:
+        """The library's refit count (a refit renumbers the entries)."""
+        return int(getattr(self.library, "generation", 0))
+
     def set_training(self, training: bool) -> None:
         """Training grows and refits the library; test phase (False) freezes it, after a
         last refit over what was buffered since the previous one (so the frozen entries are

@@ -206,6 +206,14 @@ class SituationIdentifier(Identifier):
     def symbol_dim(self) -> int:
         return self.encoder.dim
 
+    @property
+    def n_situations(self) -> int:
+        return len(self.library)
+
+    @property
+    def can_save(self) -> bool:
+        return self.prior is not None
+
     def _new_library(self) -> SituationLibrary:
         """An empty library of the configured kind (conditional and residual ones need the
         prior: its regression, and its expected noise covariance for the floor)."""

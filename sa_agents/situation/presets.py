@@ -42,6 +42,24 @@ def register_identifier_presets(
     _PRESETS[platform.name] = MappingProxyType(dict(presets))
 
 
+def add_identifier_preset(platform: Platform, name: str, config: IdentifierConfig) -> None:
+    """Add one named preset to a platform's presets (e.g. a new identifier kind on a built-in
+    robot); ``ValueError`` if the name is taken."""
+    presets = dict(identifier_presets(platform))
+    if name in presets:
+        raise ValueError(f"platform {platform.name!r} has an identifier preset {name!r} already")
+    register_identifier_presets(platform, {**presets, name: config}, replace=True)
+
+
+def remove_identifier_preset(platform: Platform, name: str) -> None:
+    """Drop a preset :func:`add_identifier_preset` added (``"paper"`` stays)."""
+    presets = dict(identifier_presets(platform))
+    if name == "paper" or name not in presets:
+        raise ValueError(f"platform {platform.name!r} has no removable preset {name!r}")
+    del presets[name]
+    register_identifier_presets(platform, presets, replace=True)
+
+
 def identifier_presets(platform: Platform) -> Mapping[str, IdentifierConfig]:
     """The platform's presets (the paper's defaults alone for an unregistered platform)."""
     return _PRESETS.get(platform.name, MappingProxyType({"paper": PaperConfig()}))

@@ -39,6 +39,16 @@ def register_identifier(
     config_cls._identifier_cls = identifier_cls  # what IdentifierConfig.build() makes
 
 
+def unregister_identifier(kind: str) -> None:
+    """Remove a kind :func:`register_identifier` added (the built-in ones stay)."""
+    if kind in ("paper", "filter"):
+        raise ValueError(f"the built-in kind {kind!r} cannot be removed")
+    config_cls, _ = _KINDS.pop(kind) if kind in _KINDS else (None, None)
+    if config_cls is None:
+        raise ValueError(f"unknown identifier kind {kind!r}; registered: {list(_KINDS)}")
+    del config_cls._identifier_cls
+
+
 def identifier_kinds() -> tuple[str, ...]:
     """The registered kinds, in registration order."""
     return tuple(_KINDS)
