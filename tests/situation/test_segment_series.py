@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from segment_series import evaluate  # benchmarks/ (on pytest's pythonpath)
 
-from sa_agents.situation.bocd import _drop_short
+from sa_agents.situation.run_length import _drop_short
 from sa_agents.situation.metrics import changepoint_f1, covering
 
 
