@@ -28,39 +28,36 @@ Episodes run in the one episode loop, :func:`sa_agents.rollout.run_episode`, dri
 from __future__ import annotations
 
 import csv
-import tempfile
 import warnings
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from pathlib import Path
-from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import torch
 
+from sa_agents.pets.agent_config import AgentConfig, default_spec
+from sa_agents.pets.agent_file import FORMAT, VERSION, find_wrapper, load_agent, save_agent
 from sa_agents.pets.buffer import (
     TransitionDataset,
     annotate_situations,
     read_dataset,
     supports_segmentation,
 )
-from sa_agents.pets.cost_config import CostConfig
 from sa_agents.pets.costs import task_cost
 from sa_agents.pets.dynamics import EnsembleDynamics
-from sa_agents.pets.model import DynamicsModel, ModelSpec
-from sa_agents.pets.mppi import MPPI, MPPIConfig, bf16_matmul_native, preset
+from sa_agents.pets.model import DynamicsModel
+from sa_agents.pets.mppi import MPPI, bf16_matmul_native, preset
 from sa_agents.rollout import run_episode
 from sa_agents.situation.base import Identifier
-from sa_agents.situation.config import IdentifierConfig
 from sa_agents.situation.dynamics_identifier import DynamicsIdentifier
-from sa_agents.situation.registry import as_config, load_identifier, make_identifier
+from sa_agents.situation.registry import as_config
 from sa_agents.situation.tracker import SituationTracker
-from sa_agents.util import load_npz_checked, save_npz_atomic
-from sa_agents.wrappers import SituationObservationWrapper, identifier_defaults
+from sa_agents.wrappers import identifier_defaults
 from sa_envs.core.platform import platform_of
 
-FORMAT = "sa_agents.sapets_agent"
-VERSION = 1
+__all__ = ["FORMAT", "METRIC_FIELDS", "VERSION", "AgentConfig", "AgentPolicy", "SAPETSAgent",
+           "default_spec", "mean_next_state"]  # fmt: skip
 
 #: Columns of the per-episode metrics CSV.
 METRIC_FIELDS = (
@@ -76,50 +73,6 @@ METRIC_FIELDS = (
     "plan_ms",
     "wall_s",
 )
-
-
-def default_spec(env: gym.Env) -> ModelSpec:
-    """The paper's SA model for the env's platform (its descriptor's ``models["sa"]``)."""
-    return ModelSpec.preset(platform_of(env).model("sa"))
-
-
-@dataclass
-class AgentConfig:
-    """Everything needed to rebuild an agent (saved with it).
-
-    ``planner`` may be a preset name ("paper", "cpu"), resolved for the env's platform.
-    ``identifier``: an :class:`~sa_agents.situation.config.IdentifierConfig` (or plain
-    settings with an optional ``"kind"``; default: the platform's default preset,
-    :func:`~sa_agents.wrappers.identifier_defaults`). ``cost``: the task cost's settings
-    (:class:`CostConfig`; a dict of its fields is converted on assignment, ``ValueError``
-    for an unknown or bad one).
-    ``sample``: draw rollout states from each member's Gaussian (PETS) or use its mean.
-    ``val_fraction``: held out for early stopping at every retraining.
-    ``relabel``: before every active retraining, recompute the buffer's symbols and
-    situation ids under the dynamics identifier's current library
-    (:meth:`SAPETSAgent.relabel_buffer`); ``False`` trains on the symbols recorded when
-    each transition was taken (the paper's Algorithm 1; with the dynamics filter those
-    change meaning as its refits renumber the entries).
-    ``final_fit``: when the test phase starts after training, refit the model once on
-    everything training collected, under the library as the freeze left it
-    (:meth:`SAPETSAgent.start_episode`); ``False``: test the model of the last training
-    episode's start, as Algorithm 1 does.
-    """
-
-    model: ModelSpec | None = None
-    planner: MPPIConfig | str = "cpu"
-    identifier: IdentifierConfig | dict | None = None
-    cost: CostConfig = field(default_factory=CostConfig)
-    sample: bool = True
-    val_fraction: float = 0.1
-    seed: int = 0
-    relabel: bool = True
-    final_fit: bool = True
-
-    def __setattr__(self, name: str, value: object) -> None:
-        if name == "cost":  # at construction and on assignment: checked once, typed after
-            value = CostConfig.coerce(value)
-        super().__setattr__(name, value)
 
 
 class SAPETSAgent:
@@ -161,7 +114,7 @@ class SAPETSAgent:
         self.action_dim = self.action_low.size
         self.platform = platform_of(env)
 
-        wrapped = _find_wrapper(env)
+        wrapped = find_wrapper(env)
         #: stepped by the wrapper's own step when the env is wrapped, here otherwise
         self._own_tracker = wrapped is None
         if wrapped is not None:
@@ -504,52 +457,7 @@ class SAPETSAgent:
         """One ``.npz`` (atomic): model weights and normalizers, situation library, replay
         buffer, planner warm start and RNG states, config. The identifier's current run (its
         changepoint window) is not kept: save between episodes."""
-        cfg = self.config
-        sd = self.model.state_dict()
-        arrays: dict[str, np.ndarray] = {}
-        for group in ("weights", "normalizers"):
-            for k, v in sd[group].items():
-                arrays[f"model/{group}/{k}"] = v.numpy()
-        model_meta = {k: v for k, v in sd.items() if k not in ("weights", "normalizers")}
-        for k, v in self.buffer.arrays().items():
-            arrays[f"buffer/{k}"] = v
-        arrays["planner/mean"] = self.planner.mean.cpu().numpy()
-        arrays["planner/past_action"] = self.planner.past_action.cpu().numpy()
-        arrays["planner/generator"] = self.planner.generator.get_state().numpy()
-        arrays["situation/symbol"] = np.asarray(self.symbol)
-        ident = self.identifier
-        has_library = ident.can_save
-        if has_library:
-            with tempfile.TemporaryDirectory() as tmp:
-                p = ident.save(Path(tmp) / "identifier.npz")
-                arrays["identifier"] = np.frombuffer(p.read_bytes(), dtype=np.uint8)
-        header = {
-            "format": FORMAT,
-            "version": VERSION,
-            "config": {
-                "model": cfg.model.to_dict(),
-                "planner": cfg.planner.to_dict(),
-                "identifier": _plain_identifier_settings(cfg.identifier),
-                "cost": cfg.cost.to_dict(),
-                "sample": cfg.sample,
-                "val_fraction": cfg.val_fraction,
-                "seed": cfg.seed,
-                "relabel": cfg.relabel,
-                "final_fit": cfg.final_fit,
-            },
-            "model": model_meta,
-            "identifier": {
-                "saved": has_library,
-                "dim": ident.dim,
-                "config": ident.config.to_dict(),
-                "training": ident.training,
-            },
-            "situation_id": self.tracker.current.id,
-            "episode": self.episode,
-            "rng": self.rng.bit_generator.state,
-            "env_id": self.env.spec.id if self.env.spec is not None else None,
-        }
-        return save_npz_atomic(path, header, arrays)
+        return save_agent(self, path)
 
     @classmethod
     def load(
@@ -565,52 +473,7 @@ class SAPETSAgent:
         If ``env`` is wrapped by :class:`SituationObservationWrapper`, the wrapper gets the
         saved identifier (its observations then carry the saved library's symbols).
         """
-        header, arrays = load_npz_checked(path, FORMAT, VERSION)
-        try:
-            c = header["config"]
-            config = AgentConfig(
-                model=ModelSpec.from_dict(c["model"]),
-                planner=MPPIConfig.from_dict(c["planner"]),
-                identifier=c["identifier"],
-                cost=CostConfig.from_dict(c["cost"]),  # older files: the given keys only
-                sample=bool(c["sample"]),
-                val_fraction=float(c["val_fraction"]),
-                seed=int(c["seed"]),
-                relabel=_saved_flag(c, "relabel", default=True),  # files before it: True
-                final_fit=_saved_flag(c, "final_fit", default=True),
-            )
-            identifier = _load_identifier(header["identifier"], arrays)
-            wrapper = _find_wrapper(env)
-            if wrapper is not None:  # the saved library replaces the wrapper's
-                wrapper.identifier = identifier
-            agent = cls(env, config, identifier, device, metrics_csv, progress)
-            sd = dict(header["model"])
-            for group in ("weights", "normalizers"):
-                prefix = f"model/{group}/"
-                sd[group] = {
-                    k[len(prefix) :]: torch.from_numpy(v.copy())
-                    for k, v in arrays.items()
-                    if k.startswith(prefix)
-                }
-            agent.model = DynamicsModel.from_state_dict(sd, agent.layout, device=agent.device)
-            buf = {k[len("buffer/") :]: v for k, v in arrays.items() if k.startswith("buffer/")}
-            agent.buffer = TransitionDataset.from_arrays(buf)
-            if agent.buffer.symbol_dim != identifier.symbol_dim:
-                raise ValueError("saved buffer and identifier disagree on the symbol size")
-            p = agent.planner
-            p.mean = torch.as_tensor(arrays["planner/mean"], device=p.device, dtype=p.dtype)
-            p.past_action = torch.as_tensor(
-                arrays["planner/past_action"], device=p.device, dtype=p.dtype
-            )
-            p.generator.set_state(torch.from_numpy(arrays["planner/generator"].copy()))
-            agent.tracker.restore(int(header["situation_id"]), arrays["situation/symbol"])
-            agent.episode = int(header["episode"])
-            agent.rng.bit_generator.state = header["rng"]
-            if agent.model.fitted:  # the saved model is the one fitted on the saved buffer
-                agent._fitted_on = agent._fit_state()
-        except (KeyError, TypeError, RuntimeError) as e:
-            raise ValueError(f"{path} is not a valid SA-PETS agent file: {e!r}") from e
-        return agent
+        return load_agent(cls, path, env, device, metrics_csv, progress)
 
 
 class AgentPolicy:
@@ -642,15 +505,6 @@ class AgentPolicy:
         return self.agent.predict_next(s, a)
 
 
-def _saved_flag(config: dict, key: str, default: bool) -> bool:
-    """A saved boolean setting (``default`` when the file predates it); a value that is not
-    a boolean is a corrupt file."""
-    v = config.get(key, default)
-    if not isinstance(v, bool):
-        raise TypeError(f"config[{key!r}] must be true or false, got {v!r}")
-    return v
-
-
 def mean_next_state(
     model,
     state: np.ndarray,
@@ -677,31 +531,3 @@ def mean_next_state(
     out = np.asarray(state, dtype=np.float64) + delta.mean(axis=0)
     out[ang] = np.arctan2(np.sin(out[ang]), np.cos(out[ang]))
     return out
-
-
-def _find_wrapper(env: gym.Env) -> SituationObservationWrapper | None:
-    e = env
-    while isinstance(e, gym.Wrapper):
-        if isinstance(e, SituationObservationWrapper):
-            return e
-        e = e.env
-    return None
-
-
-def _plain_identifier_settings(settings: Any) -> dict | None:
-    """``AgentConfig.identifier`` as plain settings for a file's header."""
-    return settings.to_dict() if isinstance(settings, IdentifierConfig) else settings
-
-
-def _load_identifier(meta: dict, arrays: dict[str, np.ndarray]) -> Identifier:
-    """The saved library, or (saved during warm-up, before a prior existed) a fresh one."""
-    if meta["saved"]:
-        with tempfile.TemporaryDirectory() as tmp:
-            p = Path(tmp) / "identifier.npz"
-            p.write_bytes(arrays["identifier"].tobytes())
-            return load_identifier(p, training=bool(meta["training"]))
-    settings = {"kind": meta.get("kind", "paper"), **meta["config"]}
-    if meta.get("symbol") and settings["kind"] == "paper" and "symbol_kwargs" not in settings:
-        sym = dict(meta["symbol"])  # files before typed configs: the encoder's settings
-        settings["symbol"], settings["symbol_kwargs"] = sym.pop("encoding"), sym
-    return make_identifier(int(meta["dim"]), settings, training=bool(meta["training"]))
