@@ -33,6 +33,7 @@ from collections import defaultdict
 
 import gymnasium as gym
 import numpy as np
+from printed import tee_stdout
 
 import sa_envs
 from sa_agents import make_situation_env
@@ -118,36 +119,38 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--ids", default=",".join(sa_envs.ENV_IDS))
     ap.add_argument("--clock", choices=sorted(CLOCKS), default="cpu")
+    ap.add_argument("--out", help="also write the printed tables here (text)")
     args = ap.parse_args()
-    global now
-    now = CLOCKS[args.clock]
-    print(f"machine: {platform.machine()}, {platform.python_version()}; random actions; "
-          f"load average {os.getloadavg()[0]:.1f} at start; {args.clock} clock")  # fmt: skip
-    print(f"medians of {args.repeats} x {args.steps} steps. Overheads, same steps: wrapped step "
-          "/ inner env step - 1 (in brackets the identifier's part); raw vs wrapped: separate "
-          "runs. 'with refits': steps and resets together.")  # fmt: skip
-    print("| env | raw steps/s | paper: same steps | paper: raw vs wrapped | filter: same steps "
-          "| filter: raw vs wrapped | filter with refits | filter frozen |")  # fmt: skip
-    print("|---|---|---|---|---|---|---|---|")
-    for env_id in args.ids.split(","):
-        runs = {p: [] for p in PRESETS}
-        for seed in range(args.repeats):  # interleaved: each repeat times all three
-            for p in PRESETS:
-                runs[p].append(bench(env_id, args.steps, seed, p, frozen=p == "filter"))
-        med = _medians(runs)
-        raw = med(None, lambda r: r["step"])
-        cells = [f"{1.0 / raw:,.0f}"]
-        for p in PRESETS[1:]:
-            same = med(p, lambda r: r["step"] / r["inner"] - 1.0)
-            ident = med(p, lambda r: r["ident"] / r["inner"])
-            cells += [
-                f"{same:+.0%} ({ident:+.0%})",
-                f"{med(p, lambda r: r['step']) / raw - 1:+.0%}",
-            ]
-        refits = med("filter", lambda r: r["total"] / r["inner_total"] - 1.0)
-        frozen = med("filter", lambda r: r["frozen_step"] / r["frozen_inner"] - 1.0)
-        cells += [f"{refits:+.0%}", f"{frozen:+.0%}"]
-        print(f"| `{env_id}` | " + " | ".join(cells) + " |", flush=True)
+    with tee_stdout(args.out):
+        global now
+        now = CLOCKS[args.clock]
+        print(f"machine: {platform.machine()}, {platform.python_version()}; random actions; "
+              f"load average {os.getloadavg()[0]:.1f} at start; {args.clock} clock")  # fmt: skip
+        print(f"medians of {args.repeats} x {args.steps} steps. Overheads, same steps: wrapped "
+              "step / inner env step - 1 (in brackets the identifier's part); raw vs wrapped: "
+              "separate runs. 'with refits': steps and resets together.")  # fmt: skip
+        print("| env | raw steps/s | paper: same steps | paper: raw vs wrapped | filter: same "
+              "steps | filter: raw vs wrapped | filter with refits | filter frozen |")  # fmt: skip
+        print("|---|---|---|---|---|---|---|---|")
+        for env_id in args.ids.split(","):
+            runs = {p: [] for p in PRESETS}
+            for seed in range(args.repeats):  # interleaved: each repeat times all three
+                for p in PRESETS:
+                    runs[p].append(bench(env_id, args.steps, seed, p, frozen=p == "filter"))
+            med = _medians(runs)
+            raw = med(None, lambda r: r["step"])
+            cells = [f"{1.0 / raw:,.0f}"]
+            for p in PRESETS[1:]:
+                same = med(p, lambda r: r["step"] / r["inner"] - 1.0)
+                ident = med(p, lambda r: r["ident"] / r["inner"])
+                cells += [
+                    f"{same:+.0%} ({ident:+.0%})",
+                    f"{med(p, lambda r: r['step']) / raw - 1:+.0%}",
+                ]
+            refits = med("filter", lambda r: r["total"] / r["inner_total"] - 1.0)
+            frozen = med("filter", lambda r: r["frozen_step"] / r["frozen_inner"] - 1.0)
+            cells += [f"{refits:+.0%}", f"{frozen:+.0%}"]
+            print(f"| `{env_id}` | " + " | ".join(cells) + " |", flush=True)
 
 
 if __name__ == "__main__":

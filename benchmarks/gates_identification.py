@@ -1,35 +1,67 @@
 """NMI of the situation ids a saved agent's identifier gives held-out gate-flight data
-against the true wind condition (``latents``): the data fed in order, frozen, exactly as
-``openloop.py`` labels it.
+against the true wind condition (the dataset's ``latents``): the data fed in order, frozen,
+exactly as ``gates_openloop.py`` labels it.
 
-python results/quadx-wind/identification.py E1 HELDOUT.npz AGENT.npz ...
+    python benchmarks/gates_identification.py --env E1 --data HELDOUT.npz AGENT.npz ... \\
+        [--out nmi.json]
 """
 
-import os
-import sys
+from __future__ import annotations
 
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-import gymnasium as gym
+import argparse
+from pathlib import Path
+
 import numpy as np
 import torch
+from gates_agent import gates_env
 
-import sa_envs  # noqa: F401
 from sa_agents.pets.agent import SAPETSAgent
-from sa_agents.pets.buffer import annotate_situations, read_dataset
+from sa_agents.pets.buffer import TransitionDataset, annotate_situations, read_dataset
 from sa_agents.situation.metrics import normalized_mutual_information
+from sa_agents.util import write_json_atomic
 
-torch.set_num_threads(1)
-name, path = sys.argv[1], sys.argv[2]
-env = gym.make(f"sa_envs/QuadX-GatesWind-{name}-v0")
-ds = read_dataset(path)
-for p in sys.argv[3:]:
-    agent = SAPETSAgent.load(p, env)
+
+def frozen_annotation(agent: SAPETSAgent, ds: TransitionDataset) -> TransitionDataset:
+    """``ds`` with the ids and symbols ``agent``'s identifier gives its rows in order, frozen
+    (id -1: none yet)."""
     agent.identifier.set_training(False)
     ann, _ = annotate_situations(ds, agent.layout, agent.identifier, agent.tracker.featurizer)
-    ids = np.asarray(ann.situation_ids)
+    return ann
+
+
+def identification(agent: SAPETSAgent, ds: TransitionDataset) -> dict:
+    """NMI against ``ds.latents`` over the rows with an id, that share, and the id counts."""
+    ids = np.asarray(frozen_annotation(agent, ds).situation_ids)
     known = ids >= 0
-    nmi = normalized_mutual_information(ds.latents[known], ids[known])
     values, counts = np.unique(ids, return_counts=True)
-    counts = dict(zip(values.tolist(), counts.tolist(), strict=True))
-    print(f"{os.path.basename(p)}: NMI {nmi:.3f} over {known.mean():.1%} of rows | ids {counts}")
+    return {
+        "nmi": float(normalized_mutual_information(ds.latents[known], ids[known])),
+        "rows_with_id": float(known.mean()),
+        "ids": dict(zip(values.tolist(), counts.tolist(), strict=True)),
+    }
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", default="E1", help="gates scenario: E1, E2 or E3")
+    parser.add_argument("--data", required=True, help="held-out gate-flight dataset (.npz)")
+    parser.add_argument("agents", nargs="+", help="saved agents (.npz)")
+    parser.add_argument("--out", help="also write the numbers here (JSON)")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    env, ds = gates_env(args.env), read_dataset(args.data)
+    result = {}
+    for path in args.agents:
+        r = result[Path(path).name] = identification(SAPETSAgent.load(path, env), ds)
+        print(
+            f"{Path(path).name}: NMI {r['nmi']:.3f} over {r['rows_with_id']:.1%} of rows "
+            f"| ids {r['ids']}"
+        )
+    env.close()
+    if args.out:
+        print("wrote", write_json_atomic(args.out, result))
+    return result
+
+
+if __name__ == "__main__":
+    main()

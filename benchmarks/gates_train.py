@@ -1,52 +1,98 @@
-"""Train PETS, SA-PETS and SA-PETS with the oracle identifier (fitted on the dataset's true
-labels) on one gate-flight dataset, and save each agent (cpu preset, seed 0).
+"""Train agents on one gate-flight dataset (``gate_dataset.py``) and save each, for
+``gates_sweep.py``, ``gates_trace.py``, ``gates_openloop.py`` and ``gates_identification.py``:
+the harness's methods as ``sa-compare quadx`` builds them (cpu preset, seed 0), and
+``SA-PETS-oracle``: SA-PETS whose identifier's entries are fitted on the dataset's own true
+labels (``latents``), frozen.
 
-python results/quadx-wind/prep.py E2 DATA.npz OUTDIR [methods...]
+    python benchmarks/gates_train.py --env E2 --data results/gate-data/gate_flight_E2_100000.npz \\
+        --out AGENTS_DIR [--methods PETS SA-PETS SA-PETS-oracle] [--preset cpu]
+
+Writes ``AGENTS_DIR/<method>_<env>.npz`` (atomic, :meth:`SAPETSAgent.save`).
 """
 
-import os
-import sys
-import time
+from __future__ import annotations
 
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-os.environ.setdefault("OMP_NUM_THREADS", "1")
+import argparse
+import time
+from pathlib import Path
+
 import gymnasium as gym
 import numpy as np
 import torch
+from gates_agent import gates_env
 
-import sa_envs  # noqa: F401
-from baselines.compare.experiments import _filter_probe
 from baselines.compare.presets import get_preset
-from baselines.methods import _agent_config, build_method
+from baselines.methods import build_method
 from sa_agents.pets.agent import SAPETSAgent
-from sa_agents.pets.buffer import read_dataset
-from sa_agents.pets.spec import ModelSpec
+from sa_agents.pets.buffer import TransitionDataset, read_dataset
 from sa_agents.situation.oracle import oracle_identifier
-from sa_agents.wrappers import identifier_defaults
-from sa_envs.core.platform import platform_of
+from sa_agents.wrappers import SituationObservationWrapper
 
-torch.set_num_threads(1)
-name, data_path, out = sys.argv[1], sys.argv[2], sys.argv[3]
-methods = sys.argv[4:] or ["PETS", "SA-PETS", "SA-PETS-oracle"]
-env_id = f"sa_envs/QuadX-GatesWind-{name}-v0"
-preset = get_preset("cpu")
-ds = read_dataset(data_path)
-os.makedirs(out, exist_ok=True)
-for m in methods:
-    env = gym.make(env_id)
-    t = time.time()
-    if m == "SA-PETS-oracle":
-        feat, cfg, meta = _filter_probe(env_id)
-        X = np.array([feat(s, a, s2) for s, a, s2 in zip(ds.states, ds.actions, ds.next_states)])
-        sel, ni = cfg.pop("select"), cfg.pop("n_inputs")
-        ident = oracle_identifier(X, ds.latents, X.shape[1], ni, select=sel,
-                                  episodes=ds.episodes, metadata=meta, **cfg)  # fmt: skip
-        spec = ModelSpec.preset(platform_of(env).model("sa"))
-        acfg = _agent_config(env, spec, preset, 0, identifier_defaults(env, "filter"))
-        agent = SAPETSAgent(env, acfg, identifier=ident)
+METHODS = ("PETS", "SA-PETS", "SA-PETS-oracle")
+
+
+def dataset_oracle(env_id: str, ds: TransitionDataset):
+    """The "filter" identifier preset of ``env_id`` with one frozen entry per true condition
+    of ``ds`` (``ds.latents``), fitted on the situation vectors of ``ds``'s transitions."""
+    probe = SituationObservationWrapper(gym.make(env_id), preset="filter")
+    try:
+        feat, cfg = probe.featurizer, dict(probe.identifier.config)
+        meta = probe.identifier.metadata
+    finally:
+        probe.close()
+    X = np.array(
+        [feat(s, a, s2) for s, a, s2 in zip(ds.states, ds.actions, ds.next_states, strict=True)]
+    )
+    select, n_inputs = cfg.pop("select"), cfg.pop("n_inputs")
+    return oracle_identifier(
+        X,
+        ds.latents,
+        X.shape[1],
+        n_inputs,
+        select=select,
+        episodes=ds.episodes,
+        metadata=meta,
+        **cfg,
+    )
+
+
+def train(method: str, name: str, ds: TransitionDataset, preset_name: str) -> SAPETSAgent:
+    """``method`` (one of :data:`METHODS`) trained passively on ``ds``."""
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}; choose from {', '.join(METHODS)}")
+    env = gates_env(name)
+    env_id, preset = env.spec.id, get_preset(preset_name)
+    if method == "SA-PETS-oracle":
+        config = build_method("SA-PETS", env, env_id, 0, preset).agent.config
+        agent = SAPETSAgent(env, config, identifier=dataset_oracle(env_id, ds))
     else:
-        agent = build_method(m, env, env_id, 0, preset).agent
+        agent = build_method(method, env, env_id, 0, preset).agent
     agent.train_passive(ds)
-    p = agent.save(f"{out}/{m}_{name}.npz")
-    print(m, name, "fit %.0f s" % (time.time() - t), "situations", len(agent.identifier.library),
-          agent.history[-1] if getattr(agent, "history", None) else "", p, flush=True)
+    return agent
+
+
+def main(argv: list[str] | None = None) -> list[Path]:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", default="E1", help="gates scenario: E1, E2 or E3")
+    parser.add_argument("--data", required=True, help="gate-flight dataset (.npz)")
+    parser.add_argument("--out", required=True, help="folder for the saved agents")
+    parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
+    parser.add_argument("--preset", default="cpu", help="sa-compare preset (default cpu)")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    ds, saved = read_dataset(args.data), []
+    for method in args.methods:
+        t0 = time.perf_counter()
+        agent = train(method, args.env, ds, args.preset)
+        path = agent.save(Path(args.out) / f"{method}_{args.env}.npz")
+        history = agent.history[-1] if getattr(agent, "history", None) else ""
+        print(
+            method, args.env, f"fit {time.perf_counter() - t0:.0f} s",
+            "situations", len(agent.identifier.library), history, path, flush=True,
+        )  # fmt: skip
+        saved.append(path)
+    return saved
+
+
+if __name__ == "__main__":
+    main()

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from printed import tee_stdout
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from symbol_nll import ENVS, gather, platform  # noqa: E402
@@ -60,31 +61,33 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=9, help="tuning seed (env seeds 1000 * seed)")
     ap.add_argument("--preset", default="dynamics", choices=["paper", "dynamics"])
     ap.add_argument("--grid", type=json.loads, default={}, help="JSON: setting -> values")
+    ap.add_argument("--out", help="also write the printed tables here (text)")
     args = ap.parse_args()
-    torch.set_num_threads(1)
-    margs = argparse.Namespace(quad_arch="mlp", quad_hidden=200, ground_spec="ground_sa")
-    for env_id in args.env:
-        layout, explorer, _, max_steps = platform(env_id, margs)
-        train = gather(env_id, 3000, 1000 * args.seed, explorer, max_steps)
-        test = gather(env_id, 1000, 1000 * args.seed + 500, explorer, max_steps)
-        Xtr, Xte = vectors(train, layout), vectors(test, layout)
-        print(f"{env_id} (tuning seed {args.seed})")
-        keys = list(args.grid)
-        for values in itertools.product(*args.grid.values()):
-            setting = dict(zip(keys, values, strict=True))
-            ident = SituationIdentifier(
-                Xtr.shape[1], **{**identifier_defaults(env_id, args.preset), **setting}
-            )
-            ids_tr, f1_tr = run_stream(ident, Xtr, train)
-            ident.set_training(False)
-            ids_te, f1_te = run_stream(ident, Xte, test)
-            print(
-                f"  {json.dumps(setting)}: {len(ident.library)} situations, NMI train "
-                f"{normalized_mutual_information(ids_tr, train.latents):.2f} / test "
-                f"{normalized_mutual_information(ids_te, test.latents):.2f}, F1 train "
-                f"{f1_tr:.2f} / test {f1_te:.2f}, no situation {np.mean(ids_te < 0):.2f}",
-                flush=True,
-            )
+    with tee_stdout(args.out):
+        torch.set_num_threads(1)
+        margs = argparse.Namespace(quad_arch="mlp", quad_hidden=200, ground_spec="ground_sa")
+        for env_id in args.env:
+            layout, explorer, _, max_steps = platform(env_id, margs)
+            train = gather(env_id, 3000, 1000 * args.seed, explorer, max_steps)
+            test = gather(env_id, 1000, 1000 * args.seed + 500, explorer, max_steps)
+            Xtr, Xte = vectors(train, layout), vectors(test, layout)
+            print(f"{env_id} (tuning seed {args.seed})")
+            keys = list(args.grid)
+            for values in itertools.product(*args.grid.values()):
+                setting = dict(zip(keys, values, strict=True))
+                ident = SituationIdentifier(
+                    Xtr.shape[1], **{**identifier_defaults(env_id, args.preset), **setting}
+                )
+                ids_tr, f1_tr = run_stream(ident, Xtr, train)
+                ident.set_training(False)
+                ids_te, f1_te = run_stream(ident, Xte, test)
+                print(
+                    f"  {json.dumps(setting)}: {len(ident.library)} situations, NMI train "
+                    f"{normalized_mutual_information(ids_tr, train.latents):.2f} / test "
+                    f"{normalized_mutual_information(ids_te, test.latents):.2f}, F1 train "
+                    f"{f1_tr:.2f} / test {f1_te:.2f}, no situation {np.mean(ids_te < 0):.2f}",
+                    flush=True,
+                )
 
 
 if __name__ == "__main__":

@@ -56,6 +56,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from printed import tee_stdout
 
 from sa_agents.pets.costs import GatesCost, GoalCost
 from sa_agents.pets.dynamics import EnsembleDynamics
@@ -296,9 +297,16 @@ def main() -> None:
                     help="instead of timing: where a plan step's CPU time goes, library and "
                          "reference (torch profiler, self time per operator, --repeats "
                          "plans each)")  # fmt: skip
+    ap.add_argument("--out", help="also write the printed tables here (text)")
     args = ap.parse_args()
+    with tee_stdout(args.out):
+        run(args)
+
+
+def run(args: argparse.Namespace) -> None:
+    """Time (or profile) what ``args`` asks for, printing the tables."""
     if args.repeats < 1:
-        ap.error("--repeats must be >= 1")
+        raise SystemExit("--repeats must be >= 1")
     if args.profile:
         torch.set_num_threads(1)
         for arch in args.archs:

@@ -23,6 +23,7 @@ import platform
 import time
 
 import numpy as np
+from printed import tee_stdout
 from scipy.special import gammaln
 
 from sa_agents.situation import MultivariateBOCD, NormalWishart, SituationIdentifier
@@ -129,23 +130,25 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=600, help="timed steps per run")
     ap.add_argument("--repeats", type=int, default=5, help="runs per setting (median reported)")
     ap.add_argument("--identifiers", action="store_true", help="only the identifier comparison")
+    ap.add_argument("--out", help="also write the printed tables here (text)")
     args = ap.parse_args()
-    print(f"machine: {platform.processor() or platform.machine()}, numpy {np.__version__}")
-    if args.identifiers:
-        bench_identifiers(args.steps, args.repeats)
-        return
-    print(f"{'d':>3} {'R':>4} {'ours ms/step':>13} {'naive ms/step':>14} {'ratio':>6}")
-    for d in (26, 28):
-        for R in (100, 300):
-            stream = switching_stream(d=d, n_segments=40, seed=0).X
-            X = stream[: R + args.steps]
-            prior = NormalWishart.from_data(stream[: 2 * d])
-            ours, naive = [], []
-            for _ in range(args.repeats):
-                ours.append(time_per_step(MultivariateBOCD(prior, 60.0, R), X, R))
-                naive.append(time_per_step(NaiveBOCD(prior, 60.0, R), X, R))
-            o, n = np.median(ours) * 1e3, np.median(naive) * 1e3
-            print(f"{d:>3} {R:>4} {o:>13.3f} {n:>14.3f} {o / n:>6.2f}")
+    with tee_stdout(args.out):
+        print(f"machine: {platform.processor() or platform.machine()}, numpy {np.__version__}")
+        if args.identifiers:
+            bench_identifiers(args.steps, args.repeats)
+            return
+        print(f"{'d':>3} {'R':>4} {'ours ms/step':>13} {'naive ms/step':>14} {'ratio':>6}")
+        for d in (26, 28):
+            for R in (100, 300):
+                stream = switching_stream(d=d, n_segments=40, seed=0).X
+                X = stream[: R + args.steps]
+                prior = NormalWishart.from_data(stream[: 2 * d])
+                ours, naive = [], []
+                for _ in range(args.repeats):
+                    ours.append(time_per_step(MultivariateBOCD(prior, 60.0, R), X, R))
+                    naive.append(time_per_step(NaiveBOCD(prior, 60.0, R), X, R))
+                o, n = np.median(ours) * 1e3, np.median(naive) * 1e3
+                print(f"{d:>3} {R:>4} {o:>13.3f} {n:>14.3f} {o / n:>6.2f}")
 
 
 if __name__ == "__main__":
