@@ -29,8 +29,9 @@ from sa_agents.situation import TransitionFeaturizer
 from sa_agents.situation.base import Identifier
 from sa_agents.situation.config import IdentifierConfig, action_dim_of
 from sa_agents.situation.presets import default_preset, identifier_presets, preset_config
-from sa_agents.situation.registry import as_config, config_class, load_identifier
+from sa_agents.situation.registry import as_config, load_identifier
 from sa_agents.situation.tracker import Featurizer, SituationTracker
+from sa_agents.situation_info import situation_info
 from sa_envs.core.platform import Platform
 from sa_envs.core.state import StateLayout
 
@@ -72,6 +73,11 @@ class SituationObservationWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
     The constructor arguments are recorded (``gymnasium.utils.RecordConstructorArgs``), so
     ``env.spec``, ``env.spec.make()`` and ``gym.make(env.spec)`` re-create the wrapped env;
     an ``identifier`` object is recorded as a copy of its state at construction.
+
+    ``info["situation"]`` has one type per key on every step
+    (:func:`~sa_agents.situation_info.situation_info`), so ``gym.make_vec(...,
+    wrappers=[SituationObservationWrapper])`` can batch it: ``changepoint_at`` and
+    ``created`` are -1 where there is none (never ``None``).
     """
 
     def __init__(
@@ -123,7 +129,7 @@ class SituationObservationWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         obs, info = self.env.reset(seed=seed, options=options)
         result = self.tracker.reset(self.state_fn(obs, info))
         info = dict(info)
-        info["situation"] = result.as_info()
+        info["situation"] = situation_info(result)
         return self._augment(obs, result.symbol), info
 
     def step(self, action: Any):
@@ -132,7 +138,7 @@ class SituationObservationWrapper(gym.Wrapper, gym.utils.RecordConstructorArgs):
         obs, reward, terminated, truncated, info = self.env.step(action)
         result = self.tracker.step(action, self.state_fn(obs, info))
         info = dict(info)
-        info["situation"] = result.as_info()
+        info["situation"] = situation_info(result)
         return self._augment(obs, result.symbol), reward, terminated, truncated, info
 
 
@@ -206,11 +212,7 @@ def _new_config(
             config = as_config(None)
         else:
             config = preset_config(platform, preset)
-    config = as_config(config)
-    kind = settings.pop("kind", config.kind)
-    if kind != config.kind:
-        config = config_class(kind)()
-    return config.replace(**settings) if settings else config
+    return as_config(config, **settings)
 
 
 def _library_tracker(

@@ -166,8 +166,10 @@ def _load_identifier(meta: dict, arrays: dict[str, np.ndarray]) -> Identifier:
             p = Path(tmp) / "identifier.npz"
             p.write_bytes(arrays["identifier"].tobytes())
             return load_identifier(p, training=bool(meta["training"]))
-    settings = {"kind": meta.get("kind", "paper"), **meta["config"]}
-    if meta.get("symbol") and settings["kind"] == "paper" and "symbol_kwargs" not in settings:
-        sym = dict(meta["symbol"])  # files before typed configs: the encoder's settings
-        settings["symbol"], settings["symbol_kwargs"] = sym.pop("encoding"), sym
+    settings = dict(meta["config"])
+    if "kind" not in settings:  # files before typed configs: the kind and symbol beside it
+        settings["kind"] = meta.get("kind", "paper")
+        if meta.get("symbol"):
+            sym = dict(meta["symbol"])
+            settings["symbol"], settings["symbol_kwargs"] = sym.pop("encoding"), sym
     return make_identifier(int(meta["dim"]), settings, training=bool(meta["training"]))

@@ -75,10 +75,15 @@ def config_from_dict(settings: Mapping[str, Any]) -> IdentifierConfig:
     return config_class(d.pop("kind", "paper")).from_dict(d)
 
 
-def as_config(config: IdentifierConfig | Mapping[str, Any] | None = None, **settings: Any):
+def as_config(
+    config: IdentifierConfig | Mapping[str, Any] | None = None, **settings: Any
+) -> IdentifierConfig:
     """``config`` (a config, plain settings or None: the paper's defaults) with
-    ``settings`` changed."""
+    ``settings`` changed; a ``kind=`` other than its kind starts from that kind's defaults."""
     cfg = config_from_dict(config or {})
+    kind = settings.pop("kind", cfg.kind)
+    if kind != cfg.kind:
+        cfg = config_class(kind)()
     return cfg.replace(**settings) if settings else cfg
 
 
@@ -92,8 +97,6 @@ def make_identifier(
 ) -> Identifier:
     """A new identifier of the config's kind for ``dim``-D vectors (``settings`` change the
     config; without one, plain settings with an optional ``kind=``)."""
-    if config is None and "kind" in settings:
-        config = {"kind": settings.pop("kind")}
     return as_config(config, **settings).build(dim, training=training, metadata=metadata)
 
 

@@ -6,8 +6,8 @@ another conditional, for example the ground robot's surface through the motor ef
 the observed motion needed (an inverse-dynamics model: effort given wheel speeds,
 accelerations and attitude). Such inputs are nonlinear functions of the whole transition
 ``(s_prev, a, s)``, which a platform declares once as :class:`TransitionRegressors`; the
-situation featurizer appends them to the regressors of every situation vector and a preset
-with ``"inputs": "regressors"`` regresses on them alone.
+situation featurizer appends them to the regressors of every situation vector, and an
+identifier config with ``inputs="regressors"`` regresses on them alone.
 
 Only numpy here (``sa_envs`` never imports ``sa_agents``).
 """
