@@ -1,5 +1,7 @@
 """The environment contract every registered ``sa_envs`` ID must keep (the wrapper relies on it)."""
 
+import re
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -111,9 +113,41 @@ def test_platform_descriptor_rejects_bad_fields():
 
     with pytest.raises(ValueError, match="control_dt"):
         UGV.with_(control_dt=0.0)
-    with pytest.raises(ValueError, match="'paper' preset"):
-        UGV.with_(identifier={"dynamics": {}})
-    with pytest.raises(KeyError, match="no state entry named 'vq'"):
-        UGV.with_(identifier={"paper": {"targets": ("vq",)}})
     with pytest.raises(ValueError, match="does not apply to platform 'quadx'"):
         sa_envs.platform_for("sa_envs/QuadX-GatesWind-E1-v0").model("pe_y")
+
+
+def test_identifier_presets_are_checked_against_the_platform():
+    """A platform's identifier presets (registered in sa_agents, by platform name) need a
+    'paper' preset, typed configs, and only state entries the platform has; a platform's
+    presets are not replaced by accident. Checked on a renamed copy of the ground robot, so
+    its own presets stay."""
+    from sa_agents.situation.config import FilterConfig, PaperConfig
+    from sa_agents.situation.presets import identifier_presets, register_identifier_presets
+    from sa_envs.ugv.platform import UGV
+
+    before = dict(identifier_presets(UGV))
+    copy = UGV.with_(name="ugv-preset-checks")
+    msg = "ugv-preset-checks: identifier presets need a 'paper' preset"
+    with pytest.raises(ValueError, match=f"^{re.escape(msg)}$"):
+        register_identifier_presets(copy, {"dynamics": PaperConfig()})
+    msg = "ugv-preset-checks: paper: paper preset names unknown state entry 'vq'"
+    with pytest.raises(ValueError, match=f"^{re.escape(msg)}$"):
+        register_identifier_presets(copy, {"paper": PaperConfig(targets=("vq",))})
+    msg = "ugv-preset-checks: f: filter preset names unknown state entry 'vq'"
+    with pytest.raises(ValueError, match=f"^{re.escape(msg)}$"):
+        register_identifier_presets(
+            copy, {"paper": PaperConfig(), "f": FilterConfig(state_entries=("vx", "vq"))}
+        )
+    msg = "ugv-preset-checks: preset 'paper' must be an IdentifierConfig"
+    with pytest.raises(TypeError, match=f"^{re.escape(msg)}$"):
+        register_identifier_presets(copy, {"paper": {"tau": 80.0}})
+    with pytest.raises(TypeError, match="^platform must be a Platform, got str$"):
+        register_identifier_presets("ugv", {"paper": PaperConfig()})
+    # none of those registered anything: an unknown platform has the paper's defaults only
+    assert dict(identifier_presets(copy)) == {"paper": PaperConfig()}
+    msg = "platform 'ugv' has presets already (replace=True)"
+    with pytest.raises(ValueError, match=f"^{re.escape(msg)}$"):
+        register_identifier_presets(UGV, {"paper": PaperConfig()})
+    assert dict(identifier_presets(UGV)) == before
+    assert set(before) == {"paper", "filter", "dynamics"}

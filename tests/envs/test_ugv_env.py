@@ -264,11 +264,11 @@ def test_paper_preset_sees_the_papers_26_d_situation_vector():
 
     full = TransitionFeaturizer(UGV_STATE_LAYOUT, 2)
     paper = TransitionFeaturizer(GROUND_STATE_LAYOUT, 2)
-    sel = identifier_defaults("sa_envs/UGV-Terrain-D1-v0", "paper")["select"]
+    sel = identifier_defaults("sa_envs/UGV-Terrain-D1-v0", "paper").select
     assert full.dim == 34 and paper.dim == 26
     assert [full.names[i] for i in sel] == list(paper.names)
     dyn = identifier_defaults("sa_envs/UGV-Terrain-D1-v0", "dynamics")
-    assert [full.names[i] for i in dyn["select"][dyn["n_inputs"] :]] == [
+    assert [full.names[i] for i in dyn.select[dyn.n_inputs :]] == [
         "vx", "wz", "torque_left", "torque_right",
     ]  # fmt: skip
-    assert dyn["n_inputs"] == full.input_dim
+    assert dyn.n_inputs == full.input_dim

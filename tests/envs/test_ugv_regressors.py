@@ -3,18 +3,16 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
 
 import sa_envs
+from sa_agents.situation.config import FilterConfig, PaperConfig
 from sa_agents.situation.features import TransitionFeaturizer
-from sa_agents.situation.regressor_features import (
-    REGRESSORS_KEY,
-    RegressorFeaturizer,
-    featurizer_for,
-    split_settings,
-)
+from sa_agents.situation.presets import identifier_presets, register_identifier_presets
+from sa_agents.situation.regressor_features import RegressorFeaturizer
 from sa_agents.wrappers import identifier_defaults
 from sa_envs.core.regressors import TransitionRegressors
 from sa_envs.core.state import UGV_STATE_LAYOUT
@@ -100,17 +98,17 @@ def test_regressor_featurizer_layout():
 def test_ugv_filter_preset_is_inverse_dynamics_and_paper_preset_unchanged():
     platform = sa_envs.platform_for(D1)
     cfg = identifier_defaults(D1, "filter")
-    assert cfg[REGRESSORS_KEY] is True and cfg["n_inputs"] == 15
-    feat, settings = split_settings(platform, cfg)
-    assert isinstance(feat, RegressorFeaturizer) and REGRESSORS_KEY not in settings
-    names = [feat.names[c] for c in cfg["select"]]
+    assert cfg.inputs == "regressors" and cfg.n_inputs == 15
+    feat = cfg.featurizer(platform)
+    assert isinstance(feat, RegressorFeaturizer) and feat.regressors is SKID_STEER_EFFORT
+    names = [feat.names[c] for c in cfg.select]
     assert names == [*SKID_STEER_EFFORT.names, "torque_left", "torque_right"]
     # the paper's 26-D situation vector: 12 pose/velocity entries (angles as sin, cos) twice
     # and the two commands, from the plain featurizer, no motor readings, no regressors
     paper = identifier_defaults(D1, "paper")
-    plain = featurizer_for(platform, paper)
-    assert type(plain) is TransitionFeaturizer and REGRESSORS_KEY not in paper
-    paper_names = [plain.names[c] for c in paper["select"]]
+    plain = paper.featurizer(platform)
+    assert type(plain) is TransitionFeaturizer and paper.inputs == "state"
+    paper_names = [plain.names[c] for c in paper.select]
     assert len(paper_names) == 26 and paper_names[:3] == [
         "sin_roll_prev",
         "cos_roll_prev",
@@ -120,16 +118,23 @@ def test_ugv_filter_preset_is_inverse_dynamics_and_paper_preset_unchanged():
 
 
 def test_platform_rejects_unknown_or_unsupported_inputs():
-    from dataclasses import replace
-
     ugv = sa_envs.platform_for(D1)
-    presets = {k: dict(v) for k, v in ugv.identifier.items()}
-    with pytest.raises(ValueError, match="inputs must be one of"):
-        replace(ugv, identifier={**presets, "x": {"inputs": "pixels"}})
-    with pytest.raises(ValueError, match="needs the platform's regressors"):
-        replace(ugv, regressors=None, identifier=presets)
-    with pytest.raises(ValueError, match="declares no regressors"):
-        featurizer_for(sa_envs.platform_for("sa_envs/ASV-LakeWaves-v0"), {REGRESSORS_KEY: True})
+    presets = dict(identifier_presets(ugv))
+    msg = "inputs must be one of ('state', 'regressors'), got 'pixels'"
+    for kind in (PaperConfig, FilterConfig):
+        with pytest.raises(ValueError, match=f"^{re.escape(msg)}$"):
+            kind(inputs="pixels")
+    # the ground robot's presets on a copy of it without regressors (the filter reads them)
+    bare = ugv.with_(name="ugv-without-regressors", regressors=None)
+    msg = "ugv-without-regressors: filter: inputs='regressors' needs the platform's regressors"
+    with pytest.raises(ValueError, match=f"^{re.escape(msg)}$"):
+        register_identifier_presets(bare, presets, replace=True)
+    assert "filter" not in identifier_presets(bare)  # nothing registered
+    with pytest.raises(ValueError, match="^platform 'asv' declares no regressors$"):
+        FilterConfig(inputs="regressors").featurizer(
+            sa_envs.platform_for("sa_envs/ASV-LakeWaves-v0")
+        )
+    assert identifier_presets(ugv) == presets  # the ground robot's own presets are kept
 
 
 def test_wrapper_filter_preset_on_the_ground_robot():

@@ -7,11 +7,12 @@ import pytest
 
 import sa_envs
 from sa_agents.situation import SituationIdentifier, SituationLibrary, TransitionFeaturizer
+from sa_agents.situation.config import PaperConfig
 from sa_agents.situation.metrics import normalized_mutual_information as nmi
 from sa_agents.situation.regression import MatrixNormalInverseWishart as MNIW
 from sa_agents.situation.synthetic import dynamics_stream
 from sa_agents.wrappers import identifier_defaults
-from sa_envs.core.state import QUADX_STATE_LAYOUT
+from sa_envs.core.state import GROUND_STATE_LAYOUT, QUADX_STATE_LAYOUT
 
 #: regressors z (4) and the two targets; the last, pure-noise entry is left out
 DYN = {
@@ -157,19 +158,20 @@ def test_bad_option_combinations_are_refused():
 def test_dynamics_preset_selects_the_velocities_of_the_quadrotor():
     cfg = identifier_defaults("sa_envs/QuadX-GatesWind-E3-v0", "dynamics")
     feat = TransitionFeaturizer(QUADX_STATE_LAYOUT, 4)
-    targets = [feat.names[i] for i in cfg["select"][cfg["n_inputs"] :]]
+    targets = [feat.names[i] for i in cfg.select[cfg.n_inputs :]]
     assert targets == ["vx", "vy", "vz"]
-    assert cfg["select"][: cfg["n_inputs"]] == list(range(feat.input_dim))
-    ident = SituationIdentifier(feat.dim, **cfg)
+    assert cfg.select[: cfg.n_inputs] == tuple(range(feat.input_dim))
+    ident = SituationIdentifier(feat.dim, config=cfg)
     assert ident.model_dim == feat.input_dim + 3 and ident.symbol_dim == 3
     ugv = identifier_defaults("sa_envs/UGV-Terrain-D4-v0", "paper")
-    assert len(ugv.pop("select")) == 26  # the paper's 26-D vector of the 12 state entries
-    assert ugv == {"hazard_lambda": 60.0, "tau": 80.0, "min_support": 60}  # the paper's table
-    assert identifier_defaults("sa_envs/QuadX-GatesWind-E1-v0", "paper") == {
-        "hazard_lambda": 60.0,
-        "tau": 200.0,
-        "min_support": 40,
-    }
+    assert len(ugv.select) == 26  # the paper's 26-D vector of the 12 state entries
+    assert ugv.state_entries == GROUND_STATE_LAYOUT.names and len(ugv.state_entries) == 12
+    # the paper's table
+    paper = PaperConfig(hazard_lambda=60.0, tau=80.0, min_support=60)
+    assert ugv.replace(select=None, state_entries=None) == paper
+    assert identifier_defaults("sa_envs/QuadX-GatesWind-E1-v0", "paper") == PaperConfig(
+        hazard_lambda=60.0, tau=200.0, min_support=40
+    )
     for env_id in sa_envs.ENV_IDS:  # no preset named: the filter, on every platform
         assert identifier_defaults(env_id) == identifier_defaults(env_id, "filter")
     with pytest.raises(TypeError, match="platform descriptor"):

@@ -75,7 +75,7 @@ def test_symbols_have_a_fixed_size_and_reset_has_the_step_keys(trained):
     _, path, _, train = trained
     for symbol, size in (("posterior", 6), ("onehot", 6), ("bias", 2), ("logmgf", 1)):
         ident = DynamicsIdentifier.load(path)
-        ident.config["symbol"] = symbol
+        ident.config = ident.config.replace(symbol=symbol)
         assert ident.symbol_dim == size
         start = ident.reset_step()
         out = ident.step(train.X[0])
@@ -192,7 +192,7 @@ def test_sapets_agent_saves_and_loads_a_filter_identifier(tmp_path):
 
     env = gym.make("sa_envs/QuadX-GatesWind-E3-v0")
     try:
-        ident = {**identifier_defaults(env, "filter"), "warmup": 50}
+        ident = identifier_defaults(env, "filter").replace(warmup=50)
         agent = SAPETSAgent(env, AgentConfig(model=ModelSpec.preset("quadx_sa"), identifier=ident))
         assert isinstance(agent.identifier, DynamicsIdentifier)
         fresh = SAPETSAgent.load(agent.save(tmp_path / "warm.npz"), env)  # before warm-up

@@ -51,11 +51,11 @@ def _reference_filter(ident: DynamicsIdentifier, X: np.ndarray):
     ``p_t = b_{t-1} A`` with ``A = (1 - h) I + h / (n - 1) (1 - I)``, ``h = 1 / lambda``;
     the unknown's log-likelihood lowered by ``unknown_penalty``. Returns the posteriors and
     the log-likelihood rows."""
-    h = 1.0 / ident.config["hazard_lambda"]
+    h = 1.0 / ident.config.hazard_lambda
     posts, logliks, b = [], [], None
     for x in X:
         L = np.array(ident.library.loglik_row(x), dtype=np.float64)
-        L[-1] = L[-1] - ident.config["unknown_penalty"]
+        L[-1] = L[-1] - ident.config.unknown_penalty
         n = len(L)
         if b is None:
             p = np.full(n, 1.0 / n)
@@ -338,15 +338,15 @@ def _reference_refit(ident: DynamicsIdentifier, merge_below: float | None = None
     ``min_support`` rows dropped (``merge_below`` overrides the identifier's). Returns
     (entries, supports)."""
     c, lib = ident.config, ident.library
-    merge_below = c["merge_below"] if merge_below is None else merge_below
+    merge_below = c.merge_below if merge_below is None else merge_below
     X, ep = np.array(ident._buffer), np.array(ident._buffer_episodes)
-    h = 1.0 / c["hazard_lambda"]
-    K = c["n_situations"] or min(max(len(lib), 2), c["max_situations"])
+    h = 1.0 / c.hazard_lambda
+    K = c.n_situations or min(max(len(lib), 2), c.max_situations)
 
     def em(k, init):
         return fit_switching_regression(
-            X, 1, k, episodes=ep, init_labels=init, tied_slopes=c["tied_slopes"],
-            switch_prob=h, stickiness=c["stickiness"], prior=ident.prior,
+            X, 1, k, episodes=ep, init_labels=init, tied_slopes=c.tied_slopes,
+            switch_prob=h, stickiness=c.stickiness, prior=ident.prior,
         )  # fmt: skip
 
     inits = []
@@ -357,9 +357,9 @@ def _reference_refit(ident: DynamicsIdentifier, merge_below: float | None = None
         if len(set(g.argmax(axis=1).tolist())) >= K:
             inits.append(g.argmax(axis=1))
     first = len(inits)
-    for r in range(first, first + max(c["em_restarts"], 0 if inits else 1)):
-        w = c["em_windows"][r % len(c["em_windows"])]
-        inits.append(smoothed_residual_labels(X, 1, K, ep, window=w, seed=c["seed"] + r))
+    for r in range(first, first + max(c.em_restarts, 0 if inits else 1)):
+        w = c.em_windows[r % len(c.em_windows)]
+        inits.append(smoothed_residual_labels(X, 1, K, ep, window=w, seed=c.seed + r))
     fits = [em(K, init) for init in inits]
     best = fits[int(np.argmax([f.log_likelihood for f in fits]))]  # the first maximum
     while merge_below > 0 and len(best.library) > 1:
@@ -370,7 +370,7 @@ def _reference_refit(ident: DynamicsIdentifier, merge_below: float | None = None
         labels = best.labels.copy()
         labels[labels == max(i, j)] = min(i, j)
         best = em(len(best.library) - 1, np.unique(labels, return_inverse=True)[1])
-    keep = best.responsibilities.sum(axis=0) >= c["min_support"]
+    keep = best.responsibilities.sum(axis=0) >= c.min_support
     entries = [e for e, k in zip(best.library.entries, keep, strict=True) if k]
     return entries, [s for s, k in zip(best.library.supports, keep, strict=True) if k]
 

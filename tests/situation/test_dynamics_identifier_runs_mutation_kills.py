@@ -67,11 +67,11 @@ def _reference_labels(ident, X, episodes=None, switch=None):
     """Viterbi of the penalised table, gross rows zeroed, each episode a chain of its own."""
     lib = ident.library
     L = np.column_stack([lib.loglik(X), lib.prior_loglik(X)])
-    L[:, -1] -= ident.config["unknown_penalty"]
+    L[:, -1] -= ident.config.unknown_penalty
     gross = np.array([ident.detector._prior_distance(x) for x in X])
     L[gross > ident.detector.gross_sigmas**2] = 0.0
     n = L.shape[1]
-    A = sticky_transition(n, switch or 1.0 / ident.config["hazard_lambda"])
+    A = sticky_transition(n, switch or 1.0 / ident.config.hazard_lambda)
     ep = np.zeros(len(X), int) if episodes is None else np.asarray(episodes)
     path = np.concatenate([viterbi(L[ep == e], A) for e in np.unique(ep)])
     return np.where(path == n - 1, -1, path)
@@ -91,7 +91,7 @@ def test_map_labels_is_the_viterbi_path_of_the_penalised_table_per_episode():
     assert (got == -1).any() and {0, 1, 2} <= set(got.tolist())
     # the data discriminate: another switch probability or penalty gives another path
     assert not np.array_equal(got, _reference_labels(ident, X, ep, switch=2.0 / 5.0))
-    ident.config["unknown_penalty"] = 0.0
+    ident.config = ident.config.replace(unknown_penalty=0.0)
     assert not np.array_equal(got, ident.map_labels(X, ep))
 
 
@@ -217,7 +217,7 @@ def test_a_fresh_model_must_explain_the_run_strictly_better():
     nov = score - fresh
     while fresh + nov != score:
         nov = np.nextafter(nov, np.inf if fresh + nov < score else -np.inf)
-    ident.config["novelty"] = float(nov)
+    ident.config = ident.config.replace(novelty=float(nov))
     _feed(ident, run)
     assert ident.end_run() is None
     assert ident.library.supports == [120.0]
@@ -326,10 +326,10 @@ def test_bias_and_logmgf_symbols_of_a_single_entry():
     e = ident.library[0]
     b = e.M[-1] - ident.prior.M[-1]
     t = np.full(2, 0.1)
-    ident.config["symbol"] = "bias"
+    ident.config = ident.config.replace(symbol="bias")
     np.testing.assert_allclose(ident.symbol_of(0), b, rtol=1e-12)
     assert np.abs(b).max() > 0.1
-    ident.config["symbol"] = "logmgf"
+    ident.config = ident.config.replace(symbol="logmgf")
     want = b @ t + 0.5 * t @ (e.Psi / (e.nu - 3.0)) @ t
     np.testing.assert_allclose(ident.symbol_of(0), [want], rtol=1e-12)
     # nu - q - 1 below 1 (a valid model): the noise is Psi itself
@@ -440,7 +440,7 @@ def test_merge_close_merges_the_closest_pair_and_refits_one_fewer():
     """_merge_close 27, 36, 37, 38, 40, 41, 45, 47, 52 (the timeout): entries 0 and 1 merge
     into 0, entry 2 becomes 1, EM restarts from those labels with K = 2."""
     ident, lib, X, ep, labels = _merge_setup(close=True)
-    ident.config["merge_below"] = 1.0
+    ident.config = ident.config.replace(merge_below=1.0)
     em = ident._em = _EMRecorder(ident.prior, len(X))
     assert ident._merge_close(X, ep, _fit_of(lib, labels)) is em.out
     [(x, e, K, init)] = em.calls
@@ -452,7 +452,7 @@ def test_merge_close_of_two_regimes_refits_one():
     """_merge_close 8."""
     ident, lib, X, ep, labels = _merge_setup(close=True)
     lib.set_entries(lib.entries[:2], lib.supports[:2])
-    ident.config["merge_below"] = 1e6
+    ident.config = ident.config.replace(merge_below=1e6)
     em = ident._em = _EMRecorder(ident.prior, 40)
     assert ident._merge_close(X[:40], ep[:40], _fit_of(lib, labels[:40])) is em.out
     assert [(c[2], c[3].tolist()) for c in em.calls] == [(1, [0] * 40)]
@@ -463,10 +463,10 @@ def test_merge_close_keeps_a_pair_separated_by_exactly_merge_below():
     ident, lib, X, ep, labels = _merge_setup(close=False)
     fit = _fit_of(lib, labels)
     S = regime_separation(lib.loglik(X), fit.responsibilities)
-    ident.config["merge_below"] = float(S.min())
+    ident.config = ident.config.replace(merge_below=float(S.min()))
     em = ident._em = _EMRecorder(ident.prior, len(X))
     assert ident._merge_close(X, ep, fit) is fit and em.calls == []
-    ident.config["merge_below"] = float(np.nextafter(S.min(), np.inf))
+    ident.config = ident.config.replace(merge_below=float(np.nextafter(S.min(), np.inf)))
     assert ident._merge_close(X, ep, fit) is em.out
 
 
@@ -477,7 +477,7 @@ def test_merge_below_zero_never_merges_even_a_negative_separation():
     fit = _fit_of(lib, (labels + 1) % 3)
     assert regime_separation(lib.loglik(X), fit.responsibilities).min() < 0
     em = ident._em = _EMRecorder(ident.prior, len(X))
-    assert ident.config["merge_below"] == 0.0
+    assert ident.config.merge_below == 0.0
     assert ident._merge_close(X, ep, fit) is fit and em.calls == []
 
 
@@ -493,7 +493,8 @@ def test_save_refuses_before_the_prior_and_round_trips_exactly(tmp_path):
     path = ident.save(tmp_path / "ident.npz")
     header, arrays = load_npz_checked(path, FORMAT, VERSION)
     assert (header["format"], header["version"], header["dim"]) == (FORMAT, VERSION, 4)
-    assert header["config"] == ident.config and header["metadata"] == meta
+    assert header["config"] == ident.config.own_settings() and header["metadata"] == meta
+    assert header["config"]["select"] == [0, 1, 2, 3] and "kind" not in header["config"]
     back = DynamicsIdentifier.load(path)
     assert not back.training and back.library.frozen and back.config == ident.config
     assert back.metadata == meta and back.dim == 4

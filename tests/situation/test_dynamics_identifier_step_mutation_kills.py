@@ -152,8 +152,8 @@ def test_bocd_changes_split_the_run_where_the_new_segment_starts():
     X = np.vstack([_rows(rng, 20, 0), _rows(rng, 20, 1)])
     c = ident.config
     det = RegressionBOCD(
-        ident.prior, hazard_lambda=c["hazard_lambda"], max_run_length=c["max_run_length"],
-        confirm=5, prune_mass=c["prune_mass"],
+        ident.prior, hazard_lambda=c.hazard_lambda, max_run_length=c.max_run_length,
+        confirm=5, prune_mass=c.prune_mass,
     )  # fmt: skip
     ref = [det.update(x) for x in X]
     [s] = [i for i, r in enumerate(ref) if r.changepoint]  # the premise: one change

@@ -15,7 +15,9 @@ from scipy import stats
 from scipy.special import logsumexp
 
 from sa_agents.situation import MultivariateBOCD, NormalWishart, SituationIdentifier
+from sa_agents.situation.config import PaperConfig
 from sa_agents.situation.evaluation import DetectionLog
+from sa_agents.situation.presets import preset_config
 from sa_agents.situation.synthetic import switching_stream
 from sa_envs.asv.platform import ASV
 from sa_envs.quadx.platform import QUADX
@@ -132,15 +134,17 @@ def test_detection_log_located_equals_the_identifiers_changepoint_at():
 
 
 # ------------------------------------------------------------------ paper defaults
-def test_paper_identifier_defaults_in_the_platform_descriptors():
+def test_paper_identifier_defaults_in_the_platform_presets():
     def paper(platform) -> dict:
-        cfg = platform.identifier_settings("paper")
-        return {k: cfg[k] for k in ("hazard_lambda", "tau", "min_support")}
+        cfg = preset_config(platform, "paper")
+        return {k: getattr(cfg, k) for k in ("hazard_lambda", "tau", "min_support")}
 
     # the paper's hyperparameter table: lambda 60, tau 80 ground / 200 quadrotor,
     # minimum support 60 ground / 40 quadrotor; the boat keeps the constructor's defaults
     assert paper(UGV) == {"hazard_lambda": 60.0, "tau": 80.0, "min_support": 60}
     assert paper(QUADX) == {"hazard_lambda": 60.0, "tau": 200.0, "min_support": 40}
     assert paper(ASV) == {"hazard_lambda": 60.0, "tau": 80.0, "min_support": 60}
-    defaults = inspect.signature(SituationIdentifier).parameters
+    defaults = inspect.signature(PaperConfig).parameters
     assert [defaults[k].default for k in ("hazard_lambda", "tau", "min_support")] == [60, 80, 60]
+    ident = SituationIdentifier(3)
+    assert (ident.config.hazard_lambda, ident.tau, ident.config.min_support) == (60, 80, 60)

@@ -124,10 +124,11 @@ def test_tracker_rejects_bad_actions_like_the_env():
 def test_tracker_hot_path_with_the_ground_robots_regressors_gives_the_same_vectors():
     """The UGV default featurizer (inverse-dynamics regressors, which need the raw states)
     is on the hot path too: each state featurized once, the vectors bit-identical."""
-    from sa_agents.situation.regressor_features import RegressorFeaturizer, featurizer_for
+    from sa_agents.situation.config import FilterConfig
+    from sa_agents.situation.regressor_features import RegressorFeaturizer
 
     p = sa_envs.platform_for(PLATFORMS[0])
-    feat = featurizer_for(p, {"regressors": True})
+    feat = FilterConfig(inputs="regressors").featurizer(p)
     assert type(feat) is RegressorFeaturizer
     space = spaces.Box(-1.0, 1.0, (p.action_dim,), dtype=np.float32)
     rec = _Recorder(feat.dim)

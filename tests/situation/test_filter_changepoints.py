@@ -211,11 +211,11 @@ def test_new_settings_round_trip_and_files_without_them_load_with_the_defaults(t
     from sa_agents.util import save_npz_atomic
 
     ident, _ = _trained(None, 2.0)
-    ident.config["confirm_prob"] = 0.9
-    ident.config["em_windows"] = [7, 31]
+    ident.config = ident.config.replace(confirm_prob=0.9)
+    ident.config = ident.config.replace(em_windows=[7, 31])
     back = DynamicsIdentifier.load(ident.save(tmp_path / "new.npz"))
     assert back.config == ident.config
-    assert (back.config["merge_below"], back.config["confirm_prob"]) == (2.0, 0.9)
+    assert (back.config.merge_below, back.config.confirm_prob) == (2.0, 0.9)
     # a file written before these settings existed: same format and version, defaults
     with np.load(tmp_path / "new.npz") as z:
         arrays = {k: z[k] for k in z.files}
@@ -223,8 +223,8 @@ def test_new_settings_round_trip_and_files_without_them_load_with_the_defaults(t
     for k in ("em_windows", "merge_below", "confirm_prob"):
         del header["config"][k]
     old = DynamicsIdentifier.load(save_npz_atomic(tmp_path / "old.npz", header, arrays))
-    assert (old.config["em_windows"], old.config["merge_below"]) == ([7], 0.0)
-    assert old.config["confirm_prob"] == 0.0 and len(old) == len(ident)
+    assert (old.config.em_windows, old.config.merge_below) == ((7,), 0.0)
+    assert old.config.confirm_prob == 0.0 and len(old) == len(ident)
     header["config"]["confirm_prob"] = 1.5  # corrupt: a clear error naming the file
     with pytest.raises(ValueError, match="not a valid dynamics identifier file.*confirm_prob"):
         DynamicsIdentifier.load(save_npz_atomic(tmp_path / "bad.npz", header, arrays))

@@ -388,7 +388,7 @@ def test_a_file_whose_config_names_no_detector_loads_the_joint_one(tmp_path, sav
     """load 23, 25, 28, 29."""
     path = _rewrite(saved, tmp_path / "old.npz", lambda h: h["config"].pop("detector"))
     ident = SituationIdentifier.load(path)
-    assert ident.config["detector"] == "joint"
+    assert ident.config.detector == "joint"
     assert type(ident.detector) is MultivariateBOCD and type(ident.prior) is NormalWishart
     assert len(ident.library) == 1
 

@@ -115,7 +115,7 @@ def test_identifier_with_conditional_detector_saves_and_loads(tmp_path):
     outs = [ident.step(x) for x in X]
     assert any(o.changepoint for o in outs) and isinstance(ident.prior, MNIW)
     loaded = SituationIdentifier.load(ident.save(tmp_path / "c.npz"))
-    assert loaded.config["detector"] == "conditional" and isinstance(loaded.prior, MNIW)
+    assert loaded.config.detector == "conditional" and isinstance(loaded.prior, MNIW)
     np.testing.assert_array_equal(loaded.prior.M, ident.prior.M)
     with pytest.raises(ValueError, match="n_inputs"):
         SituationIdentifier(5, detector="conditional")

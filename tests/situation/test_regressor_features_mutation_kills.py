@@ -1,5 +1,5 @@
-"""Exact behaviour of ``RegressorFeaturizer``, ``featurizer_for`` and ``split_settings``
-(issue 14: mutants that survived the suite).
+"""Exact behaviour of ``RegressorFeaturizer`` and of ``IdentifierConfig.featurizer`` (the
+featurizer a platform's identifier config reads; issue 14: mutants that survived the suite).
 
 The small layout: state ``[x, th, v, y, phi]`` with positions ``x, y`` and angles
 ``th, phi``, so ``f(s) = [sin th, cos th, v, sin phi, cos phi]``; a 2-D action; and two
@@ -16,13 +16,9 @@ import numpy as np
 import pytest
 
 import sa_envs
+from sa_agents.situation.config import FilterConfig, PaperConfig
 from sa_agents.situation.features import TransitionFeaturizer
-from sa_agents.situation.regressor_features import (
-    REGRESSORS_KEY,
-    RegressorFeaturizer,
-    featurizer_for,
-    split_settings,
-)
+from sa_agents.situation.regressor_features import RegressorFeaturizer
 from sa_envs.core.regressors import TransitionRegressors
 from sa_envs.core.state import StateLayout
 
@@ -103,34 +99,57 @@ def test_init_type_error_messages_name_the_type_given():
     assert str(err.value) == "regressors must be TransitionRegressors, got tuple"
 
 
-def test_featurizer_for_rejects_a_non_platform_naming_its_type():
+def test_featurizer_rejects_a_non_platform_naming_its_type():
     """Kills ``featurizer_for`` 2 (message None) and 3 (``NoneType`` named)."""
-    with pytest.raises(TypeError) as err:
-        featurizer_for(D1)
-    assert str(err.value) == "platform must be a Platform, got str"
+    for cfg in (PaperConfig(), FilterConfig(inputs="regressors")):
+        with pytest.raises(TypeError) as err:
+            cfg.featurizer(D1)
+        assert str(err.value) == "platform must be a Platform, got str"
 
 
-def test_featurizer_for_uses_the_action_dim_given():
-    """``action_dim`` overrides the platform's (2 for the ground robot).
+def test_featurizer_uses_the_action_dim_given():
+    """``action_dim`` overrides the platform's (2 for the ground robot); ``inputs=
+    "regressors"`` adds the platform's regressors.
     Kills ``featurizer_for`` 6 (the override ignored)."""
     ugv = sa_envs.platform_for(D1)
     assert ugv.action_dim == 2
-    plain = featurizer_for(ugv, None, 3)
+    plain = PaperConfig().featurizer(ugv, 3)
     assert type(plain) is TransitionFeaturizer and plain.action_dim == 3
     assert plain.input_dim == 16 + 3
-    with_r = featurizer_for(ugv, {REGRESSORS_KEY: True}, 3)
+    with_r = FilterConfig(inputs="regressors").featurizer(ugv, 3)
     assert type(with_r) is RegressorFeaturizer and with_r.action_dim == 3
     assert with_r.input_dim == 16 + 3 + 15
-    assert featurizer_for(ugv).action_dim == 2
-    assert featurizer_for(sa_envs.platform_for(ASV), {}, 1).action_dim == 1
+    assert with_r.regressors is ugv.regressors
+    assert PaperConfig().featurizer(ugv).action_dim == 2
+    assert FilterConfig(inputs="regressors").featurizer(ugv).input_dim == 16 + 2 + 15
+    assert PaperConfig().featurizer(sa_envs.platform_for(ASV), 1).action_dim == 1
 
 
-def test_split_settings_passes_the_action_dim_on():
+def test_featurizer_passes_the_action_dim_on_and_keeps_the_settings():
     """Kills ``split_settings`` 4 (``None`` passed) and 7 (``action_dim`` left out)."""
     ugv = sa_envs.platform_for(D1)
-    feat, rest = split_settings(ugv, {REGRESSORS_KEY: True, "n_inputs": 15}, 3)
+    cfg = FilterConfig(inputs="regressors", n_inputs=15)
+    feat = cfg.featurizer(ugv, action_dim=3)
     assert type(feat) is RegressorFeaturizer and feat.action_dim == 3
-    assert rest == {"n_inputs": 15}
-    plain, rest = split_settings(ugv, {"n_inputs": 4}, action_dim=5)
+    assert cfg.n_inputs == 15 and cfg.inputs == "regressors"
+    plain = FilterConfig(n_inputs=4).featurizer(ugv, action_dim=5)
     assert type(plain) is TransitionFeaturizer and plain.action_dim == 5
-    assert rest == {"n_inputs": 4}
+
+
+def test_featurizer_without_a_platform_needs_a_layout_and_an_action_dim():
+    feat = PaperConfig().featurizer(None, 2, LAYOUT)
+    assert type(feat) is TransitionFeaturizer and (feat.action_dim, feat.dim) == (2, 12)
+    msg = "a featurizer needs a platform, or a state layout and action_dim"
+    for args in ((None, None, LAYOUT), (None, 2), (None,)):
+        with pytest.raises(ValueError, match=f"^{re.escape(msg)}$"):
+            PaperConfig().featurizer(*args)
+    msg = "inputs='regressors' needs a platform that declares regressors"
+    with pytest.raises(ValueError, match=f"^{re.escape(msg)}$"):
+        FilterConfig(inputs="regressors").featurizer(None, 2, LAYOUT)
+
+
+def test_the_regressor_featurizer_needs_a_platform_that_declares_regressors():
+    asv = sa_envs.platform_for(ASV)
+    assert asv.regressors is None
+    with pytest.raises(ValueError, match="^platform 'asv' declares no regressors$"):
+        FilterConfig(inputs="regressors").featurizer(asv)

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from sa_agents.situation.bocd import MultivariateBOCD
-from sa_agents.situation.factory import symbol_dim_of
+from sa_agents.situation.config import FilterConfig
 from sa_agents.situation.metrics import changepoint_f1
 from sa_agents.situation.normal_wishart import NormalWishart
 from sa_agents.situation.oracle import (
@@ -47,8 +47,8 @@ def test_f1_is_zero_when_nothing_detected_matches():
 
 
 def test_the_filter_identifiers_symbol_is_one_entry_per_possible_situation():
-    assert symbol_dim_of({"kind": "filter"}) == 8  # default max_situations
-    assert symbol_dim_of({"kind": "filter", "symbol": "onehot", "max_situations": 3}) == 3
+    assert FilterConfig().symbol_dim() == 8  # default max_situations
+    assert FilterConfig(symbol="onehot", max_situations=3).symbol_dim() == 3
 
 
 def test_select_regimes_fits_every_candidate_with_the_episode_boundaries():

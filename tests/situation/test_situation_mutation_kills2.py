@@ -18,12 +18,13 @@ from scipy.stats import invwishart
 
 from sa_agents.situation import SituationIdentifier, TransitionFeaturizer
 from sa_agents.situation.bocd import MultivariateBOCD
+from sa_agents.situation.config import PaperConfig
 from sa_agents.situation.dynamics_identifier import DynamicsIdentifier
 from sa_agents.situation.dynamics_library import DynamicsLibrary
-from sa_agents.situation.factory import load_identifier, symbol_dim_of
 from sa_agents.situation.hmm import OnlineFilter, forward_filter
 from sa_agents.situation.normal_wishart import NormalWishart
 from sa_agents.situation.oracle import oracle_identifier
+from sa_agents.situation.registry import load_identifier
 from sa_agents.situation.switching_em import fit_switching_regression
 from sa_agents.situation.synthetic import switching_linear_system
 from sa_agents.situation.tracker import SituationTracker
@@ -116,7 +117,7 @@ def test_load_identifier_loads_a_filter_identifier_in_training_when_asked(tmp_pa
     ],
 )
 def test_symbol_dim_of_the_paper_identifier_follows_its_encoding(settings, dim):
-    assert symbol_dim_of(settings) == dim
+    assert PaperConfig(**settings).symbol_dim() == dim
     assert SituationIdentifier(5, **settings).symbol_dim == dim
 
 
@@ -145,7 +146,7 @@ def test_the_oracle_identifier_takes_the_settings_it_is_given():
         X, labels, 3, 2, hazard_lambda=77.0, max_situations=5, symbol="onehot", confirm=7
     )
     c = ident.config
-    assert (c["hazard_lambda"], c["max_situations"], c["symbol"], c["confirm"]) == (
+    assert (c.hazard_lambda, c.max_situations, c.symbol, c.confirm) == (
         77.0,
         5,
         "onehot",

@@ -11,6 +11,7 @@ from sa_agents import SituationObservationWrapper
 from sa_agents.pets.agent import AgentConfig, SAPETSAgent
 from sa_agents.pets.buffer import TransitionDataset, annotate_situations
 from sa_agents.situation import SituationIdentifier, TransitionFeaturizer
+from sa_agents.situation.config import PaperConfig
 from sa_agents.situation.tracker import SituationTracker
 from sa_agents.wrappers import identifier_defaults
 from sa_envs.core import GROUND_STATE_LAYOUT
@@ -100,8 +101,8 @@ def test_bad_featurizers_and_sizes_are_clear_errors():
         SituationTracker(TransitionFeaturizer(GROUND_STATE_LAYOUT, 2), dim=20)
     with pytest.raises(ValueError, match="dim must be"):
         SituationTracker(plain, dim=0)
-    with pytest.raises(TypeError, match="not used"):
-        SituationTracker(plain, SituationIdentifier(26), tau=3.0)
+    with pytest.raises(TypeError, match="not both"):
+        SituationTracker(plain, SituationIdentifier(26), config=PaperConfig(tau=3.0))
 
 
 def test_tracker_stream_reset_restore_and_identifier_swap():
@@ -124,12 +125,8 @@ def test_tracker_stream_reset_restore_and_identifier_swap():
 def test_wrapper_agent_and_annotator_give_identical_situations():
     """One stream through the three consumers: the same ids and symbols, bit for bit."""
     env_id = "sa_envs/ASV-LakeWaves-v0"
-    cfg = {
-        **identifier_defaults(env_id, "paper"),
-        "tau": 1e-9,
-        "min_support": 20,
-    }  # runs -> entries
-    wrapped = SituationObservationWrapper(gym.make(env_id), preset="paper", **cfg)
+    cfg = identifier_defaults(env_id, "paper").replace(tau=1e-9, min_support=20)  # runs -> entries
+    wrapped = SituationObservationWrapper(gym.make(env_id), preset="paper", config=cfg)
     agent = SAPETSAgent(gym.make(env_id), AgentConfig(identifier=cfg))
     space = wrapped.action_space
     layout = wrapped.unwrapped.state_layout
@@ -149,7 +146,8 @@ def test_wrapper_agent_and_annotator_give_identical_situations():
             ds.add(s, a, info["state"], episode=episode)
             if term or trunc:
                 break
-    annotated, ident = annotate_situations(ds, layout, **cfg)
+    annotated, ident = annotate_situations(ds, layout, **cfg.own_settings())
+    assert ident.config == agent.identifier.config == wrapped.identifier.config
     ids = np.array([i for i, _ in seen_wrapper])
     assert (ids >= 0).sum() > 20 and len(set(ids[ids >= 0])) >= 2  # situations were found
     np.testing.assert_array_equal(np.array([i for i, _ in seen_agent]), ids)

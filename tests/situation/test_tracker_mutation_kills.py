@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from sa_agents.situation import tracker as tracker_mod
+from sa_agents.situation.config import PaperConfig
 from sa_agents.situation.features import TransitionFeaturizer
 from sa_agents.situation.identifier import SituationStep
 from sa_agents.situation.tracker import SituationTracker, action_vector, no_situation
@@ -239,12 +240,21 @@ def test_valid_box_actions_take_the_precomputed_path(monkeypatch):
 def test_dim_that_is_not_a_positive_integer_is_rejected_by_name(dim):
     """xǁSituationTrackerǁ__init__ 16 (True / False are not sizes; 0 not one either)."""
     with pytest.raises(ValueError, match=exactly(f"dim must be a positive integer, got {dim!r}")):
-        SituationTracker(Recording(), dim=dim)
+        SituationTracker(Recording(), config=PaperConfig(), dim=dim)
+
+
+def test_a_tracker_takes_an_identifier_or_a_config_exactly():
+    """Neither (nothing to identify with) nor both (the config would be ignored)."""
+    msg = "give a tracker an identifier or a config to build one, not both"
+    with pytest.raises(TypeError, match=exactly(msg)):
+        SituationTracker(Recording(dim=5))
+    with pytest.raises(TypeError, match=exactly(msg)):
+        SituationTracker(Recording(dim=5), FakeIdentifier(5), config=PaperConfig())
 
 
 def test_dim_one_is_accepted():
     """xǁSituationTrackerǁ__init__ 18, 19: the smallest size."""
-    t = SituationTracker(Recording(), dim=1)
+    t = SituationTracker(Recording(), config=PaperConfig(), dim=1)
     assert t.dim == 1 and t.identifier.dim == 1
 
 
@@ -259,7 +269,8 @@ def test_current_after_construction_is_the_identifiers_no_situation():
     assert c.symbol.dtype == np.float64 and c.symbol.tolist() == [2.0, 3.0, 4.0]
     assert ident.asked == [-1]
     # before the identifier exists: zeros of the promised symbol size
-    t = SituationTracker(Recording(), symbol="onehot", symbol_kwargs={"max_situations": 3})
+    onehot = PaperConfig(symbol="onehot", symbol_kwargs={"max_situations": 3})
+    t = SituationTracker(Recording(), config=onehot)
     assert t.identifier is None
     assert t.current.symbol.dtype == np.float64 and t.current.symbol.tolist() == [0.0] * 3
     assert t.current.id == -1 and t.current.distance == float("inf")
@@ -294,7 +305,7 @@ def test_reset_ends_the_run_and_reports_what_it_created():
     t = SituationTracker(Recording(dim=5), ident)
     assert t.reset().created == 6 and ident.reset_steps == [6]
     # no identifier yet: nothing to end
-    t = SituationTracker(Recording())
+    t = SituationTracker(Recording(), config=PaperConfig())
     assert t.reset().created is None
 
 
@@ -345,7 +356,7 @@ def test_step_gives_the_featurizer_float64_states():
 )
 def test_featurizer_output_that_is_not_a_nonempty_vector_is_rejected(out, shape):
     """xǁSituationTrackerǁ_build_identifier 3, 8."""
-    t = SituationTracker(lambda s_prev, a, s: out)
+    t = SituationTracker(lambda s_prev, a, s: out, config=PaperConfig())
     t.reset([0.0])
     msg = f"the featurizer must return a 1-D vector, got shape {shape}"
     with pytest.raises(ValueError, match=exactly(msg)):
@@ -355,16 +366,25 @@ def test_featurizer_output_that_is_not_a_nonempty_vector_is_rejected(out, shape)
 
 def test_one_entry_featurizer_output_builds_a_one_dim_identifier():
     """xǁSituationTrackerǁ_build_identifier 6, 7: the smallest vector."""
-    t = SituationTracker(lambda s_prev, a, s: np.array([0.5]))
+    t = SituationTracker(lambda s_prev, a, s: np.array([0.5]), config=PaperConfig())
     t.reset([0.0])
     r = t.step([0.0], [0.0])
     assert t.identifier.dim == 1 and t.dim == 1 and r.id == -1 and r.run_length == 1
 
 
-def test_identifier_built_with_another_symbol_size_is_an_exact_error(monkeypatch):
-    """xǁSituationTrackerǁ_build_identifier 14, 15, 16 (symbol_dim_of's promise broken)."""
-    monkeypatch.setattr(tracker_mod, "make_identifier", lambda dim, **kw: FakeIdentifier(dim, 5))
-    t = SituationTracker(lambda s_prev, a, s: np.array([0.5, 1.0]))
+class _BuildsAnotherSymbolSize(PaperConfig):
+    """A config whose identifier breaks ``symbol_dim()``'s promise (1 entry, builds 5)."""
+
+    def build(self, dim, *, training=True, metadata=None):
+        return FakeIdentifier(dim, 5)
+
+
+def test_identifier_built_with_another_symbol_size_is_an_exact_error():
+    """xǁSituationTrackerǁ_build_identifier 14, 15, 16 (the config's symbol_dim() promise
+    broken)."""
+    t = SituationTracker(
+        lambda s_prev, a, s: np.array([0.5, 1.0]), config=_BuildsAnotherSymbolSize()
+    )
     assert t.symbol_dim == 1
     t.reset([0.0])
     msg = "symbol size changed when the identifier was built"

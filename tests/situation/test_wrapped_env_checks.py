@@ -71,7 +71,7 @@ def test_spec_make_rebuilds_the_same_wrapped_env():
     env = make_situation_env("sa_envs/ASV-LakeWaves-v0", preset="paper", tau=3.0)
     clone = env.spec.make()
     try:
-        assert _wrapper(clone).identifier.config["tau"] == 3.0
+        assert _wrapper(clone).identifier.config.tau == 3.0
         obs, info = clone.reset(seed=1)
         ref, ref_info = env.reset(seed=1)
         np.testing.assert_array_equal(obs, ref)
