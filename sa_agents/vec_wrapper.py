@@ -33,6 +33,7 @@ entries, and every fork's belief restarts when it sees the new library.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
@@ -42,6 +43,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepR
 
 from sa_agents.situation.base import Identifier, SituationStep
 from sa_agents.situation.tracker import SituationTracker, no_situation
+from sa_agents.situation_info import situation_info
 from sa_agents.wrappers import build_tracker, state_from_info, with_symbol_space
 from sa_envs.core.platform import Platform
 from sa_envs.core.state import StateLayout
@@ -82,9 +84,16 @@ class SharedRun:
             self.run.set_training(self.shared.training)
         return self.run
 
-    def _no_situation(self) -> SituationStep:
+    def _no_situation(self, created: int | None = None) -> SituationStep:
         reset_step = getattr(self.shared, "reset_step", None)  # the identifier's own keys
-        return reset_step() if reset_step is not None else no_situation(self.shared.symbol_of(-1))
+        if reset_step is not None:
+            return reset_step(created)
+        return no_situation(self.shared.symbol_of(-1), created)
+
+    def reset_step(self, created: int | None = None) -> SituationStep:
+        """The shared identifier's answer before a first transition (its posterior length:
+        every sub-env's ``info["situation"]`` has the same shapes)."""
+        return self._no_situation(created)
 
     def step(self, x: np.ndarray) -> SituationStep:
         run = self._synced()
@@ -97,6 +106,23 @@ class SharedRun:
         run = self._synced()
         self._waiting = []
         return run.end_run() if run is not None else None
+
+
+def shared_trackers(
+    first: SituationTracker, identifier: Identifier, num_envs: int
+) -> list[SituationTracker]:
+    """One tracker per sub-env on one identifier: ``first`` steps ``identifier`` itself,
+    each other sub-env a :class:`SharedRun` of it (``TypeError`` if it cannot fork)."""
+    if num_envs > 1 and not can_fork(identifier):
+        raise TypeError(
+            f"{type(identifier).__name__} has no fork() for one run state per sub-env: "
+            "use the paper's or the dynamics identifier (preset 'paper' or 'filter')"
+        )
+    first.identifier = identifier
+    return [first] + [
+        SituationTracker(first.featurizer, SharedRun(identifier), action_space=first.action_space)
+        for _ in range(1, num_envs)
+    ]
 
 
 class SituationVecEnvWrapper(VecEnvWrapper):
@@ -131,19 +157,7 @@ class SituationVecEnvWrapper(VecEnvWrapper):
 
     def _share(self, identifier: Identifier) -> None:
         """Sub-env 0 steps ``identifier``; every other sub-env a run state sharing it."""
-        if self.num_envs > 1 and not can_fork(identifier):
-            raise TypeError(
-                f"{type(identifier).__name__} has no fork() for one run state per sub-env: "
-                "use the paper's or the dynamics identifier (preset 'paper' or 'filter')"
-            )
-        first = self.trackers[0]
-        first.identifier = identifier
-        self.trackers = [first] + [
-            SituationTracker(
-                first.featurizer, SharedRun(identifier), action_space=first.action_space
-            )
-            for _ in range(1, self.num_envs)
-        ]
+        self.trackers = shared_trackers(self.trackers[0], identifier, self.num_envs)
 
     @property
     def identifier(self) -> Identifier:
@@ -171,7 +185,7 @@ class SituationVecEnvWrapper(VecEnvWrapper):
         for i, tracker in enumerate(self.trackers):
             reset_info = self.venv.reset_infos[i]
             result = tracker.reset(state_from_info(None, reset_info))
-            self.reset_infos[i] = {**reset_info, "situation": result.as_info()}
+            self.reset_infos[i] = {**reset_info, "situation": situation_info(result)}
             symbols.append(result.symbol)
         return self._augment(obs, symbols)
 
@@ -189,7 +203,7 @@ class SituationVecEnvWrapper(VecEnvWrapper):
         symbols = []
         for i, tracker in enumerate(self.trackers):
             result = tracker.step(self._actions[i], state_from_info(None, infos[i]))
-            infos[i]["situation"] = result.as_info()
+            infos[i]["situation"] = situation_info(result)
             symbols.append(result.symbol)
         for i in np.flatnonzero(dones):  # these sub-envs have already reset themselves
             if "terminal_observation" in infos[i]:
@@ -197,7 +211,7 @@ class SituationVecEnvWrapper(VecEnvWrapper):
                 infos[i]["terminal_observation"] = self._augment(last, [symbols[i]])[0]
             reset_info = self.venv.reset_infos[i]
             result = self.trackers[i].reset(state_from_info(None, reset_info))
-            self.reset_infos[i] = {**reset_info, "situation": result.as_info()}
+            self.reset_infos[i] = {**reset_info, "situation": situation_info(result)}
             symbols[i] = result.symbol
         self._actions = None
         return self._augment(obs, symbols), rewards, dones, infos
@@ -206,13 +220,21 @@ class SituationVecEnvWrapper(VecEnvWrapper):
 def _layout_and_platform(
     venv: VecEnv, env_id: str | None
 ) -> tuple[StateLayout | None, Platform | None]:
+    """The SB3 vector env's :func:`layout_and_platform`."""
+    return layout_and_platform(env_id, lambda name: venv.get_attr(name, [0])[0])
+
+
+def layout_and_platform(
+    env_id: str | None, first_attr: Callable[[str], Any]
+) -> tuple[StateLayout | None, Platform | None]:
     """The sub-envs' state layout and platform (``None`` where they have none): the platform
-    of ``env_id``, else of the first sub-env's registered ID; else its ``state_layout``."""
+    of ``env_id``, else of the first sub-env's registered ID; else its ``state_layout``.
+    ``first_attr(name)`` reads an attribute of the first sub-env (``AttributeError`` if it
+    has none)."""
     import sa_envs
 
     if env_id is None:
-        spec = venv.get_attr("spec", [0])[0]
-        env_id = getattr(spec, "id", None)
+        env_id = getattr(first_attr("spec"), "id", None)
     platform = None
     if env_id is not None:
         try:
@@ -222,6 +244,6 @@ def _layout_and_platform(
     if platform is not None:
         return platform.state_layout, platform
     try:
-        return venv.get_attr("state_layout", [0])[0], None
+        return first_attr("state_layout"), None
     except AttributeError:
         return None, None

@@ -11,6 +11,9 @@ Beyond Gymnasium's API, an env here promises:
   ``success`` (bool: task completed), ``targets_reached`` (int: goals / waypoints / gates
   reached this episode) and ``crashed`` (bool: the robot failed: flipped, capsized,
   collided);
+- every ``info`` key keeps one type (and, for an array, one dtype and shape) on every reset
+  and step: vector envs stack each key into an array typed by its first value, so a key
+  that is ``None`` on some steps and a number on others breaks them (use -1 or NaN);
 - the hidden condition is never in the observation.
 
 :func:`check_env` runs an env through reset and a few steps and raises ``AssertionError``
@@ -51,11 +54,48 @@ def _check_info(info: dict, platform: Platform, where: str) -> None:
     assert info["targets_reached"] >= 0, f"{where}: targets_reached < 0"
 
 
+def info_signature(info: dict, prefix: str = "") -> dict[str, tuple]:
+    """Each key of ``info`` (nested dicts as ``"outer.inner"``) with its type, and for an
+    array its dtype and shape: what must stay the same for a vector env to stack it."""
+    out: dict[str, tuple] = {}
+    for key, value in info.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(info_signature(value, f"{name}."))
+        elif isinstance(value, np.ndarray):
+            out[name] = (np.ndarray, value.dtype, value.shape)
+        else:
+            out[name] = (type(value),)
+    return out
+
+
+class _InfoTypes:
+    """The signature each info key had when first seen; later infos must repeat it."""
+
+    def __init__(self) -> None:
+        self.first: dict[str, tuple[tuple, str]] = {}
+
+    def check(self, info: dict, where: str) -> None:
+        for key, sig in info_signature(info).items():
+            seen, at = self.first.setdefault(key, (sig, where))
+            assert sig == seen, (
+                f"{where}: info[{key!r}] is {_describe(sig)}, at {at} it was {_describe(seen)} "
+                "(a key keeps one type and shape: use -1 or NaN, not None, for a missing value)"
+            )
+
+
+def _describe(sig: tuple) -> str:
+    if sig[0] is np.ndarray:
+        return f"ndarray {sig[1]} {sig[2]}"
+    return sig[0].__name__
+
+
 def check_env(env: Any, steps: int = 20, seed: int = 0) -> None:
     """Check the ``sa_envs`` contract (module docstring) on ``env`` (plain or wrapped).
 
     Resets with ``seed``, takes ``steps`` seeded random actions (resetting on termination),
-    and checks the platform descriptor and every ``info``. ``AssertionError`` on a breach.
+    and checks the platform descriptor and every ``info`` (its keys, and that each keeps
+    one type and shape throughout). ``AssertionError`` on a breach.
     """
     u = env.unwrapped
     platform = getattr(u, "platform", None)
@@ -70,12 +110,16 @@ def check_env(env: Any, steps: int = 20, seed: int = 0) -> None:
         f"action space {env.action_space} does not match the platform's actions "
         f"{platform.action_names}"
     )
+    types = _InfoTypes()
     _, info = env.reset(seed=seed)
     _check_info(info, platform, "reset")
+    types.check(info, "reset")
     env.action_space.seed(seed)
     for t in range(steps):
         _, _, terminated, truncated, info = env.step(env.action_space.sample())
         _check_info(info, platform, f"step {t + 1}")
+        types.check(info, f"step {t + 1}")
         if terminated or truncated:
             _, info = env.reset(seed=seed + t + 1)
-            _check_info(info, platform, "reset")
+            _check_info(info, platform, f"reset after step {t + 1}")
+            types.check(info, f"reset after step {t + 1}")

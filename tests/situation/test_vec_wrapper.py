@@ -49,7 +49,7 @@ def _vec_stream(vec_cls, offsets, same_actions: bool):
             for i, done in enumerate(dones):
                 if done:
                     terminal.append((infos[i]["terminal_observation"], sits[i]["symbol"], obs[i]))
-                    created.append([None] * len(offsets))  # a run closed at the reset
+                    created.append([-1] * len(offsets))  # a run closed at the reset
                     created[-1][i] = venv.reset_infos[i]["situation"]["created"]
         return np.array(ids), np.array(symbols), created, terminal, venv.identifier
     finally:
@@ -94,7 +94,7 @@ def test_workers_share_one_library(vec_cls):
         for w in (0, 1):
             for sym in symbols[ids[:, w] == k, w]:
                 np.testing.assert_array_equal(sym, ident.symbol_of(int(k)))
-    by_worker = [{c[w] for c in created if c[w] is not None} for w in (0, 1)]
+    by_worker = [{c[w] for c in created if c[w] >= 0} for w in (0, 1)]  # -1: none created
     assert by_worker[0] and by_worker[1]  # both grew the one library
     assert set(ids[:, 0]) & by_worker[1]  # worker 0 recognises a situation worker 1 found
     assert max(ids.max(), *by_worker[0], *by_worker[1]) < len(ident.library)  # one library
