@@ -23,14 +23,13 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import json
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 from ugv_effects import MANEUVERS, QUANTITIES, effects_table
 
 import sa_envs  # noqa: F401  (registers the IDs)
+from sa_agents.util import write_json_atomic
 
 #: Long enough that the schedule never switches inside a measurement.
 NO_SWITCH = (10**6, 10**6)
@@ -153,7 +152,7 @@ def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--only", choices=["ugv", "quadx", "asv"])
     p.add_argument("--seeds", type=int, default=5)
-    p.add_argument("--json", help="also write the numbers here")
+    p.add_argument("--out", "--json", dest="json", help="also write the numbers here")
     args = p.parse_args(argv)
     sections, records = [], []
     if args.only in (None, "ugv"):
@@ -167,8 +166,7 @@ def main(argv: list[str] | None = None) -> None:
             records += rec
     print("\n".join(sections))
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(records, indent=1) + "\n")
+        print("wrote", write_json_atomic(args.json, records))
 
 
 if __name__ == "__main__":

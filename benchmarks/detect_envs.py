@@ -20,10 +20,10 @@ entries the hidden condition acts on, residual library).
 from __future__ import annotations
 
 import argparse
-import json
 
 import sa_envs
 from baselines.compare.experiments import DETECTORS, detection_scores
+from sa_agents.util import write_json_atomic
 
 
 def measure(env_id: str, steps: int, seed: int, detector: str = "joint") -> dict:
@@ -46,7 +46,9 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--ids", default=",".join(sa_envs.ENV_IDS))
     ap.add_argument("--detectors", default="joint,conditional,dynamics")
-    ap.add_argument("--json", default=None, help="also write the rows to this JSON file")
+    ap.add_argument(
+        "--out", "--json", dest="json", default=None, help="also write the rows to this JSON file"
+    )
     args = ap.parse_args()
     rows = [
         measure(env_id, args.steps, args.seed, det)
@@ -66,8 +68,7 @@ def main() -> None:
             f"{r['situations']} | {r['nmi']:.2f} |"
         )
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(rows, f, indent=2)
+        print("wrote", write_json_atomic(args.json, rows))
 
 
 if __name__ == "__main__":

@@ -24,6 +24,7 @@ import numpy as np
 
 from baselines.gate_flight import collect_gate_flight
 from sa_agents.pets.buffer import TransitionDataset, write_dataset
+from sa_agents.util import write_json_atomic
 
 
 def coverage(ds: TransitionDataset) -> dict:
@@ -65,7 +66,7 @@ def main() -> None:
                    "latent_counts": np.bincount(ds.latents).tolist(), **coverage(ds)}  # fmt: skip
             summary["datasets"].append(row)
             print(json.dumps(row), flush=True)
-    (args.out / "summary.json").write_text(json.dumps(summary, indent=1))
+    write_json_atomic(args.out / "summary.json", summary)
 
 
 if __name__ == "__main__":

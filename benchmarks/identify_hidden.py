@@ -54,6 +54,7 @@ from sa_agents.situation.metrics import (  # noqa: E402
 from sa_agents.situation.oracle import ceiling_report  # noqa: E402
 from sa_agents.situation.regressor_features import split_settings  # noqa: E402
 from sa_agents.situation.stream import feed_stream  # noqa: E402
+from sa_agents.util import write_atomic, write_json_atomic
 from sa_agents.wrappers import identifier_defaults  # noqa: E402
 
 DEFAULT_ENVS = (
@@ -188,8 +189,9 @@ def main() -> None:
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
         cmd = "python " + " ".join(sys.argv)
-        (args.out / "results.json").write_text(json.dumps({"command": cmd, "rows": rows}, indent=1))
-        (args.out / "table.md").write_text(f"Command: `{cmd}`\n\n{table(rows)}\n")
+        write_json_atomic(args.out / "results.json", {"command": cmd, "rows": rows})
+        text = f"Command: `{cmd}`\n\n{table(rows)}\n"
+        write_atomic(args.out / "table.md", lambda f: f.write(text), binary=False)
 
 
 if __name__ == "__main__":

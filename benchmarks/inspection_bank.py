@@ -26,7 +26,7 @@ import numpy as np
 
 import sa_envs  # noqa: F401
 from baselines.sim_mpc import SimMPCAgent, settings_for
-from sa_agents.util import write_json_atomic
+from sa_agents.util import write_atomic, write_json_atomic
 from sa_envs.ugv.worlds import INSPECTION_WAYPOINTS
 
 START, TARGET = INSPECTION_WAYPOINTS[1], INSPECTION_WAYPOINTS[2]
@@ -94,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
     ax[2].set(xlabel="x [m]", ylabel="y [m]", title="path", aspect="equal")
     ax[0].legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(out / "bank.png", dpi=110)
+    write_atomic(out / "bank.png", lambda f: fig.savefig(f, format="png", dpi=110), binary=True)
     for r in runs:
         zs = [p["z"] for p in r["steps"]]
         print(

@@ -17,7 +17,6 @@ a no-op when no gate is left; the env itself should skip it (see the report of i
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import sys
 import time
@@ -29,6 +28,7 @@ import numpy as np
 import sa_envs  # noqa: F401  (registers the IDs)
 from baselines.pid import PIDMethod
 from sa_agents.rollout import run_episode
+from sa_agents.util import write_json_atomic
 from sa_envs.quadx.env import QuadXGatesWindEnv
 
 QUAD_EVAL_SEED = 200_000  # baselines.compare.experiments.QUAD_EVAL_SEED
@@ -107,8 +107,7 @@ def main() -> None:
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
         cmd = " ".join(["python", *sys.argv])
-        (args.out / "results.json").write_text(json.dumps({"command": cmd, "results": results},
-                                                          indent=1))  # fmt: skip
+        write_json_atomic(args.out / "results.json", {"command": cmd, "results": results})
         print(f"wrote {args.out / 'results.json'}")
 
 

@@ -19,7 +19,6 @@ its increments ``y_t - y_t-1`` (trend: a slope change is a change of the mean in
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +26,7 @@ import numpy as np
 from sa_agents.situation import MultivariateBOCD, NormalWishart
 from sa_agents.situation.metrics import changepoint_f1, covering
 from sa_agents.situation.synthetic import realistic_series
+from sa_agents.util import write_atomic, write_json_atomic
 
 HAZARD = {"levels": 100.0, "nile": 50.0, "trend": 100.0}
 #: offline segments shorter than this are glitches, not situations (spikes, gap edges)
@@ -101,8 +101,9 @@ def main() -> None:
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
         cmd = f"python benchmarks/segment_series.py --seeds {args.seeds} --out {args.out}"
-        (args.out / "series.json").write_text(json.dumps({"command": cmd, "rows": rows}, indent=1))
-        (args.out / "series.md").write_text(f"Command: `{cmd}`\n\n{table}\n")
+        write_json_atomic(args.out / "series.json", {"command": cmd, "rows": rows})
+        text = f"Command: `{cmd}`\n\n{table}\n"
+        write_atomic(args.out / "series.md", lambda f: f.write(text), binary=False)
 
 
 if __name__ == "__main__":

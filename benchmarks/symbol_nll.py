@@ -55,6 +55,7 @@ from sa_agents.pets.model import DynamicsModel
 from sa_agents.pets.spec import PRESETS, ModelSpec
 from sa_agents.situation import SituationIdentifier, TransitionFeaturizer
 from sa_agents.situation.metrics import normalized_mutual_information
+from sa_agents.util import write_json_atomic
 from sa_agents.wrappers import identifier_defaults
 
 ENVS = ("sa_envs/QuadX-GatesWind-E3-v0", "sa_envs/UGV-Terrain-D4-v0")
@@ -289,10 +290,8 @@ def main() -> None:
     print()
     print(md)
     print(f"\n{len(args.seeds)} seeds, {time.time() - t0:.0f}s total")
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(
-        json.dumps({"args": vars(args), "rows": rows, "data": infos, "table": md}, indent=1)
+    out = write_json_atomic(
+        args.out, {"args": vars(args), "rows": rows, "data": infos, "table": md}
     )
     print(f"wrote {out}")
 
