@@ -26,10 +26,8 @@ training episodes and 20 pairs: ~25 min of one core).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import statistics
-import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -39,11 +37,13 @@ import numpy as np
 import torch
 
 import sa_envs  # noqa: F401  (registers the IDs)
-from baselines.compare.experiments import PAIR_SEED
+from baselines.compare.experiments import PAIR_SEED, Job
+from baselines.compare.experiments.common import train
 from baselines.compare.presets import get_preset
 from baselines.dubins import control_dt
 from baselines.methods import build_method
 from sa_agents.rollout import run_episode
+from sa_agents.util import write_atomic, write_json_atomic
 
 MODES = ("float32", "bfloat16")
 
@@ -77,7 +77,8 @@ class _SidePlan:
         p.mean, p.past_action = snap[0], snap[1]
         p.generator.set_state(snap[2])
         a32 = self._plan("float32", obs, info)
-        half = (p._half).cpu().numpy()
+        agent = self.method.agent
+        half = (agent.action_high - agent.action_low) / 2  # the action box -> [-1, 1]
         self.devs.append(float(np.max(np.abs(a16 - a32) / half)))
         return a32
 
@@ -105,9 +106,7 @@ def run(env_id: str, method_name: str, seed: int, preset_name: str, train_episod
     dt = control_dt(env)
     method = build_method(method_name, env, env_id, seed, preset)
     t0 = time.perf_counter()
-    for i in range(preset.train_episodes):  # as sa-compare navigate trains (_train_planning)
-        ep = run_episode(env, method, True, 1000 * seed + i, preset.train_max_steps, dt)
-        print(f"train episode {i}: return {ep.ret:.2f}, {ep.steps} steps", flush=True)
+    env, _ = train(Job("navigate", method_name, env_id, seed), preset, env, method, dt)
     train_s = time.perf_counter() - t0
     agent = method.agent
     # the test phase's final fit, once, before any mode drives (start_episode(False))
@@ -170,14 +169,6 @@ def _readme(r: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _write(path: Path, text: str) -> None:
-    """Atomically: a temporary file in the same folder, then a rename."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    os.replace(tmp, path)
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--env", default="sa_envs/UGV-Terrain-D3-v0")
@@ -193,10 +184,10 @@ def main() -> None:
         ap.error("need --train-episodes, --pairs >= 1 and 0 <= --control <= --pairs")
     r = run(args.env, args.method, args.seed, args.preset, args.train_episodes, args.pairs,
             args.control)  # fmt: skip
-    args.out.mkdir(parents=True, exist_ok=True)
-    _write(args.out / "results.json", json.dumps(r, indent=1))
-    _write(args.out / "README.md", _readme(r))
-    print(_readme(r))
+    write_json_atomic(args.out / "results.json", r)
+    text = _readme(r)
+    write_atomic(args.out / "README.md", lambda f: f.write(text), binary=False)
+    print(text)
 
 
 if __name__ == "__main__":
