@@ -77,6 +77,7 @@ from sa_envs.core.bullet import BulletSim
 from sa_envs.core.control import checked_action, yaw_frame_offset
 from sa_envs.core.display import gui_for
 from sa_envs.core.latent import Condition, ConditionSet, SwitchingSchedule
+from sa_envs.core.options import checked_options
 
 SEA_STATES = ConditionSet(
     [
@@ -168,26 +169,14 @@ class LakeWavesEnv(gym.Env):
     # ------------------------------------------------------------------ reset
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        options = dict(options or {})
-        unknown = set(options) - _RESET_OPTIONS
-        if unknown:
-            raise ValueError(
-                f"unknown reset options {sorted(unknown)}; allowed {sorted(_RESET_OPTIONS)}"
-            )
+        options = checked_options(options, _RESET_OPTIONS)
         rng = self.np_random
 
         # Fixed draw order (waves, schedule, start, targets) keeps a seed's episode reproducible.
         comps = [draw_components(s, rng, self.n_components) for s in self.sea_states]
         initial = options.get("sea_state")
         if initial is not None:
-            names = self.conditions.names
-            if isinstance(initial, str):
-                if initial not in names:
-                    raise ValueError(f"unknown sea_state {initial!r}; have {names}")
-                initial = names.index(initial)
-            elif not 0 <= int(initial) < len(names):
-                raise ValueError(f"sea_state index {initial} out of range for {names}")
-            initial = int(initial)
+            initial = self.conditions.resolve(initial, "sea_state")
         self.schedule.initial = initial
         active = self.schedule.reset(rng)
         self.waves = WaveField(comps, active, self.ramp_s)

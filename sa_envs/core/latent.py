@@ -9,6 +9,7 @@ the active condition's parameters to their physics themselves.
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
@@ -54,6 +55,24 @@ class ConditionSet(Sequence[Condition]):
             return self.names.index(name)
         except ValueError:
             raise KeyError(f"unknown condition {name!r}; have {self.names}") from None
+
+    def resolve(self, value: object, what: str = "condition") -> int:
+        """The index of the condition ``value`` names: a name, or an index as an integer
+        (numpy's too; never a bool or a float, which ``int()`` would silently truncate);
+        ``ValueError`` naming what was given otherwise. ``what`` names it in the message
+        (e.g. ``"sea_state"``)."""
+        if isinstance(value, str):
+            if value not in self.names:
+                raise ValueError(f"unknown {what} {value!r}; have {list(self.names)}")
+            return self.names.index(value)
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+            raise ValueError(
+                f"{what} must be a name in {list(self.names)} or an integer index, "
+                f"got {value!r} ({type(value).__name__})"
+            )
+        if not 0 <= int(value) < len(self):
+            raise ValueError(f"{what} index {int(value)} out of range [0, {len(self)})")
+        return int(value)
 
     def info(self, latent: int) -> dict[str, Any]:
         """The ground-truth entries every env puts in ``info``."""

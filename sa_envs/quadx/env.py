@@ -56,6 +56,7 @@ from sa_envs.core.bullet import camera_image, quiet_stdout
 from sa_envs.core.control import checked_action
 from sa_envs.core.display import gui_for
 from sa_envs.core.latent import ConditionSet, SwitchingSchedule
+from sa_envs.core.options import checked_options
 from sa_envs.core.state import QUADX_STATE_LAYOUT
 from sa_envs.quadx.platform import QUADX
 from sa_envs.quadx.scenarios import SCENARIOS
@@ -174,14 +175,7 @@ class QuadXGatesWindEnv(QuadXGatesEnv):
 
     # ------------------------------------------------------------------ helpers
     def _condition_index(self, condition: int | str | None) -> int | None:
-        if condition is None:
-            return None
-        if isinstance(condition, str):
-            return self.conditions.id_of(condition)
-        idx = int(condition)
-        if not 0 <= idx < len(self.conditions):
-            raise ValueError(f"condition {idx} out of range [0, {len(self.conditions)})")
-        return idx
+        return None if condition is None else self.conditions.resolve(condition)
 
     def _apply_drag_scale(self) -> None:
         body = self.env.drones[0].body
@@ -213,12 +207,7 @@ class QuadXGatesWindEnv(QuadXGatesEnv):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Rebuild the world (PyFlyt), the gates, then register the wind before settling."""
-        options = {} if options is None else dict(options)
-        unknown = sorted(map(str, set(options) - RESET_OPTIONS))
-        if unknown:
-            raise ValueError(
-                f"unknown reset option(s) {unknown}; accepted: {sorted(RESET_OPTIONS)}"
-            )
+        options = checked_options(options, RESET_OPTIONS)
         initial = self._condition_index(options.pop("condition", self.initial_condition))
         aviary_options: dict[str, Any] = {"use_camera": self.use_camera, "use_gimbal": False}
         if self.use_camera:

@@ -46,6 +46,7 @@ from gymnasium import spaces
 
 from sa_envs.core.control import checked_action, yaw_frame_offset
 from sa_envs.core.display import gui_for
+from sa_envs.core.options import checked_options
 from sa_envs.ugv.platform import UGV
 from sa_envs.ugv.sim import CONTROL_HZ, UGVSim
 from sa_envs.ugv.surfaces import TERRAIN_CLASSES
@@ -135,10 +136,7 @@ class UGVEnv(gym.Env):
     # ------------------------------------------------------------------ episode
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        options = dict(options or {})
-        unknown = sorted(set(options) - _OPTION_KEYS)
-        if unknown:
-            raise ValueError(f"unknown reset option(s) {unknown}; accepted: {sorted(_OPTION_KEYS)}")
+        options = checked_options(options, _OPTION_KEYS)
         start, goal = self._start_and_goal(options)
         targets = INSPECTION_WAYPOINTS if goal is None else goal[None]
         self.obstacles = self._place_obstacles(start[:2], targets)

@@ -203,7 +203,7 @@ def test_bad_input(make):
         QuadXGatesWindEnv("E9")
     with pytest.raises(ValueError):
         QuadXGatesWindEnv("E1", switch_interval=(5, 2))
-    with pytest.raises(KeyError):
+    with pytest.raises(ValueError, match="unknown condition 'hurricane'"):
         env.reset(seed=0, options={"condition": "hurricane"})
 
 
