@@ -31,7 +31,9 @@ def register_identifier_presets(
     ``"paper"`` and name only state entries (and regressors) the platform has."""
     if not isinstance(platform, Platform):
         raise TypeError(f"platform must be a Platform, got {type(platform).__name__}")
-    if platform.name in _PRESETS and not replace:
+    old = _PRESETS.get(platform.name, {})
+    same = old.keys() == presets.keys() and all(_same(old[k], presets[k]) for k in old)
+    if platform.name in _PRESETS and not (replace or same):  # same: a module imported again
         raise ValueError(f"platform {platform.name!r} has presets already (replace=True)")
     if "paper" not in presets:
         raise ValueError(f"{platform.name}: identifier presets need a 'paper' preset")
@@ -46,7 +48,7 @@ def add_identifier_preset(platform: Platform, name: str, config: IdentifierConfi
     """Add one named preset to a platform's presets (e.g. a new identifier kind on a built-in
     robot); ``ValueError`` if the name is taken."""
     presets = dict(identifier_presets(platform))
-    if name in presets:
+    if name in presets and not _same(presets[name], config):  # same: a module imported again
         raise ValueError(f"platform {platform.name!r} has an identifier preset {name!r} already")
     register_identifier_presets(platform, {**presets, name: config}, replace=True)
 
@@ -58,6 +60,13 @@ def remove_identifier_preset(platform: Platform, name: str) -> None:
         raise ValueError(f"platform {platform.name!r} has no removable preset {name!r}")
     del presets[name]
     register_identifier_presets(platform, presets, replace=True)
+
+
+def _same(a: IdentifierConfig, b: IdentifierConfig) -> bool:
+    """The same settings of the same class (by name: a module imported again redefines it)."""
+    ta, tb = type(a), type(b)
+    named = (ta.__module__, ta.__qualname__) == (tb.__module__, tb.__qualname__)
+    return named and a.to_dict() == b.to_dict()
 
 
 def identifier_presets(platform: Platform) -> Mapping[str, IdentifierConfig]:

@@ -33,7 +33,10 @@ def register_identifier(
     if not kind or not fmt:
         raise ValueError("a kind needs config_cls.kind and identifier_cls.FORMAT")
     for k, (c, i) in _KINDS.items():
-        if (k == kind or i.FORMAT == fmt) and (c, i) != (config_cls, identifier_cls):
+        reimport = _qualname(c) == _qualname(config_cls) and _qualname(i) == _qualname(
+            identifier_cls
+        )
+        if (k == kind or i.FORMAT == fmt) and not reimport:
             raise ValueError(f"kind {kind!r} / format {fmt!r} is already registered as {k!r}")
     _KINDS[kind] = (config_cls, identifier_cls)
     config_cls._identifier_cls = identifier_cls  # what IdentifierConfig.build() makes
@@ -47,6 +50,11 @@ def unregister_identifier(kind: str) -> None:
     if config_cls is None:
         raise ValueError(f"unknown identifier kind {kind!r}; registered: {list(_KINDS)}")
     del config_cls._identifier_cls
+
+
+def _qualname(cls: type) -> str:
+    """Where a class is defined: the same after its module is imported again."""
+    return f"{cls.__module__}.{cls.__qualname__}"
 
 
 def identifier_kinds() -> tuple[str, ...]:

@@ -130,3 +130,28 @@ def test_sa_compare_runs_the_new_kind(leader, tmp_path, experiment):
     metric = "nmi" if experiment == "detect" else "mse"
     values = [r["value"] for r in res["rows"] if r["metric"] == metric]
     assert values and all(np.isfinite(values))
+
+
+def test_importing_the_module_again_keeps_one_kind_and_one_preset(leader):
+    """A re-run module (a notebook cell, a test re-import) defines new class objects of the
+    same names: the registry takes them in place of the old ones, and the identical preset
+    is no change; another class under a taken kind is still refused."""
+    import importlib.util
+
+    from sa_agents.situation import register_identifier
+    from sa_agents.situation.registry import identifier_class
+
+    spec = importlib.util.spec_from_file_location("my_leader", leader.__file__)
+    again = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(again)
+    assert identifier_kinds().count("leader") == 1
+    assert identifier_class("leader") is again.LeaderIdentifier
+    assert identifier_presets(sa_envs.platform_for(ENV_ID))["leader"] == again.LeaderConfig(
+        targets=("vx", "vy", "vz"), radius=0.5
+    )
+
+    class Impostor(again.LeaderIdentifier):
+        FORMAT = "impostor.identifier"
+
+    with pytest.raises(ValueError, match="kind 'leader' / format 'impostor.identifier' is already"):
+        register_identifier(again.LeaderConfig, Impostor)
