@@ -51,7 +51,7 @@ class PlanningMethod(AgentPolicy):
 
     @property
     def situations(self) -> int:
-        return len(self.agent.identifier.library)
+        return self.agent.identifier.n_situations
 
 
 class SB3Method:
@@ -126,7 +126,7 @@ class SB3Method:
         from sa_agents.wrappers import SituationObservationWrapper
 
         w = _find(self.env, SituationObservationWrapper) if self.env is not None else None
-        return len(w.identifier.library) if w is not None else 0
+        return w.identifier.n_situations if w is not None else 0
 
 
 def _find_vec(venv: Any, cls: type) -> Any:
@@ -182,11 +182,11 @@ def _oracle_method(env: gym.Env, env_id: str, seed: int, preset: Preset) -> Plan
     (``preset.predict_train_steps`` exploratory transitions from env seeds ``1000 seed + 1``:
     in ``sa-compare predict``, the very stream the model then trains on), frozen throughout.
     The ceiling of the symbol beside the unsupervised SA-PETS."""
-    from baselines.compare.experiments import oracle_identifier_for
+    from baselines.compare.streams import stream_oracle
     from sa_agents.wrappers import identifier_defaults
 
     spec = ModelSpec.preset(platform_of(env).model("sa"))
-    ident = oracle_identifier_for(env_id, preset.predict_train_steps, 1000 * seed + 1, preset)
+    ident = stream_oracle(env_id, preset.predict_train_steps, 1000 * seed + 1, preset)
     cfg = _agent_config(env, spec, preset, seed, identifier_defaults(env, "filter"))
     return PlanningMethod(SAPETSAgent(env, cfg, identifier=ident))
 
@@ -257,14 +257,49 @@ def _sb3(algo: str, situation: bool) -> Callable[..., SB3Method]:
     return build
 
 
+#: The method families (``MethodInfo.family``); "privileged" methods read the env's truth.
+FAMILIES = ("model-based", "model-free", "privileged")
+
+#: The experiments a method of each family serves, unless it names its own: ``predict``
+#: scores learned dynamics models, so model-free and privileged methods have nothing to score.
+FAMILY_EXPERIMENTS: dict[str, frozenset[str]] = {
+    "model-based": frozenset({"navigate", "curves", "quadx", "predict"}),
+    "model-free": frozenset({"navigate", "curves", "quadx"}),
+    "privileged": frozenset({"navigate", "curves", "quadx"}),
+}
+
+
 @dataclass(frozen=True)
 class MethodInfo:
-    """A registered method: how to build it and what it is."""
+    """A registered method: how to build it, what it is, and what it serves.
+
+    ``experiments``: the ``sa-compare`` experiments it can run (default: its family's,
+    :data:`FAMILY_EXPERIMENTS`); ``platforms``: the platform names
+    (``Platform.name``) it can drive, ``None`` for any. ``sa-compare`` refuses any other
+    combination before a job starts (:meth:`refusal`)."""
 
     name: str
     build: Callable[[gym.Env, str, int, Preset], Any]
-    family: str  # "model-based", "model-free" or "privileged" (reads the env's truth)
+    family: str
     description: str
+    experiments: frozenset[str] | None = None
+    platforms: frozenset[str] | None = None
+
+    def __post_init__(self) -> None:
+        if self.family not in FAMILIES:
+            raise ValueError(f"{self.name}: family must be one of {FAMILIES}, got {self.family!r}")
+        if self.experiments is None:
+            object.__setattr__(self, "experiments", FAMILY_EXPERIMENTS[self.family])
+
+    def refusal(self, experiment: str, platform: str) -> str | None:
+        """Why this method cannot run ``experiment`` on a ``platform`` env (``None``: it can)."""
+        if experiment not in self.experiments:
+            return (f"{self.name} ({self.family}) does not serve {experiment}; it serves "
+                    f"{', '.join(sorted(self.experiments))}")  # fmt: skip
+        if self.platforms is not None and platform not in self.platforms:
+            return (f"{self.name} drives {', '.join(sorted(self.platforms))} envs only, "
+                    f"not a {platform} env")  # fmt: skip
+        return None
 
 
 METHODS: dict[str, MethodInfo] = {
@@ -304,10 +339,12 @@ METHODS: dict[str, MethodInfo] = {
                    "LSTM over the last 50 transitions feeding the ensemble"),
         MethodInfo("CaDM", _context("cadm"), "model-based",
                    "context encoder (K=10) + forward/backward models (Lee et al. 2020)"),
-        MethodInfo("Dubins", _dubins, "model-based", "unicycle kinematics, nothing learned"),
+        MethodInfo("Dubins", _dubins, "model-based", "unicycle kinematics, nothing learned",
+                   platforms=frozenset({"ugv", "asv"})),
         MethodInfo("PID", _pid, "model-free",
                    "cascaded position -> attitude -> body-rate controller, nothing learned "
-                   "(quadrotor gates task)"),
+                   "(quadrotor gates task)", experiments=frozenset({"quadx"}),
+                   platforms=frozenset({"quadx"})),
         *(
             MethodInfo(f"{algo}{'+SA' if sa else ''}", _sb3(algo, sa), "model-free",
                        f"SB3 {algo}" + (" on observations + situation symbol" if sa else ""))

@@ -1,7 +1,7 @@
 """A cache of the passive training datasets, so the methods of one seed share one file.
 
 Every method of a seed trains on the same dataset (same env, source, budget and seed; see
-:func:`baselines.compare.experiments.quadx`). Without a cache each job simulates it again:
+:func:`baselines.compare.streams.quad_data`). Without a cache each job simulates it again:
 100k gate-flight transitions take about 3 minutes alone on a 2-core laptop, a third of a
 PETS job, and a comparison of three model-based methods makes every dataset three times.
 

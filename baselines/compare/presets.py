@@ -8,11 +8,129 @@ experiment adds fields here rather than new knobs on the command line.
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from dataclasses import asdict, dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
 
 #: The quadrotor's passive training data sources (``Preset.quad_data``).
 QUAD_DATA = ("explore", "gates")
+
+#: The platform name that stands for any platform without its own entry.
+ANY_PLATFORM = "*"
+
+
+def _allowed_keys(kind: str) -> frozenset[str] | None:
+    """The keyword names an override of ``kind`` may set (``None``: not checked here)."""
+    if kind == "planner":
+        from sa_agents.pets.mppi import MPPIConfig
+
+        return frozenset(f.name for f in dataclasses.fields(MPPIConfig))
+    if kind == "model":
+        from sa_agents.pets.spec import ModelSpec
+
+        return frozenset(f.name for f in dataclasses.fields(ModelSpec))
+    return None
+
+
+def _plain(value: Any) -> Any:
+    """A deep copy of ``value`` with every mapping a plain dict."""
+    if isinstance(value, Mapping):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return type(value)(_plain(v) for v in value)
+    return value
+
+
+@dataclass(frozen=True, eq=False)
+class Overrides(Mapping):
+    """Keyword overrides of one kind of settings (``kind``: ``"planner"``, MPPIConfig
+    fields; ``"model"``, ModelSpec fields; ``"explore"``, ``"cost"``, ``"sim_mpc"``,
+    ``"context"``: the arguments of the explorer, the task cost, Sim-MPC's settings, the
+    context models), read-only; ``ValueError`` for a key the kind does not have. A mapping
+    (``**overrides``, ``==`` a dict of the same items)."""
+
+    kind: str
+    values: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.values, Mapping):
+            raise ValueError(f"{self.kind} overrides must be a mapping, got {self.values!r}")
+        bad = [k for k in self.values if not isinstance(k, str)]
+        allowed = _allowed_keys(self.kind)
+        if allowed is not None:
+            bad += sorted(k for k in self.values if isinstance(k, str) and k not in allowed)
+        if bad:
+            raise ValueError(f"{self.kind} overrides: unknown key(s) {bad}")
+        object.__setattr__(self, "values", _plain(self.values))
+
+    def __getitem__(self, key: str) -> Any:
+        return self.values[key]
+
+    def __iter__(self):
+        return iter(self.values)
+
+    def __len__(self) -> int:
+        return len(self.values)
+
+    def to_dict(self) -> dict:
+        return _plain(self.values)
+
+
+@dataclass(frozen=True, eq=False)
+class PerPlatform(Mapping):
+    """One kind of :class:`Overrides` per platform name (``env.unwrapped.platform.name``;
+    ``"*"``: any platform without its own entry, where the kind falls back to it); a
+    mapping of platform name -> :class:`Overrides`."""
+
+    kind: str
+    table: Mapping[str, Overrides] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.table, Mapping):
+            raise ValueError(f"{self.kind}: a mapping of platform name -> overrides, "
+                             f"got {self.table!r}")  # fmt: skip
+        table = {}
+        for name, entry in self.table.items():
+            if not isinstance(name, str) or not name:
+                raise ValueError(f"{self.kind}: platform names are non-empty strings, got {name!r}")
+            if isinstance(entry, Overrides):
+                if entry.kind != self.kind:
+                    raise ValueError(f"{self.kind}[{name!r}] holds {entry.kind} overrides")
+                table[name] = entry
+            else:
+                table[name] = Overrides(self.kind, entry)
+        object.__setattr__(self, "table", table)
+
+    def __getitem__(self, platform: str) -> Overrides:
+        return self.table[platform]
+
+    def __iter__(self):
+        return iter(self.table)
+
+    def __len__(self) -> int:
+        return len(self.table)
+
+    def for_platform(self, platform: str, fallback: bool = True) -> dict:
+        """The overrides of ``platform`` (else, with ``fallback``, ``"*"``'s; else {})."""
+        entry = self.table.get(platform)
+        if entry is None and fallback:
+            entry = self.table.get(ANY_PLATFORM)
+        return {} if entry is None else entry.to_dict()
+
+    def to_dict(self) -> dict:
+        return {name: entry.to_dict() for name, entry in self.table.items()}
+
+
+#: The Preset fields holding overrides, and their kinds.
+_SHARED = {"planner_overrides": "planner", "context_model": "context"}
+_PER_PLATFORM = {"platform_planner": "planner", "model": "model", "explore": "explore",
+                 "cost": "cost", "sim_mpc": "sim_mpc"}  # fmt: skip
+#: Integer sizes: every one counts something there must be at least one of.
+_COUNTS = ("train_episodes", "train_max_steps", "pairs", "eval_max_steps", "curve_episodes",
+           "curve_max_steps", "quad_budget", "quad_eval_episodes", "sb3_timesteps",
+           "predict_train_steps", "predict_test_steps", "detect_steps", "seeds")  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -43,14 +161,18 @@ class Preset:
     (with PyFlyt's 1.2 rad and near-hover data the planner tilted past what the model had
     seen, its one-step error grew tenfold and more, and the inspected E3 episodes crashed
     after 40-60 steps).
+
+    The override fields may be given as plain dicts (as ``--set`` parses them): they are
+    stored as :class:`Overrides` / :class:`PerPlatform`, checked here, and :meth:`to_dict`
+    gives the plain dicts back (the form job files record, so a rerun resumes).
     """
 
     name: str
     planner: str = "cpu"
-    planner_overrides: dict = field(default_factory=dict)
-    platform_planner: dict = field(default_factory=dict)
-    model: dict = field(default_factory=dict)
-    context_model: dict = field(default_factory=dict)
+    planner_overrides: Overrides = field(default_factory=dict)
+    platform_planner: PerPlatform = field(default_factory=dict)
+    model: PerPlatform = field(default_factory=dict)
+    context_model: Overrides = field(default_factory=dict)
     train_episodes: int = 5
     train_max_steps: int = 300
     pairs: int = 10
@@ -65,37 +187,60 @@ class Preset:
     predict_test_steps: int = 1000
     detect_steps: int = 3000
     seeds: int = 3
-    explore: dict = field(default_factory=lambda: {"quadx": {"max_tilt": 0.6}})
-    cost: dict = field(default_factory=lambda: {"quadx": {"tilt_limit": 0.6}})
-    sim_mpc: dict = field(default_factory=dict)
+    explore: PerPlatform = field(default_factory=lambda: {"quadx": {"max_tilt": 0.6}})
+    cost: PerPlatform = field(default_factory=lambda: {"quadx": {"tilt_limit": 0.6}})
+    sim_mpc: PerPlatform = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.quad_data not in QUAD_DATA:
             raise ValueError(f"quad_data must be one of {QUAD_DATA}, got {self.quad_data!r}")
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"a preset's name is a non-empty string, got {self.name!r}")
+        for k in _COUNTS:
+            v = getattr(self, k)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"{k} must be an integer >= 1, got {v!r}")
+        for k, kind in _SHARED.items():
+            v = getattr(self, k)
+            object.__setattr__(self, k, v if isinstance(v, Overrides) else Overrides(kind, v))
+        for k, kind in _PER_PLATFORM.items():
+            v = getattr(self, k)
+            if not isinstance(v, PerPlatform):
+                object.__setattr__(self, k, PerPlatform(kind, v))
+            elif v.kind != kind:
+                raise ValueError(f"{k} holds {v.kind} overrides, not {kind}")
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        """Plain data (JSON-able): the overrides as nested dicts."""
+        out = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = v.to_dict() if isinstance(v, Overrides | PerPlatform) else v
+        return out
 
     def planner_for(self, platform: str) -> dict:
         """The MPPI overrides for platform ``platform``: ``planner_overrides``, then its own."""
-        return {**self.planner_overrides, **self.platform_planner.get(platform, {})}
+        return {
+            **self.planner_overrides.to_dict(),
+            **self.platform_planner.for_platform(platform, False),
+        }
 
     def model_for(self, platform: str) -> dict:
         """The ModelSpec overrides for platform ``platform`` (its own, else ``"*"``)."""
-        return dict(self.model.get(platform, self.model.get("*", {})))
+        return self.model.for_platform(platform)
 
     def explore_for(self, platform: str) -> dict:
         """The explorer arguments for platform ``platform`` ({} if none)."""
-        return dict(self.explore.get(platform, {}))
+        return self.explore.for_platform(platform, False)
 
     def sim_mpc_for(self, platform: str) -> dict:
         """Overrides of Sim-MPC's settings (:data:`baselines.sim_mpc.SIM_MPC_SETTINGS`) for
         platform ``platform`` (its own, else ``"*"``; {} if none)."""
-        return dict(self.sim_mpc.get(platform, self.sim_mpc.get("*", {})))
+        return self.sim_mpc.for_platform(platform)
 
     def cost_for(self, platform: str) -> dict:
         """The task-cost arguments for platform ``platform`` ({} if none)."""
-        return dict(self.cost.get(platform, {}))
+        return self.cost.for_platform(platform, False)
 
 
 _SMOKE_MODEL = {"members": 2, "hidden": 16, "max_epochs": 3, "patience": 2}

@@ -1,29 +1,36 @@
-"""Run jobs in a local process pool (default) or on Ray, one result file per job.
+"""Run jobs in this process, a local process pool or on Ray, one result file per job.
 
 Each finished job is written atomically to ``<out>/jobs/<key>.json``; a rerun with the same
 ``--out`` skips every job whose file exists, is valid and was run with the same preset
 settings (a changed preset or ``--set`` reruns it), so an interrupted comparison resumes
 without redoing finished work. A failed job is recorded in ``<out>/failed.json``
-(with its traceback) and the others go on.
+(with its traceback) and the others go on. Every backend keeps at most ``workers`` jobs
+running and stops as a :class:`~baselines.compare.interrupt.StopRequest` says (Ctrl-C).
 """
 
 from __future__ import annotations
 
 import importlib
 import json
+import logging
 import os
 import time
 import traceback
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
 
-from baselines.compare.experiments import EXPERIMENTS, Job
+from baselines.compare.experiments import EXPERIMENTS, Job, JobContext
+from baselines.compare.interrupt import StopNow, StopRequest, sigint_blocked, worker_init
 from baselines.compare.presets import Preset
 from sa_agents.util import write_json_atomic
 
 RESULT_FORMAT = "sa-compare.job"
 RESULT_VERSION = 1
+BACKENDS = ("process", "ray")
+_POLL_S = 0.2  # how often a pool backend looks at the stop request
 
 
 def job_path(out: Path, job: Job) -> Path:
@@ -55,140 +62,210 @@ def import_modules(names: tuple[str, ...] | list[str]) -> None:
             raise ValueError(f"--import {name}: cannot import it ({e})") from e
 
 
-def _execute(
-    job: Job,
-    preset: Preset,
-    out: str,
-    verbose: bool = True,
-    imports: tuple[str, ...] = (),
-    data_cache: str | None = None,
-) -> tuple[str, float]:
-    """Run one job in a worker (after importing ``imports``, caching passive datasets in
-    ``data_cache``) and write its file; returns (key, seconds)."""
+@dataclass(frozen=True)
+class JobCall:
+    """What every job of a run is called with (picklable: it travels to the workers)."""
+
+    preset: Preset
+    out: str
+    ctx: JobContext = JobContext()
+    imports: tuple[str, ...] = ()
+
+
+def execute(job: Job, call: JobCall) -> tuple[str, float]:
+    """Run one job (after importing ``call.imports``) and write its file; (key, seconds)."""
     import torch
 
-    from baselines.compare.experiments import set_data_cache, set_verbose
-
-    import_modules(imports)
-
+    import_modules(call.imports)
     torch.set_num_threads(1)
-    set_verbose(verbose)
-    set_data_cache(data_cache)
     t0 = time.perf_counter()
-    rows = EXPERIMENTS[job.experiment].run(job, preset)
+    rows = EXPERIMENTS[job.experiment].run(job, call.preset, call.ctx)
     wall = time.perf_counter() - t0
     write_json_atomic(
-        job_path(Path(out), job),
+        job_path(Path(call.out), job),
         {"format": RESULT_FORMAT, "version": RESULT_VERSION, "job": job.to_dict(),
-         "preset": preset.name, "preset_config": preset.to_dict(), "wall_s": wall,
+         "preset": call.preset.name, "preset_config": call.preset.to_dict(), "wall_s": wall,
          "rows": rows},
     )  # fmt: skip
     return job.key, wall
 
 
+@dataclass
+class RunStatus:
+    """What became of a run's jobs: ``done`` / ``skipped`` (finished before) keys,
+    ``failed`` records, and whether a stop request cut it short."""
+
+    total: int
+    done: list[str] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)
+    failed: list[dict] = field(default_factory=list)
+    interrupted: bool = False
+
+    @property
+    def finished(self) -> int:
+        return len(self.done) + len(self.skipped)
+
+
+Finished = Callable[..., None]
+
+
 def run_jobs(
     jobs: list[Job],
-    preset: Preset,
-    out: Path,
+    call: JobCall,
     workers: int = 1,
     backend: str = "process",
     progress: bool = True,
-    imports: tuple[str, ...] = (),
-    data_cache: str | Path | None = None,
-) -> dict[str, list]:
-    """Run the unfinished ``jobs``; returns ``{"done", "skipped", "failed"}`` lists.
-
-    ``imports``: modules every worker imports first (they register user env IDs).
-    ``data_cache``: a folder where the jobs of a seed share their passive training data
-    (:mod:`baselines.compare.data_cache`); ``None`` makes every job simulate its own."""
-    out = Path(out)
-    cache = None if data_cache is None else str(data_cache)
-    config = json.loads(json.dumps(preset.to_dict()))  # as it reads back from a file
+    stop: StopRequest | None = None,
+) -> RunStatus:
+    """Run the unfinished ``jobs`` with at most ``workers`` at a time, until done or ``stop``
+    asks (a fresh :class:`StopRequest` with no handlers installed when ``None``)."""
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown backend {backend!r}; choose from {BACKENDS}")
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    stop = stop or StopRequest()
+    out = Path(call.out)
+    config = json.loads(json.dumps(call.preset.to_dict()))  # as it reads back from a file
 
     def finished_before(job: Job) -> bool:
         payload = load_job(job_path(out, job))
         return payload is not None and payload.get("preset_config") == config
 
     todo = [j for j in jobs if not finished_before(j)]
-    skipped = [j.key for j in jobs if j not in todo]
-    done, failed = [], []
+    status = RunStatus(len(jobs), skipped=[j.key for j in jobs if j not in todo])
     from tqdm.auto import tqdm
 
     bar = tqdm(total=len(todo), desc="jobs", disable=not progress)
-    if skipped and progress:
-        tqdm.write(f"resuming: {len(skipped)} finished job(s) kept, {len(todo)} to run")
+    if status.skipped and progress:
+        tqdm.write(f"resuming: {len(status.skipped)} finished job(s) kept, {len(todo)} to run")
 
     def finished(job: Job, result=None, error: BaseException | None = None) -> None:
         if error is None:
-            done.append(job.key)
+            status.done.append(job.key)
             bar.set_postfix_str(f"{job.key} {result[1]:.0f}s")
         else:
             tb = "".join(traceback.format_exception(error))
-            failed.append({"job": job.to_dict(), "error": repr(error), "traceback": tb})
+            status.failed.append({"job": job.to_dict(), "error": repr(error), "traceback": tb})
             tqdm.write(f"FAILED {job.key}: {error!r}")
         bar.update(1)
 
     if backend == "ray":
-        _run_ray(todo, preset, out, finished, progress, imports, cache)
-    elif backend == "process":
-        if workers <= 1:
-            for job in todo:
-                try:
-                    finished(job, _execute(job, preset, str(out), progress, imports, cache))
-                except Exception as e:  # noqa: BLE001  (recorded, the rest go on)
-                    finished(job, error=e)
-        else:
-            ctx = get_context("spawn")  # torch + pybullet are not fork-safe
-            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-                futures = {
-                    pool.submit(_execute, j, preset, str(out), progress, imports, cache): j
-                    for j in todo
-                }
-                for fut in as_completed(futures):
-                    job = futures[fut]
-                    try:
-                        finished(job, fut.result())
-                    except Exception as e:  # noqa: BLE001
-                        finished(job, error=e)
+        _run_ray(todo, call, finished, workers, stop)
+    elif workers == 1:
+        _run_serial(todo, call, finished, stop)
     else:
-        raise ValueError(f"unknown backend {backend!r}; choose 'process' or 'ray'")
+        _run_pool(todo, call, finished, workers, stop)
     bar.close()
-    if failed:
-        write_json_atomic(out / "failed.json", failed)
+    status.interrupted = stop.requested and status.finished < status.total
+    if status.failed:
+        write_json_atomic(out / "failed.json", status.failed)
     elif (out / "failed.json").exists():
         (out / "failed.json").unlink()
-    return {"done": done, "skipped": skipped, "failed": failed}
+    return status
+
+
+def _run_serial(todo: list[Job], call: JobCall, finished: Finished, stop: StopRequest) -> None:
+    """Jobs in this process, one after another; a stop ends the running one with
+    :class:`StopNow` (after the grace period, or at once on a second Ctrl-C)."""
+    try:
+        with stop.raising():
+            for job in todo:
+                if stop.requested:
+                    return
+                try:
+                    result = execute(job, call)
+                except Exception as e:  # noqa: BLE001  (recorded, the rest go on)
+                    finished(job, error=e)
+                else:
+                    finished(job, result)
+    except StopNow:
+        return
+
+
+def _run_pool(
+    todo: list[Job], call: JobCall, finished: Finished, workers: int, stop: StopRequest
+) -> None:
+    """Jobs in ``workers`` spawned processes (torch and pybullet are not fork-safe), at most
+    ``workers`` submitted at a time, so that a stop leaves nothing queued behind it."""
+    pool = ProcessPoolExecutor(workers, get_context("spawn"), worker_init, (os.getpid(),))
+    queue = list(reversed(todo))
+    running: dict[Future, Job] = {}
+    try:
+        while queue or running:
+            while queue and len(running) < workers and not stop.requested:
+                job = queue.pop()
+                with sigint_blocked():  # a worker may be spawned here
+                    running[pool.submit(execute, job, call)] = job
+            if stop.expired or (stop.requested and not running):
+                break
+            ready, _ = wait(running, timeout=_POLL_S, return_when=FIRST_COMPLETED)
+            for fut in ready:
+                job = running.pop(fut)
+                try:
+                    finished(job, fut.result())
+                except Exception as e:  # noqa: BLE001
+                    finished(job, error=e)
+    finally:
+        if running:
+            _terminate(pool)
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _terminate(pool: ProcessPoolExecutor) -> None:
+    """Stop a pool's workers now (``terminate_workers`` where Python has it, 3.14+)."""
+    if hasattr(pool, "terminate_workers"):
+        pool.terminate_workers()
+        return
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    for p in procs:
+        p.terminate()
+    for p in procs:
+        p.join(timeout=5)
+        if p.is_alive():
+            p.kill()
 
 
 def _run_ray(
-    todo: list[Job],
-    preset: Preset,
-    out: Path,
-    finished,
-    verbose: bool,
-    imports: tuple = (),
-    data_cache: str | None = None,
+    todo: list[Job], call: JobCall, finished: Finished, workers: int, stop: StopRequest
 ) -> None:
-    """The same jobs as Ray tasks (``pip install situational-awareness[ray]``; a running
-    cluster is used if ``RAY_ADDRESS`` is set, else a local one is started)."""
+    """The same jobs as Ray tasks (``pip install situational-awareness[ray]``), at most
+    ``workers`` at a time; a local Ray is started with ``workers`` CPUs (and shut down
+    after), a running cluster is used if ``RAY_ADDRESS`` is set."""
     try:
         import ray
     except ImportError as e:
         raise RuntimeError(
             "--backend ray needs ray: pip install 'situational-awareness[ray]'"
         ) from e
-    if not ray.is_initialized():
-        ray.init(address=os.environ.get("RAY_ADDRESS"))
-    remote = ray.remote(num_cpus=1)(_execute)
-    refs = {remote.remote(j, preset, str(out), verbose, imports, data_cache): j for j in todo}
-    pending = list(refs)
-    while pending:
-        ready, pending = ray.wait(pending, num_returns=1)
-        job = refs[ready[0]]
-        try:
-            finished(job, ray.get(ready[0]))
-        except Exception as e:  # noqa: BLE001
-            finished(job, error=e)
+    started = not ray.is_initialized()
+    if started:
+        address = os.environ.get("RAY_ADDRESS")
+        kw = {} if address else {"num_cpus": workers}
+        ray.init(address=address, include_dashboard=False, log_to_driver=call.ctx.verbose,
+                 logging_level=logging.ERROR, **kw)  # fmt: skip
+        stop.reinstall()
+    remote = ray.remote(num_cpus=1, max_retries=0)(execute)
+    queue = list(reversed(todo))
+    running: dict = {}
+    try:
+        while queue or running:
+            while queue and len(running) < workers and not stop.requested:
+                job = queue.pop()
+                running[remote.remote(job, call)] = job
+            if stop.expired or (stop.requested and not running):
+                break
+            ready, _ = ray.wait(list(running), num_returns=1, timeout=_POLL_S)
+            for ref in ready:
+                job = running.pop(ref)
+                try:
+                    finished(job, ray.get(ref))
+                except Exception as e:  # noqa: BLE001
+                    finished(job, error=e)
+    finally:
+        for ref in running:
+            ray.cancel(ref, force=True)
+        if started:
+            ray.shutdown()
 
 
 def finished_jobs(out: Path, jobs: list[Job] | None = None) -> list[dict]:

@@ -1,11 +1,13 @@
 """``sa-compare`` rejects, before any job runs, arguments that would run nothing, fail deep
-inside a job, or give meaningless numbers; each with a message naming the argument."""
+inside a job, or give meaningless numbers; each with one line naming the argument, exit 2,
+and no file written."""
 
 from __future__ import annotations
 
 import pytest
 
-from baselines.compare.cli import _task_type, main
+from baselines.compare.cli import main
+from baselines.compare.validation import task_type
 from sa_envs.core.platform import GatesTarget, GoalTarget
 
 D1 = "sa_envs/UGV-Terrain-D1-v0"
@@ -18,7 +20,15 @@ QUAD = "sa_envs/QuadX-GatesWind-E1-v0"
         (["navigate", "--seeds", "0"], "--seeds must be >= 1"),
         (["navigate", "--seed", "-5"], "--seed must be >= 0"),
         (["navigate", "--workers", "0"], "--workers must be >= 1"),
-        (["navigate", "--set", "seeds=0"], "--seeds must be >= 1"),
+        (["navigate", "--set", "seeds=0"], "--set: seeds must be an integer >= 1, got 0"),
+        (["detect", "--set", "detect_steps=-5"], "--set: detect_steps must be an integer >= 1"),
+        (["navigate", "--set", 'model={"*": {"widht": 3}}'], "unknown key(s) ['widht']"),
+        (["quadx", "--env", D1], "quadx needs envs whose platform task is a GatesTarget"),
+        (["navigate", "--methods", "PID"], "PID (model-free) does not serve navigate"),
+        (["quadx", "--methods", "Dubins"], "Dubins drives asv, ugv envs only, not a quadx env"),
+        (["quadx", "--env", QUAD, "--methods", "PETS,Dubins"], f"quadx on {QUAD}: Dubins"),
+        (["predict", "--methods", "Sim-MPC"], "Sim-MPC (privileged) does not serve predict"),
+        (["navigate", "--grace", "-1"], "--grace must be >= 0"),
         (["navigate", "--methods", "PETS,Dubins,PETS"], "['PETS'] given more than once"),
         (["detect", "--methods", "joint,joint"], "['joint'] given more than once"),
         (["navigate", "--methods", ","], "no method given"),
@@ -36,13 +46,14 @@ def test_bad_arguments_are_rejected_before_any_job(tmp_path, capsys, args, messa
     assert main([*args, "--preset", "smoke", "--out", str(out), "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("sa-compare: error: ") and message in err
+    assert err.count("\n") == 1 and err.endswith("\n")  # one line
     assert not out.exists()  # nothing ran, nothing written
 
 
 def test_task_type_is_read_from_the_platform_descriptor():
-    assert _task_type(D1) is GoalTarget
-    assert _task_type("sa_envs/ASV-LakeWaves-v0") is GoalTarget
-    assert _task_type(QUAD) is GatesTarget
+    assert task_type(D1) is GoalTarget
+    assert task_type("sa_envs/ASV-LakeWaves-v0") is GoalTarget
+    assert task_type(QUAD) is GatesTarget
 
 
 def test_navigate_names_the_goal_reaching_envs(capsys):
@@ -57,14 +68,14 @@ def test_task_type_without_an_annotation_asks_a_reset_env(monkeypatch):
 
     unannotated = sa_envs.platform_for(D1).with_(task=lambda env, info: goal_task(env, info))
     monkeypatch.setattr(sa_envs, "platform_for", lambda env_id: unannotated)
-    assert _task_type(D1) is GoalTarget
+    assert task_type(D1) is GoalTarget
 
 
 def test_planner_dtype_reaches_the_agents_planner_and_leaves_the_preset_alone_without_it():
     import gymnasium as gym
     import torch
 
-    from baselines.compare.cli import _planner_dtype
+    from baselines.compare.commands import _planner_dtype
     from baselines.compare.presets import get_preset
     from baselines.methods import build_method
 

@@ -191,18 +191,23 @@ def test_every_other_method_runs_navigate_and_predict(tmp_path):
 
 
 class _FakeRay:
-    """Just enough of Ray's task API to run the backend in-process."""
+    """Just enough of Ray's task API to run the backend in-process; it records what the
+    backend asked for (``init`` arguments, most tasks in flight)."""
 
     def __init__(self):
         self.submitted = 0
+        self.in_flight = 0
+        self.most_in_flight = 0
+        self.init_kwargs = None
+        self.shut_down = False
 
     def is_initialized(self):
         return False
 
-    def init(self, address=None):
-        self.address = address
+    def init(self, address=None, **kwargs):
+        self.address, self.init_kwargs = address, kwargs
 
-    def remote(self, num_cpus=1):
+    def remote(self, num_cpus=1, max_retries=0):
         fake = self
 
         def wrap(fn):
@@ -210,6 +215,8 @@ class _FakeRay:
                 @staticmethod
                 def remote(*args):
                     fake.submitted += 1
+                    fake.in_flight += 1
+                    fake.most_in_flight = max(fake.most_in_flight, fake.in_flight)
                     try:
                         return ("ok", fn(*args))
                     except Exception as e:  # noqa: BLE001
@@ -219,14 +226,21 @@ class _FakeRay:
 
         return wrap
 
-    def wait(self, pending, num_returns=1):
+    def wait(self, pending, num_returns=1, timeout=None):
         return pending[:num_returns], pending[num_returns:]
 
     def get(self, ref):
+        self.in_flight -= 1
         kind, value = ref
         if kind == "err":
             raise value
         return value
+
+    def cancel(self, ref, force=False):
+        raise AssertionError("nothing to cancel: every task finished")
+
+    def shutdown(self):
+        self.shut_down = True
 
 
 def test_ray_backend_runs_the_same_jobs(tmp_path, monkeypatch):
@@ -236,11 +250,25 @@ def test_ray_backend_runs_the_same_jobs(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", fake)
     args = ["detect", "--env", D1, "--methods", "joint", "--preset", "smoke", "--no-progress"]
     assert main([*args, "--out", str(tmp_path / "ray"), "--backend", "ray"]) == 0
-    assert fake.submitted == 1
+    assert fake.submitted == 1 and fake.shut_down
     assert main([*args, "--out", str(tmp_path / "local")]) == 0
     rows = [json.loads((tmp_path / d / "results.json").read_text())["rows"]
             for d in ("ray", "local")]  # fmt: skip
     assert rows[0] == rows[1]
+
+
+@pytest.mark.parametrize("workers", [1, 3])
+def test_ray_backend_uses_as_many_workers_as_asked(tmp_path, monkeypatch, workers):
+    import sys
+
+    fake = _FakeRay()
+    monkeypatch.setitem(sys.modules, "ray", fake)
+    args = ["detect", "--env", D1, "--methods", "joint,filter", "--seeds", "2", "--set",
+            "detect_steps=20", "--preset", "smoke", "--no-progress", "--out", str(tmp_path),
+            "--backend", "ray", "--workers", str(workers)]  # fmt: skip
+    assert main(args) == 0
+    assert fake.init_kwargs["num_cpus"] == workers  # a local Ray of that many CPUs
+    assert fake.submitted == 4 and fake.most_in_flight == min(workers, 4)
 
 
 def test_ray_backend_without_ray_is_a_clear_error(tmp_path, monkeypatch, capsys):

@@ -9,8 +9,8 @@ import math
 import numpy as np
 import pytest
 
-import baselines.compare.experiments as experiments
-from baselines.compare.experiments import PAIR_SEED, Job
+import baselines.compare.experiments.navigation as navigation
+from baselines.compare.experiments import PAIR_SEED, Job, JobContext
 from baselines.compare.presets import PRESETS
 from baselines.compare.report import curve_summary, markdown_table, paired, paired_table, summarize
 from sa_agents.rollout import run_episode as real_run_episode
@@ -214,16 +214,13 @@ def test_every_method_and_seed_is_evaluated_on_the_same_start_goal_pairs(monkeyp
             seeds[key].append(seed)
         return real_run_episode(env, method, train, seed, *args, **kwargs)
 
-    monkeypatch.setattr(experiments, "build_method", build)
-    monkeypatch.setattr(experiments, "run_episode", recording_run_episode)
-    experiments.set_verbose(False)
-    try:
-        for method in ("SA-PETS", "PETS", "Dubins"):
-            for seed in (0, 1):
-                rows = experiments.navigate(Job("navigate", method, D1, seed), preset)
-                assert any(r["metric"] == "success_rate" for r in rows)
-    finally:
-        experiments.set_verbose(True)
+    monkeypatch.setattr(navigation, "build_method", build)
+    monkeypatch.setattr(navigation, "run_episode", recording_run_episode)
+    quiet = JobContext(verbose=False)
+    for method in ("SA-PETS", "PETS", "Dubins"):
+        for seed in (0, 1):
+            rows = navigation.navigate(Job("navigate", method, D1, seed), preset, quiet)
+            assert any(r["metric"] == "success_rate" for r in rows)
     assert len(built) == 6
     for key, method in built.items():
         assert seeds[key] == [PAIR_SEED + i for i in range(3)], key

@@ -8,7 +8,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from baselines.compare import experiments
+from baselines.compare import streams
 from baselines.compare.presets import get_preset
 from baselines.gate_flight import GENERATOR, GateFlightConfig, collect_gate_flight
 from sa_agents.pets.buffer import read_dataset, write_dataset
@@ -58,17 +58,15 @@ def test_bad_config_and_steps():
 
 
 def test_quadx_data_source(monkeypatch):
-    # no dataset cache: an sa-compare run earlier in this process leaves its folder set
-    # (experiments.set_data_cache), and a cached entry would stand in for the stubs
-    monkeypatch.setattr(experiments, "_DATA_CACHE", [None])
+    # no dataset cache (cache_dir None): a cached entry would stand in for the stubs
     calls = []
-    monkeypatch.setattr(experiments, "_stream", lambda *a: calls.append("explore") or "E")
+    monkeypatch.setattr(streams, "exploratory_stream", lambda *a: calls.append("explore") or "E")
     import baselines.gate_flight as gf
 
     monkeypatch.setattr(gf, "collect_gate_flight", lambda *a, **k: calls.append("gates") or "G")
     smoke = get_preset("smoke")
-    assert experiments._quad_data(E1, 10, 1, smoke) == "E"
-    assert experiments._quad_data(E1, 10, 1, dataclasses.replace(smoke, quad_data="gates")) == "G"
+    assert streams.quad_data(E1, 10, 1, smoke) == "E"
+    assert streams.quad_data(E1, 10, 1, dataclasses.replace(smoke, quad_data="gates")) == "G"
     assert calls == ["explore", "gates"]
     with pytest.raises(ValueError, match="quad_data"):
         dataclasses.replace(smoke, quad_data="hover")

@@ -7,12 +7,18 @@ import numpy as np
 import pytest
 
 import sa_envs  # noqa: F401
-from baselines.compare.experiments import _stream, check_methods, oracle_identifier_for
 from baselines.compare.presets import PRESETS
+from baselines.compare.streams import exploratory_stream as _stream
+from baselines.compare.streams import stream_oracle
+from baselines.compare.validation import check_methods
 from baselines.methods import METHODS, build_method
 from sa_agents.pets.buffer import annotate_situations
 from sa_agents.situation.dynamics_identifier import DynamicsIdentifier
-from sa_agents.situation.oracle import OracleDynamicsIdentifier, oracle_identifier
+from sa_agents.situation.oracle import (
+    OracleDynamicsIdentifier,
+    oracle_identifier,
+    oracle_identifier_for,
+)
 from sa_agents.wrappers import SituationObservationWrapper
 
 E3 = "sa_envs/QuadX-GatesWind-E3-v0"
@@ -42,7 +48,7 @@ def test_oracle_symbols_are_the_label_fitted_filters_posterior_and_stay_frozen()
     # on a held-out stream (predict's test stream), the same oracle built by hand on the
     # same labelled stream gives the same symbols and ids
     probe = SituationObservationWrapper(gym.make(E3), preset="filter")
-    cfg = dict(probe.identifier.config)
+    cfg = probe.identifier.config.own_settings()
     feat = probe.featurizer
     probe.close()
     X = np.array([feat(s, a, s2) for s, a, s2 in zip(train.states, train.actions,
@@ -66,13 +72,20 @@ def test_oracle_symbols_are_the_label_fitted_filters_posterior_and_stay_frozen()
 
 def test_oracle_identifier_for_checks_its_inputs():
     with pytest.raises(ValueError, match="at least 2"):
-        oracle_identifier_for(E3, 1, 0, SMOKE)
+        stream_oracle(E3, 1, 0, SMOKE)
+    with pytest.raises(ValueError, match="at least 2"):
+        oracle_identifier_for(E3, _stream(E3, 1, 0, SMOKE))
+    unlabelled = _stream(E3, 20, 0, SMOKE)
+    unlabelled.latents[5] = -1  # a step without info["latent"]
+    with pytest.raises(ValueError, match="info\\['latent'\\]"):
+        oracle_identifier_for(E3, unlabelled)
     with pytest.raises(ValueError, match="labels must have length"):
         oracle_identifier(np.zeros((10, 4)), np.zeros(9, dtype=int), 4, 2)
 
 
 def test_predict_reports_the_per_target_and_variance_normalized_mse():
-    from baselines.compare.experiments import Job, _delta_variance, predict
+    from baselines.compare.experiments import Job, predict
+    from baselines.compare.experiments.prediction import _delta_variance
 
     rows = predict(Job("predict", "SA-PETS-oracle", E3, 0), SMOKE)
     got = {r["metric"]: r["value"] for r in rows}

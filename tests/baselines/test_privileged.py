@@ -174,7 +174,7 @@ def test_privileged_methods_in_sa_compare(tmp_path):
     train = [r for r in rows if r["metric"] == "train_return"]
     assert {r["method"] for r in train} == {"SA-PETS-true"}  # Sim-MPC trains on nothing
     with pytest.raises(ValueError, match="privileged"):
-        from baselines.compare.experiments import check_methods
+        from baselines.compare.validation import check_methods
 
         check_methods("predict", ["Sim-MPC"])
 
