@@ -16,8 +16,6 @@ import argparse
 import time
 from pathlib import Path
 
-import gymnasium as gym
-import numpy as np
 import torch
 from gates_agent import gates_env
 
@@ -25,35 +23,9 @@ from baselines.compare.presets import get_preset
 from baselines.methods import build_method
 from sa_agents.pets.agent import SAPETSAgent
 from sa_agents.pets.buffer import TransitionDataset, read_dataset
-from sa_agents.situation.oracle import oracle_identifier
-from sa_agents.wrappers import SituationObservationWrapper
+from sa_agents.situation.oracle import oracle_identifier_for
 
 METHODS = ("PETS", "SA-PETS", "SA-PETS-oracle")
-
-
-def dataset_oracle(env_id: str, ds: TransitionDataset):
-    """The "filter" identifier preset of ``env_id`` with one frozen entry per true condition
-    of ``ds`` (``ds.latents``), fitted on the situation vectors of ``ds``'s transitions."""
-    probe = SituationObservationWrapper(gym.make(env_id), preset="filter")
-    try:
-        feat, cfg = probe.featurizer, dict(probe.identifier.config)
-        meta = probe.identifier.metadata
-    finally:
-        probe.close()
-    X = np.array(
-        [feat(s, a, s2) for s, a, s2 in zip(ds.states, ds.actions, ds.next_states, strict=True)]
-    )
-    select, n_inputs = cfg.pop("select"), cfg.pop("n_inputs")
-    return oracle_identifier(
-        X,
-        ds.latents,
-        X.shape[1],
-        n_inputs,
-        select=select,
-        episodes=ds.episodes,
-        metadata=meta,
-        **cfg,
-    )
 
 
 def train(method: str, name: str, ds: TransitionDataset, preset_name: str) -> SAPETSAgent:
@@ -64,7 +36,7 @@ def train(method: str, name: str, ds: TransitionDataset, preset_name: str) -> SA
     env_id, preset = env.spec.id, get_preset(preset_name)
     if method == "SA-PETS-oracle":
         config = build_method("SA-PETS", env, env_id, 0, preset).agent.config
-        agent = SAPETSAgent(env, config, identifier=dataset_oracle(env_id, ds))
+        agent = SAPETSAgent(env, config, identifier=oracle_identifier_for(env_id, ds))
     else:
         agent = build_method(method, env, env_id, 0, preset).agent
     agent.train_passive(ds)
