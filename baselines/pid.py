@@ -33,6 +33,7 @@ import numpy as np
 
 from sa_envs.core.platform import GatesTarget, platform_of
 from sa_envs.core.state import QUADX_STATE_LAYOUT
+from sa_envs.quadx.explorer import HOVER_THRUST
 
 G = 9.81
 _I = {n: QUADX_STATE_LAYOUT.names.index(n) for n in QUADX_STATE_LAYOUT.names}
@@ -69,7 +70,7 @@ class CascadeGains:
     int_limit: float = 0.5
     drag_per_mass: float = 0.0
     max_tilt: float = 0.6
-    hover_thrust: float = 0.31
+    hover_thrust: float = HOVER_THRUST
     thrust_max: float = 0.8
     # loop 3: attitude -> body rates (1/s)
     k_att: float = 16.0

@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 
-#: Thrust command that holds the crazyflie at altitude in still air (PyFlyt's mode 0).
-HOVER_THRUST: float = 0.31
+#: Thrust command that holds the crazyflie at altitude in still air (PyFlyt's mode 0), as
+#: :func:`sa_envs.quadx.hover.bisect_hover_thrust` measures it (0.29966 over seeds 0-3 of
+#: E1's calm air; the seeds' own values spread by ~0.0005). 0.31 climbed.
+HOVER_THRUST: float = 0.2997
 
 
 class QuadExplorer:
