@@ -79,10 +79,13 @@ def train(envs: gym.vector.VectorEnv, steps: int, rollouts: int = 128, policy_cl
         device=env.device,
         cfg=cfg,
     )
-    trainer = SequentialTrainer(
-        env=env, agents=agent, cfg={"timesteps": steps, "headless": True,
-                                    "disable_progressbar": True}
-    )  # fmt: skip
+    trainer_cfg = {
+        "timesteps": steps,
+        "headless": True,
+        "disable_progressbar": True,
+        "close_environment_at_exit": False,
+    }  # the caller closes its env
+    trainer = SequentialTrainer(env=env, agents=agent, cfg=trainer_cfg)
     trainer.train()
     return agent
 

@@ -13,6 +13,7 @@ pytest.importorskip("skrl")
 from tests.clients.conftest import load_example  # noqa: E402
 
 STEPS, ROLLOUTS = 1024, 256
+pytestmark = pytest.mark.filterwarnings("ignore:.*np.bool8:DeprecationWarning")  # skrl's
 
 
 class Recorder(VectorWrapper):
