@@ -81,8 +81,8 @@ class SituationVectorWrapper(VectorWrapper):
         self.identifier.set_training(training)
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
+        mask = (options or {}).get("reset_mask")  # read first: the vector env pops it
         obs, infos = self.env.reset(seed=seed, options=options)
-        mask = (options or {}).get("reset_mask")
         which = np.ones(self.num_envs, bool) if mask is None else np.asarray(mask, bool)
         results = [t.current for t in self.trackers]
         for i in np.flatnonzero(which):

@@ -181,3 +181,25 @@ def test_bad_settings_are_named():
         SituationVectorWrapper(
             gym.vector.SyncVectorEnv([EpisodeSeededDrag] * 2), identifier=NoFork()
         )
+
+
+def test_disabled_autoreset_restarts_only_the_masked_sub_envs():
+    rec = Recording()
+    envs = _make("sync", [0, 500], AutoresetMode.DISABLED, featurizer=rec)
+    try:
+        envs.reset(seed=0)
+        actions = _actions(2)
+        for a in actions[:50]:
+            _, _, _, _, infos = envs.step(a)
+        last = np.array(infos["state"])
+        _, infos = envs.reset(options={"reset_mask": np.array([True, False])})
+        assert infos["situation"]["id"][0] == -1 and infos["situation"]["run_length"][0] == 0
+        restart = np.array(infos["state"][0])
+        rec.calls.clear()
+        envs.step(actions[50])
+        (s0_prev, _, _), (s1_prev, _, _) = rec.calls
+        np.testing.assert_array_equal(s0_prev, restart)  # sub-env 0 starts from its reset
+        np.testing.assert_array_equal(s1_prev, last[1])  # sub-env 1 goes on where it was
+        assert not np.array_equal(restart, last[0])
+    finally:
+        envs.close()
