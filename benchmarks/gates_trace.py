@@ -38,6 +38,7 @@ class Trace:
     gates: list = field(default_factory=list)  # the next gate's centre
     latents: list = field(default_factory=list)
     situations: list = field(default_factory=list)
+    symbols: list = field(default_factory=list)  # the symbol the plan used (None: no symbol)
     best_costs: list = field(default_factory=list)
     reached: list = field(default_factory=list)
     near: list = field(default_factory=list)  # (step, gate, local xyz) within --near-gates
@@ -73,6 +74,7 @@ def fly(env, agent: SAPETSAgent, seed: int, near_gates: float) -> Trace:
         sym = agent.symbol if agent.config.model.uses_symbol else None
         plan = np.vstack([a[None], agent.planner.mean_actions[:-1]])
         tr.plans.append(rollout(agent, s, plan, sym)[:, 9:12])
+        tr.symbols.append(None if sym is None else np.array(sym, copy=True))
         tr.best_costs.append(float(agent.planner.last_info["best_cost"]))
         tr.latents.append(info.get("latent"))
         tr.situations.append(int(agent.tracker.current.id))
@@ -103,8 +105,10 @@ def rows(agent: SAPETSAgent, tr: Trace, every: int) -> list[dict]:
         d = float(np.linalg.norm(p - gate))
         v = (S[t + 1, 9:12] - p) / CONTROL_DT
         end = min(t + H, len(A))
-        sym = None  # the open loop below is the model alone, as the planner's inner loop
-        open_loop = rollout(agent, S[t], A[t:end], sym)[-1, 9:12] if end - t == H else None
+        # the executed actions from S[t], the symbol held constant (as the planner does)
+        open_loop = (
+            rollout(agent, S[t], A[t:end], tr.symbols[t])[-1, 9:12] if end - t == H else None
+        )
         out.append(
             {
                 "t": t,
@@ -143,7 +147,7 @@ def main(argv: list[str] | None = None) -> dict:
     env.close()
     print(
         f"seed {args.seed} steps {len(tr.actions)} ret {tr.ret:.1f} {tr.final_info} "
-        f"cost {agent.config.cost}"
+        f"cost {agent.config.cost.changed()}"
     )
     table = rows(agent, tr, args.every)
     for r in table:
