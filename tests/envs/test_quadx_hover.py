@@ -21,7 +21,7 @@ def env():
 def test_the_hover_thrust_holds_altitude_for_three_seconds(env):
     drifts = [hover_drift(env, HOVER_THRUST, s) for s in SEEDS]
     assert not any(d.ended for d in drifts)
-    # on average over the motor noise: no climb, no sink (0.31 climbs ~1 m in these 3 s,
+    # on average over the motor noise: no climb, no sink (0.31 climbs 2.5 m in these 3 s,
     # 0.300 gains 0.06 m/s)
     assert abs(np.mean([d.dvz for d in drifts])) < 0.02
     assert abs(np.mean([d.dz for d in drifts])) < 0.1
