@@ -10,7 +10,7 @@ import sa_envs  # noqa: F401  (registers the IDs)
 from sa_agents.pets.agent import AgentConfig, SAPETSAgent
 from sa_agents.pets.model import ModelSpec
 from sa_agents.pets.mppi import MPPIConfig
-from sa_agents.situation.regressor_features import REGRESSORS_KEY, RegressorFeaturizer
+from sa_agents.situation.regressor_features import RegressorFeaturizer
 from sa_agents.wrappers import identifier_defaults
 from tests.pets.test_agent import _actions
 
@@ -19,8 +19,8 @@ UGV = "sa_envs/UGV-Terrain-D1-v0"
 
 def test_filter_preset_agent_uses_regressor_vectors_and_round_trips(tmp_path):
     env = gym.make(UGV)
-    ident = {**identifier_defaults(UGV, "filter"), "warmup": 40, "refit_min": 60}
-    assert ident[REGRESSORS_KEY] is True
+    ident = identifier_defaults(UGV, "filter").replace(warmup=40, refit_min=60)
+    assert ident.inputs == "regressors"
     cfg = AgentConfig(
         model=ModelSpec.ground_sa(hidden=32, members=3, max_epochs=4, patience=2),
         planner=MPPIConfig(horizon=5, population=64, iterations=2),

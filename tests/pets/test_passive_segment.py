@@ -14,7 +14,7 @@ from tests.pets.test_agent import UGV, _switching_dataset, tiny_config
 
 
 def _agent(env) -> SAPETSAgent:
-    ident = {**identifier_defaults(UGV, "filter"), "warmup": 100, "min_support": 20}
+    ident = identifier_defaults(UGV, "filter").replace(warmup=100, min_support=20)
     return SAPETSAgent(env, tiny_config(identifier=ident))
 
 

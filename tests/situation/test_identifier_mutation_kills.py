@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 from sa_agents.situation.bocd import MultivariateBOCD, RegressionBOCD
+from sa_agents.situation.config import PaperConfig
 from sa_agents.situation.identifier import SituationIdentifier
 from sa_agents.situation.normal_wishart import NormalWishart
 from sa_agents.situation.regression import MatrixNormalInverseWishart
@@ -440,8 +441,9 @@ INVALID_CASES = [
         "unknown setting",
         _in_config(_set("bogus", 1)),
         None,
-        # Python names the function in the message (mutmut renames it): the rest is exact
-        re.compile(r"\S*__init__\S*\(\) got an unexpected keyword argument 'bogus'"),
+        # the config names the unknown key and every one it has
+        "unknown 'paper' identifier settings ['bogus']; it has "
+        f"{sorted(PaperConfig.field_names())}",
     ),
     ("bad tau", _in_config(_set("tau", "x")), None, "tau must be a number, got 'x'"),
     (
