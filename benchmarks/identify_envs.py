@@ -75,9 +75,8 @@ def main() -> None:
             keys = list(args.grid)
             for values in itertools.product(*args.grid.values()):
                 setting = dict(zip(keys, values, strict=True))
-                ident = SituationIdentifier(
-                    Xtr.shape[1], **{**identifier_defaults(env_id, args.preset), **setting}
-                )
+                config = identifier_defaults(env_id, args.preset).replace(**setting)
+                ident = SituationIdentifier(Xtr.shape[1], config=config)
                 ids_tr, f1_tr = run_stream(ident, Xtr, train)
                 ident.set_training(False)
                 ids_te, f1_te = run_stream(ident, Xte, test)

@@ -52,7 +52,6 @@ from sa_agents.situation.metrics import (  # noqa: E402
     normalized_mutual_information,
 )
 from sa_agents.situation.oracle import ceiling_report  # noqa: E402
-from sa_agents.situation.regressor_features import split_settings  # noqa: E402
 from sa_agents.situation.stream import feed_stream  # noqa: E402
 from sa_agents.util import write_atomic, write_json_atomic
 from sa_agents.wrappers import identifier_defaults  # noqa: E402
@@ -85,18 +84,16 @@ def evaluate(env_id: str, seed: int, args, overrides: dict) -> dict:
 
     train, test = train_test(env_id, seed, args.train_steps, args.test_steps)
     platform = sa_envs.platform_for(env_id)
-    settings = {**identifier_defaults(env_id, "filter"), **overrides}
-    settings.pop("kind", None)
-    feat, settings = split_settings(platform, settings, train.action_dim)
+    config = identifier_defaults(env_id, "filter").replace(seed=seed, **overrides)
+    feat = config.featurizer(platform, train.action_dim)
+    config = config.resolve(config.featurizer(platform), feat)
     Xtr, Xte = vectors(train, feat), vectors(test, feat)
-    sel = settings.pop("select", None) or list(range(feat.dim))
-    ni = settings.pop("n_inputs", None) or feat.input_dim
     ident = DynamicsIdentifier(
-        feat.dim, ni, select=sel, seed=seed,
+        feat.dim, config=config,
         metadata={"platform": platform.name, "featurizer_dim": feat.dim,
                   "state_layout": list(platform.state_layout.names)},
-        **settings,
     )  # fmt: skip
+    sel, ni = list(ident.config.select), ident.n_inputs
     # for each target, its previous value among the selected regressors (MSE of the change)
     # (None where the regressors do not hold them, as for inverse dynamics: MSE of the value)
     prev_cols = [c - feat.input_dim for c in sel[ni:]]
@@ -138,7 +135,9 @@ def evaluate(env_id: str, seed: int, args, overrides: dict) -> dict:
         "mse_true": oracle["mse_true"],
         "train_ms_per_step": 1000 * t_train / len(Xtr),
         "test_ms_per_step": 1000 * t_test / len(Xte),
-        "settings": settings,
+        "settings": {
+            k: v for k, v in ident.config.own_settings().items() if k not in ("select", "n_inputs")
+        },
         "targets": [feat.names[c] for c in sel[ni:]],
     }
 

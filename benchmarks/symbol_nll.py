@@ -97,9 +97,8 @@ def run_env_seed(env_id: str, seed: int, args: argparse.Namespace) -> tuple[list
     test = gather(env_id, args.test_steps, 1000 * seed + 500, explorer, max_steps)
     t_collect = time.time() - t0
     feat = TransitionFeaturizer(layout, train.action_dim)
-    ident = SituationIdentifier(
-        feat.dim, **{**identifier_defaults(env_id, args.preset), **args.identifier}
-    )
+    config = identifier_defaults(env_id, args.preset).replace(**args.identifier)
+    ident = SituationIdentifier(feat.dim, config=config)
     raw_train = train
     train, ident = annotate_situations(train, layout, ident)
     ident.set_training(False)

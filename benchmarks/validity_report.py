@@ -44,7 +44,6 @@ import numpy as np
 import sa_envs
 from baselines.validity import permutation_test
 from sa_agents.pets.buffer import TransitionDataset, collect
-from sa_agents.situation import regressor_features
 from sa_agents.situation.oracle import ceiling_report
 from sa_agents.util import write_atomic, write_json_atomic
 from sa_agents.wrappers import identifier_defaults
@@ -80,8 +79,8 @@ def stream(env_id: str, steps: int, seed: int) -> TransitionDataset:
 
 def featurizer_for(env_id: str, action_dim: int):
     """The featurizer the platform's ``filter`` identifier preset selects its columns from."""
-    return regressor_features.featurizer_for(
-        sa_envs.platform_for(env_id), identifier_defaults(env_id, "filter"), action_dim
+    return identifier_defaults(env_id, "filter").featurizer(
+        sa_envs.platform_for(env_id), action_dim
     )
 
 
@@ -111,8 +110,8 @@ def oracle_columns(env_id: str, feat) -> tuple[list[int], int, list[int] | None,
     the columns of the platform's ``filter`` identifier preset, the ones the identifier
     models."""
     cfg = identifier_defaults(env_id, "filter")
-    sel = cfg.get("select") or list(range(feat.dim))
-    ni = cfg.get("n_inputs") or feat.input_dim
+    sel = list(cfg.select or range(feat.dim))
+    ni = cfg.n_inputs or feat.input_dim
     targets = tuple(feat.names[c] for c in sel[ni:])
     try:
         previous = [sel[:ni].index(c) for c in feat.previous_columns(targets)]
