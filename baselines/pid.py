@@ -44,7 +44,7 @@ class CascadeGains:
     """Gains and limits of the cascade (SI units; rates in rad/s, angles in rad).
 
     The defaults were tuned by hand on calm E1 (seeds 200000-200009, the harness's test
-    seeds; ``examples/pid_gates.py`` measures them). ``gate_offset``: how far off a gate's
+    seeds; ``benchmarks/pid_gates.py`` measures them). ``gate_offset``: how far off a gate's
     plane the drone passes (its frame is 0.05 m thick, the crazyflie's half-width 0.045-0.064
     m; the reach sphere is 0.21 m); ``clear_distance``: how far past a gate the drone keeps
     its line before turning; ``guard_distance`` / ``align_tolerance``: closer than this to a

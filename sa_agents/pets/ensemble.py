@@ -170,7 +170,7 @@ class GroupedForward:
     :data:`BF16_MIN_WIDTH`: the hidden layers) in bf16 and everything else (the narrow input
     and head layers, activations, LayerNorm, the log-variance bounds) in float32: plans
     1.5-2x faster on a CPU with bf16 units (AVX512-BF16, AMX) or a GPU, numbers that differ
-    by the bf16 rounding (``examples/bench_planning.py`` measures the plans' difference).
+    by the bf16 rounding (``benchmarks/planner_speed.py`` measures the plans' difference).
 
     The log-variance bounds are always computed on the whole padded head output, the memory
     layout of the padded forward (a vectorized ``softplus`` rounds differently from its

@@ -79,7 +79,7 @@ class MPPIConfig:
     step-by-step rollout) or ``"bfloat16"``, the learned model's hidden-layer matmuls in bf16
     (:class:`~sa_agents.pets.dynamics.EnsembleDynamics`): 1.5-2x faster plans on a CPU with
     bf16 units (AVX512-BF16, AMX) or a GPU, 1.3-18x slower on a CPU without them
-    (:func:`bf16_matmul_native`; ``examples/bench_planning.py`` times both and measures how
+    (:func:`bf16_matmul_native`; ``benchmarks/planner_speed.py`` times both and measures how
     far the plans move).
     """
 

@@ -63,7 +63,7 @@ def situation_weights(groups: np.ndarray, normalize: bool = True) -> np.ndarray:
     vectors, are labels). ``|R|`` is the number of labelled samples. A negative integer id
     means "no situation yet" (the identifier's warm-up, each episode's first step): those
     rows are not a situation and get weight 1 (after normalization), since treating them
-    as one tiny, very heavy "situation" was measured to hurt (examples/symbol_nll.py).
+    as one tiny, very heavy "situation" was measured to hurt (benchmarks/symbol_nll.py).
     With ``normalize`` the labelled weights are divided by their mean (the number of
     distinct situations K), so every weight averages 1, every situation carries the same
     total weight, and the learning rate means the same with and without weighting.

@@ -86,7 +86,7 @@ class NormalWishart:
         with the weakest proper choice (``nu = d + 2``) a run of k < d vectors collapses its
         predictive variance along the directions its scatter does not span (to about
         ``E[Sigma]/(k+1)``), so every young run looks wrong and the detector keeps restarting.
-        Measured on six seeded d = 26 switching streams (examples/tune_prior.py): mean
+        Measured on six seeded d = 26 switching streams (benchmarks/tune_prior.py): mean
         changepoint F1 0.98, no false alarm on 1,800 iid vectors; ``nu = d + 2`` gave 0.7.
         """
 

@@ -27,7 +27,7 @@ recomputed and applied at every physics substep (pybullet clears external forces
 ``stepSimulation``). Against a 480 Hz reference (30 s runs, same seeds and actions) the standard
 deviations of heave, roll, pitch, sway and body rates agree within 2 %; the trajectories drift
 apart slowly (RMS difference 3-24 % of the standard deviation after 30 s). Speed and the
-motion statistics of each sea state: ``python -m sa_envs.asv.measure``.
+motion statistics of each sea state: ``python benchmarks/asv_physics.py``.
 
 **Task.** The lake is a square of side ``lake_size`` (default 40 m) centred on the origin. A
 reset puts the boat at rest, floating at its still-water draft, at a random position in the

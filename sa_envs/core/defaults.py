@@ -2,7 +2,7 @@
 
 Planner presets: the paper's (N 1500 ground / 1024 quadrotor, H 20, 2 iterations) and this
 project's CPU preset (H 20 / N 500: at equal compute, H 20 / N 500 reached 9 of 12 obstacle
-scenes against 3 for H 10 / N 1000; ``examples/bench_planning.py``).
+scenes against 3 for H 10 / N 1000; ``benchmarks/planner_speed.py``).
 """
 
 from __future__ import annotations

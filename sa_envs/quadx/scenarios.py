@@ -8,7 +8,7 @@ FROM (see :mod:`sa_envs.quadx.wind`).
 Departure from the paper: E1's thermal has strength 3.0 (the paper's 1.0 is kept by name in
 :data:`PAPER_E1_THERMAL_STRENGTH`). At 1.0 the updraft (0.85 m/s at the exploratory policy's
 mean height of 1.35 m) pushes the drone with 4 % of its weight, which its altitude hold
-absorbs: the segment-level permutation test of ``examples/validity_report.py`` gave
+absorbs: the segment-level permutation test of ``benchmarks/validity_report.py`` gave
 p = 0.03 / 0.22 / 0.54 on seeds 0-2 under exploratory flight, and p = 0.42 under a hover
 policy at 1 m (four episodes, ``tests/envs/test_quadx_wind.py``). Exploratory flight passes
 from 2.0 (p = 0.001 on each seed), the hover policy only from 2.5 (2.0: p = 0.01; 2.5: 0.005);

@@ -16,7 +16,7 @@ step unless marked as a change):
   in size once the wheels turn or skid, with the sign of the motion. A linear model on
   these smooth signs learns each surface's resistance as its coefficients.
 
-Chosen on the streams of ``examples/validity_report.py`` (seed 0; eight designs compared)
+Chosen on the streams of ``benchmarks/validity_report.py`` (seed 0; eight designs compared)
 against the forward model of ``[vx, wz, torques]`` on ``[f(s_prev), a]``: label-fitted NMI
 on D1 0.38 -> 0.59, D4 0.18 -> 0.31; on seed 1's streams, which no choice saw, 0.64 and 0.38
 (``docs/results.md``, "Hidden conditions the robot can feel").
