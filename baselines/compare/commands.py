@@ -294,7 +294,9 @@ def _list(args: argparse.Namespace, stop: StopRequest) -> int:
 
     print("methods:")
     for m in METHODS.values():
-        print(f"  {m.name:10s} {m.family:12s} {m.description}")
+        where = "any platform" if m.platforms is None else ", ".join(sorted(m.platforms))
+        print(f"  {m.name:10s} {m.family:12s} {m.description} [serves "
+              f"{', '.join(sorted(m.experiments))}; {where}]")  # fmt: skip
     print("experiments:")
     for e in EXPERIMENTS.values():
         print(f"  {e.name:9s} {e.help}; default envs {', '.join(e.envs)}; "

@@ -92,3 +92,12 @@ def test_planner_dtype_reaches_the_agents_planner_and_leaves_the_preset_alone_wi
         assert agent.dynamics().matmul_dtype is torch.bfloat16
     finally:
         env.close()
+
+
+def test_list_says_what_each_method_serves(capsys):
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    lines = {ln.split()[0]: ln for ln in out if ln.startswith("  ")}
+    assert lines["PID"].endswith("[serves quadx; quadx]")
+    assert lines["Dubins"].endswith("[serves curves, navigate, predict, quadx; asv, ugv]")
+    assert lines["Sim-MPC"].endswith("[serves curves, navigate, quadx; any platform]")
