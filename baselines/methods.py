@@ -355,8 +355,30 @@ METHODS: dict[str, MethodInfo] = {
 }  # fmt: skip
 
 
+#: ``SA-PETS:<preset>``: SA-PETS on any identifier preset of the env's platform
+#: (``sa_agents.situation.presets``), e.g. a kind a user registered (docs/identifiers.md).
+PRESET_METHOD = "SA-PETS:"
+
+
+def method_info(name: str) -> MethodInfo:
+    """The registry entry of ``name`` (``SA-PETS:<preset>`` made on the fly); ``ValueError``
+    for an unknown method."""
+    if name in METHODS:
+        return METHODS[name]
+    if name.startswith(PRESET_METHOD) and len(name) > len(PRESET_METHOD):
+        preset_name = name[len(PRESET_METHOD) :]
+        return MethodInfo(name, _spec_method("sa", preset_name), "model-based",
+                          f"SA-PETS with the identifier preset {preset_name!r}")  # fmt: skip
+    raise ValueError(
+        f"unknown method {name!r}; choose from {', '.join(METHODS)} or {PRESET_METHOD}<preset>"
+    )
+
+
+def identifier_preset_of(name: str) -> str | None:
+    """The identifier preset a ``SA-PETS:<preset>`` method names (None for other methods)."""
+    return name[len(PRESET_METHOD) :] if name.startswith(PRESET_METHOD) else None
+
+
 def build_method(name: str, env: gym.Env, env_id: str, seed: int, preset: Preset) -> Any:
     """Build method ``name`` for ``env``; ``ValueError`` for an unknown or unfit method."""
-    if name not in METHODS:
-        raise ValueError(f"unknown method {name!r}; choose from {', '.join(METHODS)}")
-    return METHODS[name].build(env, env_id, seed, preset)
+    return method_info(name).build(env, env_id, seed, preset)

@@ -13,7 +13,7 @@ from __future__ import annotations
 import typing
 
 from baselines.compare.experiments.detection import DETECTORS
-from baselines.methods import METHODS
+from baselines.methods import METHODS, PRESET_METHOD, identifier_preset_of, method_info
 from sa_envs.core.platform import GatesTarget, GoalTarget
 
 #: The task an experiment's envs must have (``platform.task``'s return type): ``navigate``
@@ -30,15 +30,47 @@ def check_methods(experiment: str, methods: list[str]) -> None:
     twice = sorted({m for m in methods if methods.count(m) > 1})
     if twice:
         raise ValueError(f"{experiment}: method(s) {twice} given more than once")
-    known = DETECTORS if experiment == "detect" else tuple(METHODS)
-    bad = [m for m in methods if m not in known]
-    if bad:
-        raise ValueError(f"{experiment}: unknown method(s) {bad}; choose from {', '.join(known)}")
-    if experiment == "detect":
+    if experiment == "detect":  # detectors, or identifier presets (checked per platform)
         return
+    bad = [m for m in methods if m not in METHODS and not _names_a_preset(m)]
+    if bad:
+        raise ValueError(
+            f"{experiment}: unknown method(s) {bad}; choose from {', '.join(METHODS)} "
+            f"or {PRESET_METHOD}<identifier preset>"
+        )
     for m in methods:
-        if experiment not in METHODS[m].experiments:
-            raise ValueError(f"{experiment}: {METHODS[m].refusal(experiment, '')}")
+        info = method_info(m)
+        if experiment not in info.experiments:
+            raise ValueError(f"{experiment}: {info.refusal(experiment, '')}")
+
+
+def _names_a_preset(method: str) -> bool:
+    return bool(identifier_preset_of(method))
+
+
+def check_presets(experiment: str, envs: list[str], methods: list[str]) -> None:
+    """``ValueError`` for an identifier preset (a detect method other than the built-in
+    detectors, or ``SA-PETS:<preset>``) that an env's platform does not have."""
+    import sa_envs
+    from sa_agents.situation.presets import identifier_presets
+
+    for env_id in envs:
+        platform = sa_envs.platform_for(env_id)
+        have = identifier_presets(platform)
+        for m in methods:
+            name = m if experiment == "detect" else identifier_preset_of(m)
+            if name is None or (experiment == "detect" and m in DETECTORS):
+                continue
+            if name not in have:
+                if experiment == "detect":
+                    what, choices = "detector or identifier preset", [*DETECTORS, *have]
+                else:
+                    what, choices = "identifier preset", list(have)
+                choices = list(dict.fromkeys(choices))
+                raise ValueError(
+                    f"{experiment} on {env_id}: unknown {what} {name!r}; "
+                    f"the {platform.name} platform has {', '.join(choices)}"
+                )
 
 
 def task_type(env_id: str) -> type:
@@ -108,7 +140,7 @@ def check_platforms(experiment: str, envs: list[str], methods: list[str]) -> Non
     for env_id in envs:
         platform = sa_envs.platform_for(env_id).name
         for m in methods:
-            why = METHODS[m].refusal(experiment, platform)
+            why = method_info(m).refusal(experiment, platform)
             if why is not None:
                 raise ValueError(f"{experiment} on {env_id}: {why}")
 
@@ -117,4 +149,5 @@ def check_run(experiment: str, envs: list[str], methods: list[str]) -> None:
     """Every (experiment, env, method) check, in the order a user fixes them."""
     check_methods(experiment, methods)
     check_envs(experiment, envs)
+    check_presets(experiment, envs, methods)
     check_platforms(experiment, envs, methods)

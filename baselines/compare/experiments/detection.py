@@ -24,12 +24,11 @@ METRICS = ("true_switches", "detections", "precision", "recall", "f1", "median_l
 def detect(job: Job, preset: Preset, ctx: JobContext = DEFAULT_CONTEXT) -> list[dict]:
     """Changepoint F1 (+-10 steps), median lag and NMI of situation ids vs the true latent.
 
-    ``job.method``: one of :data:`DETECTORS`; the stream is exploratory driving / flying
-    (:mod:`sa_envs.exploration`), episodes reset on termination (a reset is not a hidden
-    switch).
+    ``job.method``: one of :data:`DETECTORS` or an identifier preset of the env's platform
+    (``sa_agents.situation.presets``: a user's kind as well); the stream is exploratory
+    driving / flying (:mod:`sa_envs.exploration`), episodes reset on termination (a reset
+    is not a hidden switch).
     """
-    if job.method not in DETECTORS:
-        raise ValueError(f"detect runs the detectors {DETECTORS}, not {job.method!r}")
     sc = detection_scores(job.env, job.method, preset.detect_steps, job.seed, preset)
     return [row(job, k, sc[k]) for k in METRICS]
 
@@ -54,7 +53,7 @@ def _detector_env(
     ``1000 seed + 700``), frozen."""
     from sa_agents.wrappers import SituationObservationWrapper
 
-    if detector in ("dynamics", "filter"):
+    if detector not in DETECTORS or detector in ("dynamics", "filter"):  # a platform preset
         return SituationObservationWrapper(gym.make(env_id), preset=detector)
     if detector == "oracle":
         steps = max(int(steps), ORACLE_MIN_STEPS)
