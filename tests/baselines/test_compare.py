@@ -147,7 +147,7 @@ def test_workers_pool_matches_serial(tmp_path):
         (["navigate", "--methods", "NoSuch"], "unknown method"),
         (["navigate", "--env", "sa_envs/Nope-v0"], "unknown env"),
         (["predict", "--methods", "PPO"], "no"),
-        (["detect", "--methods", "SA-PETS"], "unknown method"),
+        (["detect", "--methods", "SA-PETS"], "unknown detector or identifier preset 'SA-PETS'"),
         (["navigate", "--set", "pairs=two"], "JSON"),
         (["navigate", "--set", "colour=1"], "--set takes"),
         (["navigate", "--pairs", "0"], "--pairs"),
