@@ -175,6 +175,8 @@ class IdentifierConfig:
         """The featurizer whose columns this config selects: the platform's state layout
         (or ``layout``) with ``action_dim`` actions (default the platform's), plus the
         platform's regressors for ``inputs="regressors"``."""
+        if platform is not None and not isinstance(platform, Platform):
+            raise TypeError(f"platform must be a Platform, got {type(platform).__name__}")
         if platform is None:
             if layout is None or action_dim is None:
                 raise ValueError("a featurizer needs a platform, or a state layout and action_dim")

@@ -183,6 +183,8 @@ class SituationIdentifier(Identifier):
         self.encoder = SymbolEncoder(
             self.library_dim, config.symbol, **(config.symbol_kwargs or {})
         )
+        effective = {k: v for k, v in self.encoder.config().items() if k != "encoding"}
+        self.config = config = config.replace(symbol_kwargs=effective)  # as saved and loaded
         self.prior = prior
         self.library = self._new_library()
         self.detector: MultivariateBOCD | RegressionBOCD | None = None

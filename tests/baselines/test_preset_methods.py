@@ -47,7 +47,8 @@ def test_sa_pets_on_a_preset_is_sa_pets_with_that_identifier():
     try:
         agent = build_method("SA-PETS:paper", env, D1, 0, get_preset("smoke")).agent
         assert isinstance(agent.identifier.config, PaperConfig)
-        want = identifier_defaults(env, "paper").replace(warmup=52)  # 2 x its 26-D vectors
+        sym = {"t_scale": 0.1, "n_directions": 4, "max_situations": 16, "seed": 0}  # effective
+        want = identifier_defaults(env, "paper").replace(warmup=52, symbol_kwargs=sym)  # 2 x 26
         assert agent.identifier.config == want
         default = build_method("SA-PETS", env, D1, 0, get_preset("smoke")).agent
         assert isinstance(default.identifier.config, FilterConfig)
