@@ -252,12 +252,11 @@ _CPU_MODEL = {
     "quadx": {"arch": "mlp", "hidden": 200, "lr_plateau": False, "max_epochs": 64},
 }
 
-# The quadrotor's gates cost on the cpu preset (sa_agents.pets.costs.GatesCost), measured on
-# E1 with 100k gate-flight transitions, 3 seeds x 10 test episodes (results/pets-gates-E1/):
-# reward 181, 2.6 gates per episode, where the tilt limit alone (0.6) gave -65 and 0.1. The
-# velocity across the line to the gate is damped (the drone orbited the gate), the aim point
-# is 0.13 m beside the gate's plane with the bars as obstacles (the course runs in the plane:
-# a line to the centre meets a side bar) and the tilt stays below the data's (0.6 at most).
+# The quadrotor's gates cost on the cpu preset (sa_agents.pets.costs.GatesCost). The
+# velocity across the line to the gate is damped (without it the drone orbits the gate), the
+# aim point is 0.13 m beside the gate's plane with the bars as obstacles (the course runs in
+# the plane: a line to the centre meets a side bar) and the tilt stays below the data's (0.6
+# at most). The ablation that chose it: docs/results.md, "Quadrotor gates under wind".
 _CPU_QUADX_COST = {
     "tilt_limit": 0.45,
     "lateral_weight": 1.0,
@@ -269,10 +268,9 @@ _CPU_QUADX_COST = {
 # The quadrotor's planning box on the cpu preset (MPPIConfig.action_low / action_high): yaw
 # rate within +-0.8 rad/s (the gate data's p99 is 0.75; the env allows +-pi), the other
 # commands the env's. Without it MPPI spun the drone (yaw-rate commands to 2 rad/s), out of
-# the data, and the plans' 20-step error grew past 1 m. Measured on E2 with 100k gate
-# transitions, one trained model per method, 5 test episodes (results/quadx-wind/):
-# reward / gates SA-PETS -41.5 / 0.6 -> 87.1 / 1.6, oracle symbol -60.1 / 0.6 -> 127.2 / 2.0,
-# PETS -26.5 / 0.8 -> -60.7 / 0.4 (it hits the bars in the wind it cannot tell apart).
+# the data, and the plans' 20-step error grew past 1 m: a learned model is trusted only
+# where its data went (what the box does to each method: docs/results.md, "Quadrotor gates
+# under wind").
 _CPU_QUADX_PLANNER = {
     "action_low": [-math.pi, -math.pi, -0.8, 0.0],
     "action_high": [math.pi, math.pi, 0.8, 0.8],

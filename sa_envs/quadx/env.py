@@ -18,8 +18,8 @@ reward and termination are PyFlyt's, unchanged. What this subclass changes, and 
   PyFlyt's motor model. ``drag_scale``
   multiplies this translational drag constant (the wind force *and* the drone's own air
   drag, since both come from the same relative-velocity term); rotational damping is not
-  changed. ``drag_scale=1`` gives PyFlyt's raw constants. See ``benchmarks/quadx_wind_effects.py``
-  for the measured effect of each condition.
+  changed. ``drag_scale=1`` gives PyFlyt's raw constants. ``benchmarks/quadx_wind_effects.py``
+  measures the effect of each condition (``docs/results.md``, "Quadrotor wind effects").
 - **Flat observation.** PyFlyt's Dict/Sequence observation cannot be used by SB3; the
   observation here is a float32 ``Box(15)``: the 12-D state (layout
   :data:`~sa_envs.core.state.QUADX_STATE_LAYOUT`, PyFlyt's frames: angular and linear
@@ -62,11 +62,10 @@ from sa_envs.quadx.platform import QUADX
 from sa_envs.quadx.scenarios import SCENARIOS
 from sa_envs.quadx.wind import SwitchableWind, make_field
 
-#: Default multiplier on PyFlyt's translational drag constant. Of the scales tried (1, 5, 10,
-#: 15, 20), 20 is the smallest at which every wind condition moves the mean per-step
-#: acceleration under a hover-ish action by more than one nominal step-to-step noise width
-#: (weakest: E2's 2 m/s gradient, ~0.23 m/s^2, ~1.2 widths); PyFlyt's raw constant gives
-#: 0.02-0.18 m/s^2 (0.1-0.9 widths). Measured by ``benchmarks/quadx_wind_effects.py``.
+#: Default multiplier on PyFlyt's translational drag constant: the smallest of the scales
+#: tried (1, 5, 10, 15, 20) at which every wind condition moves the mean per-step
+#: acceleration under a hover-ish action by more than one nominal step-to-step noise width,
+#: so that every condition is felt (``benchmarks/quadx_wind_effects.py``).
 DEFAULT_DRAG_SCALE: float = 20.0
 
 GATE_URDF: str = os.path.join(os.path.dirname(PyFlyt.__file__), "models", "race_gate.urdf")

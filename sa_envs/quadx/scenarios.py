@@ -6,13 +6,11 @@ of :func:`sa_envs.quadx.wind.make_field`; directions are compass bearings the wi
 FROM (see :mod:`sa_envs.quadx.wind`).
 
 Departure from the paper: E1's thermal has strength 3.0 (the paper's 1.0 is kept by name in
-:data:`PAPER_E1_THERMAL_STRENGTH`). At 1.0 the updraft (0.85 m/s at the exploratory policy's
-mean height of 1.35 m) pushes the drone with 4 % of its weight, which its altitude hold
-absorbs: the segment-level permutation test of ``benchmarks/validity_report.py`` gave
-p = 0.03 / 0.22 / 0.54 on seeds 0-2 under exploratory flight, and p = 0.42 under a hover
-policy at 1 m (four episodes, ``tests/envs/test_quadx_wind.py``). Exploratory flight passes
-from 2.0 (p = 0.001 on each seed), the hover policy only from 2.5 (2.0: p = 0.01; 2.5: 0.005);
-3.0 passes both with a margin. It is E3's thermal (2.6 m/s at 1.35 m), a moderate
+:data:`PAPER_E1_THERMAL_STRENGTH`). At 1.0 the updraft pushes the drone with 4 % of its
+weight, which its altitude hold absorbs, so E1's hidden condition would not change what the
+drone feels; 3.0 changes it under exploratory flight and under a hover policy alike, with a
+margin (``tests/envs/test_quadx_wind.py``; the permutation tests of each strength:
+``docs/results.md``, "E1's thermal"). It is E3's thermal (2.6 m/s at 1.35 m), a moderate
 convective updraft (thermals of 1-5 m/s: M. J. Allen, "Updraft model for development of
 autonomous soaring uninhabited air vehicles", AIAA 2006-1510).
 """

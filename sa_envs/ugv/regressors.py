@@ -17,9 +17,9 @@ step unless marked as a change):
   these smooth signs learns each surface's resistance as its coefficients.
 
 Chosen on the streams of ``benchmarks/validity_report.py`` (seed 0; eight designs compared)
-against the forward model of ``[vx, wz, torques]`` on ``[f(s_prev), a]``: label-fitted NMI
-on D1 0.38 -> 0.59, D4 0.18 -> 0.31; on seed 1's streams, which no choice saw, 0.64 and 0.38
-(``docs/results.md``, "Hidden conditions the robot can feel").
+because they identify the surface better than the forward model of ``[vx, wz, torques]`` on
+``[f(s_prev), a]``, also on seed 1's streams, which no choice saw (the label-fitted NMI of
+both: ``docs/results.md``, "Hidden conditions the robot can feel").
 """
 
 from __future__ import annotations

@@ -3,10 +3,9 @@
 Commands become wheel speed targets by the skid-steer kinematics
 ``w_left/right = (v -/+ omega * chi * track / 2) / r``; ``chi`` plays the role of
 ``wheel_separation_multiplier`` in Clearpath's jackal_control (1.5 on the real robot) and is
-calibrated for this model: with ``chi = 3`` the in-place yaw rate on flat concrete was
-0.64 / 0.98 / 1.53 rad/s for 0.5 / 1 / 1.57 rad/s commanded (friction 1.0, fixed 4 N m cap;
-with today's 0.9 and motor line, 1 rad/s gives 0.78 +- 0.53 rad/s over steps 10-40: the turn
-sticks and slips, ``benchmarks/condition_effects.py``). Front and rear wheels of a
+calibrated for this model (``chi = 3``) so that an in-place turn on flat concrete follows
+the commanded yaw rate on average; the turn sticks and slips (each surface's turn:
+``benchmarks/condition_effects.py``, ``docs/results.md``). Front and rear wheels of a
 side are geared together (the Jackal drives each side as one motor), and pybullet's velocity
 motors track the targets under the torque that a DC motor can give at the wheel's speed
 (:func:`motor_torque_limit`, recomputed every physics substep). So the robot reaches the
