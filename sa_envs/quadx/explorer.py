@@ -9,9 +9,14 @@ from __future__ import annotations
 import numpy as np
 
 #: Thrust command that holds the crazyflie at altitude in still air (PyFlyt's mode 0), as
-#: :func:`sa_envs.quadx.hover.bisect_hover_thrust` measures it (0.29966 over seeds 0-3 of
-#: E1's calm air; the seeds' own values spread by ~0.0005). 0.31 climbed.
+#: ``benchmarks/hover_thrust.py`` measures it (bisection over seeds 0-3 of E1's calm air;
+#: the seeds' own values spread by ~0.0005).
 HOVER_THRUST: float = 0.2997
+
+#: The explorer's feed-forward thrust. Its altitude loop closes the difference to
+#: :data:`HOVER_THRUST` (it holds ~0.1 m above its set-point); it stays at the value every
+#: recorded quadrotor dataset and result was collected with, so they reproduce exactly.
+EXPLORER_THRUST: float = 0.31
 
 
 class QuadExplorer:
@@ -22,7 +27,7 @@ class QuadExplorer:
     its data.
     """
 
-    def __init__(self, max_tilt: float = 0.15, hover_thrust: float = HOVER_THRUST) -> None:
+    def __init__(self, max_tilt: float = 0.15, hover_thrust: float = EXPLORER_THRUST) -> None:
         self.max_tilt = float(max_tilt)
         self.hover_thrust = float(hover_thrust)
         self.left, self.target = 0, np.zeros(3)

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hover_thrust import calm_env, hover_drift  # benchmarks/ (pytest pythonpath)
 
 from sa_envs.quadx.explorer import HOVER_THRUST
-from sa_envs.quadx.hover import calm_env, hover_drift
 
 SEEDS = (0, 1, 2, 3)  # the seeds HOVER_THRUST was bisected on
 

@@ -7,16 +7,23 @@ thrust is held alone (``hold`` steps) and the change of altitude and vertical ve
 over the hold is what it does to a drone at rest. Calm air (the ``"nominal"`` condition,
 no switches); PyFlyt's motors carry 2 % seeded noise, so a few seeds are averaged.
 
-:data:`~sa_envs.quadx.explorer.HOVER_THRUST` is :func:`bisect_hover_thrust`'s result.
+:data:`~sa_envs.quadx.explorer.HOVER_THRUST` is :func:`bisect_hover_thrust`'s result::
+
+    python benchmarks/hover_thrust.py --out results/hover-thrust
 """
 
 from __future__ import annotations
 
+import argparse
 from collections.abc import Sequence
+from pathlib import Path
 from typing import NamedTuple
 
 import gymnasium as gym
 import numpy as np
+
+import sa_envs  # noqa: F401  (registers the IDs)
+from sa_agents.util import write_json_atomic
 
 _I_VZ, _I_Z = 8, 11  # QUADX_STATE_LAYOUT's vz and z
 _SETTLE_GAIN = 0.05  # thrust per m/s of vertical velocity while settling (~0.3 s)
@@ -77,3 +84,36 @@ def bisect_hover_thrust(
         else:
             low = mid
     return 0.5 * (low + high)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3])
+    ap.add_argument("--iterations", type=int, default=12)
+    ap.add_argument("--low", type=float, default=0.28)
+    ap.add_argument("--high", type=float, default=0.32)
+    ap.add_argument("--out", type=Path, help="folder for hover.json (default: print only)")
+    args = ap.parse_args(argv)
+    env = calm_env("E1")
+    try:
+        thrust = bisect_hover_thrust(env, args.low, args.high, args.iterations, args.seeds)
+        drifts = {t: [hover_drift(env, t, s)._asdict() for s in args.seeds]
+                  for t in (round(thrust, 4), 0.31)}  # fmt: skip
+    finally:
+        env.close()
+    print(f"hover thrust {thrust:.5f} (seeds {args.seeds})")
+    for t, rows in drifts.items():
+        print(f"  {t}: mean dz {np.mean([r['dz'] for r in rows]):+.3f} m over the hold, "
+              f"mean dvz {np.mean([r['dvz'] for r in rows]):+.4f} m/s")  # fmt: skip
+    if args.out is not None:
+        out = {
+            "thrust": thrust,
+            "seeds": args.seeds,
+            "drifts": {str(k): v for k, v in drifts.items()},
+        }
+        write_json_atomic(Path(args.out) / "hover.json", out)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
