@@ -91,9 +91,8 @@ class DynamicsIdentifier(FilterMixin, GrowthMixin, RefitMixin, Identifier):
         tied_slopes: regimes share slopes and differ by intercept and noise (EM).
         prior_strength: pseudo-observations of the pooled dynamics in the prior.
         max_run_length, prune_mass: the detector's run-length cap, and the posterior mass
-            below which it drops a run length (1e-4; against 1e-6, held-out NMI and F1 of
-            ``benchmarks/identify_hidden.py`` identical on E3, E2, the boat and UGV-D1, seeds
-            0-2, and the step 9-18 % cheaper on the quadrotor and the ground robot).
+            below which it drops a run length (1e-4: identification as with 1e-6 and a
+            cheaper step; docs/results.md, "Identification").
         symbol, changepoint_source, confirm, confirm_prob, keep_belief: see the module
             docstring.
         unknown_penalty: log-likelihood handicap of the "unknown" hypothesis.

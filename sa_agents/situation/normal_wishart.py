@@ -85,9 +85,8 @@ class NormalWishart:
         one or two vectors. ``nu = 3d + 1`` gives the covariance ``2d`` pseudo-observations:
         with the weakest proper choice (``nu = d + 2``) a run of k < d vectors collapses its
         predictive variance along the directions its scatter does not span (to about
-        ``E[Sigma]/(k+1)``), so every young run looks wrong and the detector keeps restarting.
-        Measured on six seeded d = 26 switching streams (benchmarks/tune_prior.py): mean
-        changepoint F1 0.98, no false alarm on 1,800 iid vectors; ``nu = d + 2`` gave 0.7.
+        ``E[Sigma]/(k+1)``), so every young run looks wrong and the detector keeps restarting
+        (``benchmarks/tune_prior.py`` compares the two; docs/results.md).
         """
 
         if scale_from not in ("differences", "sample"):

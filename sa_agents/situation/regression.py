@@ -109,13 +109,9 @@ class MatrixNormalInverseWishart:
 
         ``strength = 20``: a new run starts near the pooled dynamics instead of re-learning
         all p x q coefficients from scratch, whose Occam cost otherwise hides real changes.
-        Measured on 4,000-step exploratory streams (seed 0) of QuadX-GatesWind-E3 and
-        UGV-Terrain-D4: changepoint F1 0.02 / 0.10 at strength 0.01, 0.27 / 0.14 at 1,
-        0.62 / 0.24 at 20, 0.59 / 0.17 at 200 (precision on the quadrotor 0.96 at 20). The
-        price: the cheaper a new run, the more readily the detector accepts one on weak
-        evidence; on an exactly linear, low-noise synthetic stream strength 20 fires 3-4
-        spurious changes in 450 stationary steps where strength 1 fires none
-        (``tests/situation/test_regression.py``).
+        The price: the cheaper a new run, the more readily the detector accepts one on weak
+        evidence (``tests/situation/test_regression.py`` pins a synthetic case; the
+        measured trade-off is in docs/results.md, "Identification").
 
         ``differences=True`` estimates the slopes from successive differences (``y_t -
         y_{t-1}`` on ``z_t - z_{t-1}``), the intercept from the mean remaining residual and

@@ -473,7 +473,7 @@ class RunLengthDetector:
 def check_prune_below_hazard(prune_mass: float, hazard_lambda: float) -> None:
     """``ValueError`` unless ``prune_mass < 1/hazard_lambda``: a fresh run's mass is exactly
     the hazard H, so a larger prune_mass prunes every new run at every step and no change
-    can be found (measured: a 6-sigma shift never found at 0.02 with lambda 60)."""
+    can be found."""
     if prune_mass >= 1.0 / hazard_lambda:
         raise ValueError(
             f"prune_mass must be below the hazard 1/hazard_lambda = {1.0 / hazard_lambda:.6g}, "

@@ -1,8 +1,8 @@
 """Settings several platforms share: the paper's planner presets and model choices.
 
 Planner presets: the paper's (N 1500 ground / 1024 quadrotor, H 20, 2 iterations) and this
-project's CPU preset (H 20 / N 500: at equal compute, H 20 / N 500 reached 9 of 12 obstacle
-scenes against 3 for H 10 / N 1000; ``benchmarks/planner_speed.py``).
+project's CPU preset (H 20 / N 500: at equal compute the longer horizon reaches more
+obstacle scenes than H 10 / N 1000; docs/results.md, "Speed").
 """
 
 from __future__ import annotations
