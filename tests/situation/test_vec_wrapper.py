@@ -109,7 +109,7 @@ def test_vec_wrapper_on_a_registered_env_and_its_errors():
     venv = SituationVecEnvWrapper(DummyVecEnv([lambda: gym.make(env_id)]), preset="paper", warmup=5)
     single = SituationObservationWrapper(gym.make(env_id), preset="paper")
     try:
-        assert venv.identifier.config == single.identifier.config | {"warmup": 5}
+        assert venv.identifier.config == single.identifier.config.replace(warmup=5)
         assert venv.observation_space.shape == single.observation_space.shape
         venv.reset()
         _, info = single.reset(seed=0)
