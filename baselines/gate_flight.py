@@ -89,8 +89,8 @@ class GateFlightPolicy:
         self.env, self.ds, self.rng = env, dataset, rng
         self.config = config or GateFlightConfig()
         self.platform = platform_of(env)
-        hover = float(self.platform.constants.get("hover_thrust", CascadeGains.hover_thrust))
-        self.base = CascadeGains(hover_thrust=hover, max_tilt=self.config.max_tilt)
+        # the PID's tuned gains, feed-forward included: the recorded gate datasets' flights
+        self.base = CascadeGains(max_tilt=self.config.max_tilt)
         self.controller = GateController(self.base, dt=self.platform.control_dt)
         self.low = np.asarray(env.action_space.low, dtype=np.float64)
         self.high = np.asarray(env.action_space.high, dtype=np.float64)

@@ -33,7 +33,13 @@ import numpy as np
 
 from sa_envs.core.platform import GatesTarget, platform_of
 from sa_envs.core.state import QUADX_STATE_LAYOUT
-from sa_envs.quadx.explorer import HOVER_THRUST
+
+#: The thrust feed-forward the gains were tuned with (``benchmarks/pid_gates.py``). The
+#: crazyflie's measured hover thrust is lower (``sa_envs.quadx.explorer.HOVER_THRUST``,
+#: 0.2997): the altitude loop closes the difference, and these gains fly the recorded
+#: results with 0.31 (with 0.2997 the same gains do better on E1 and worse on E2:
+#: docs/results.md, "Quadrotor gates"), so it stays a tuned gain of this controller.
+TUNED_HOVER_THRUST: float = 0.31
 
 G = 9.81
 _I = {n: QUADX_STATE_LAYOUT.names.index(n) for n in QUADX_STATE_LAYOUT.names}
@@ -70,7 +76,7 @@ class CascadeGains:
     int_limit: float = 0.5
     drag_per_mass: float = 0.0
     max_tilt: float = 0.6
-    hover_thrust: float = HOVER_THRUST
+    hover_thrust: float = TUNED_HOVER_THRUST
     thrust_max: float = 0.8
     # loop 3: attitude -> body rates (1/s)
     k_att: float = 16.0
@@ -342,8 +348,7 @@ class PIDMethod:
 
     Args:
         env: a ``sa_envs`` gates env (the quadrotor).
-        gains: :class:`CascadeGains`; default: the tuned ones, hover thrust from the
-            platform's ``constants["hover_thrust"]``.
+        gains: :class:`CascadeGains`; default: the tuned ones.
         feedforward: cancel the airframe's own drag (read from the env at every reset).
     """
 
@@ -358,10 +363,7 @@ class PIDMethod:
                 f"the PID baseline needs a [p, q, r, thrust]-commanded env, not "
                 f"{self.platform.name} {self.platform.action_names}"
             )
-        if gains is None:
-            hover = self.platform.constants.get("hover_thrust", CascadeGains.hover_thrust)
-            gains = CascadeGains(hover_thrust=float(hover))
-        self.controller = GateController(gains, dt=self.platform.control_dt)
+        self.controller = GateController(gains or CascadeGains(), dt=self.platform.control_dt)
 
     def gates(self, info: dict) -> np.ndarray:
         """The remaining gates from the platform's task (``ValueError`` if not a gates task)."""
