@@ -21,8 +21,8 @@ import numpy as np
 import pytest
 
 from sa_agents.situation import MultivariateBOCD, NormalWishart, RegressionBOCD
-from sa_agents.situation.run_length import _drop_short, _logsumexp
 from sa_agents.situation.regression import MatrixNormalInverseWishart as MNIW
+from sa_agents.situation.run_length import _drop_short, _logsumexp
 
 
 def _prior(d: int = 2) -> NormalWishart:

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from segment_series import evaluate  # benchmarks/ (on pytest's pythonpath)
 
-from sa_agents.situation.run_length import _drop_short
 from sa_agents.situation.metrics import changepoint_f1, covering
+from sa_agents.situation.run_length import _drop_short
 
 
 def test_covering_matches_a_hand_computed_value():
