@@ -1,19 +1,6 @@
-"""``sa-compare``: run a comparison, write JSON + a markdown table + figures, print the table.
-
-(The commands behind :func:`baselines.compare.cli.main`, which installs the Ctrl-C handling
-before this module's imports.)
-
-    sa-compare navigate --env sa_envs/UGV-Terrain-D1-v0 --methods SA-PETS,PETS,Dubins \\
-        --pairs 50 --preset cpu --out results/navigate
-    sa-compare quadx --methods SA-PETS,PETS --preset cpu
-    sa-compare detect --preset smoke
-    sa-compare report --out results/navigate      # re-make table and figures from the JSON
-    sa-compare list                               # methods and experiments
-
-Every run is resumable: rerunning the same command with the same ``--out`` skips the jobs
-(method x env x seed) already finished. ``--workers N`` runs jobs in N processes;
-``--backend ray`` sends them to Ray instead. The jobs of a seed share one passive training
-dataset through ``--data-cache`` (default ``OUT/data``), instead of each simulating it.
+"""The ``sa-compare`` subcommands behind :func:`baselines.compare.cli.main` (which installs
+the Ctrl-C handling before this module's heavy imports; its docstring has the usage):
+argument parsing, validation before any job, the run, the report.
 """
 
 from __future__ import annotations
