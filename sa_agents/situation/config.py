@@ -19,7 +19,6 @@ in :mod:`sa_agents.situation.registry`.
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
@@ -31,6 +30,7 @@ from sa_agents.situation.features import TransitionFeaturizer
 from sa_agents.situation.regressor_features import RegressorFeaturizer
 from sa_agents.situation.symbol import SymbolEncoder
 from sa_agents.situation.tracker import SituationTracker
+from sa_agents.situation.validation import integer, number
 from sa_envs.core.platform import Platform
 from sa_envs.core.state import StateLayout
 
@@ -40,30 +40,6 @@ INPUT_KINDS = ("state", "regressors")
 
 #: The settings that say which columns an identifier reads (not the identifier's own).
 SPEC_FIELDS = ("targets", "state_entries", "inputs")
-
-
-def number(name: str, v: Any, low: float | None = None, low_open: bool = True) -> float:
-    """``v`` as a finite float (> ``low``, or >= with ``low_open=False``), else ValueError."""
-    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name} must be a number, got {v!r}")
-    f = float(v)
-    bad = not math.isfinite(f) or (low is not None and (f <= low if low_open else f < low))
-    if bad:
-        bound = "" if low is None else f" {'>' if low_open else '>='} {low}"
-        raise ValueError(f"{name} must be finite{bound}, got {v!r}")
-    return f
-
-
-def integer(name: str, v: Any, minimum: int = 1) -> int:
-    """``v`` as an int >= ``minimum`` (an integral float is fine, a bool is not)."""
-    if (
-        isinstance(v, bool)
-        or not isinstance(v, (int, float, np.integer, np.floating))
-        or not float(v).is_integer()
-        or int(v) < minimum
-    ):
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {v!r}")
-    return int(v)
 
 
 def _names(name: str, v: Any) -> tuple[str, ...] | None:

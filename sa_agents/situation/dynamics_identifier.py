@@ -49,7 +49,7 @@ import numpy as np
 
 from sa_agents.situation.base import Identifier, SituationStep
 from sa_agents.situation.bocd import RegressionBOCD, check_prune_below_hazard
-from sa_agents.situation.config import CHANGEPOINT_SOURCES, FilterConfig, integer
+from sa_agents.situation.config import CHANGEPOINT_SOURCES, FilterConfig
 from sa_agents.situation.config import FILTER_SYMBOLS as SYMBOLS
 from sa_agents.situation.dynamics_filter import FilterMixin
 from sa_agents.situation.dynamics_growth import GrowthMixin
@@ -62,7 +62,7 @@ from sa_agents.situation.dynamics_persistence import (
 )
 from sa_agents.situation.dynamics_refit import RefitMixin, regime_separation
 from sa_agents.situation.regression import MatrixNormalInverseWishart
-from sa_agents.situation.validation import as_vector
+from sa_agents.situation.validation import as_vector, integer
 
 __all__ = ["CHANGEPOINT_SOURCES", "FORMAT", "SYMBOLS", "VERSION", "DynamicsIdentifier",
            "regime_separation"]  # fmt: skip

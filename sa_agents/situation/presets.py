@@ -15,6 +15,7 @@ from types import MappingProxyType
 from typing import Any
 
 from sa_agents.situation.config import FilterConfig, IdentifierConfig, PaperConfig
+from sa_agents.situation.registry import qualified_name
 from sa_envs.asv.platform import ASV
 from sa_envs.core.platform import Platform
 from sa_envs.core.state import GROUND_STATE_LAYOUT
@@ -64,8 +65,7 @@ def remove_identifier_preset(platform: Platform, name: str) -> None:
 
 def _same(a: IdentifierConfig, b: IdentifierConfig) -> bool:
     """The same settings of the same class (by name: a module imported again redefines it)."""
-    ta, tb = type(a), type(b)
-    named = (ta.__module__, ta.__qualname__) == (tb.__module__, tb.__qualname__)
+    named = qualified_name(type(a)) == qualified_name(type(b))
     return named and a.to_dict() == b.to_dict()
 
 

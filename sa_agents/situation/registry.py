@@ -33,9 +33,9 @@ def register_identifier(
     if not kind or not fmt:
         raise ValueError("a kind needs config_cls.kind and identifier_cls.FORMAT")
     for k, (c, i) in _KINDS.items():
-        reimport = _qualname(c) == _qualname(config_cls) and _qualname(i) == _qualname(
-            identifier_cls
-        )
+        reimport = qualified_name(c) == qualified_name(config_cls) and qualified_name(
+            i
+        ) == qualified_name(identifier_cls)
         if (k == kind or i.FORMAT == fmt) and not reimport:
             raise ValueError(f"kind {kind!r} / format {fmt!r} is already registered as {k!r}")
     _KINDS[kind] = (config_cls, identifier_cls)
@@ -52,7 +52,7 @@ def unregister_identifier(kind: str) -> None:
     del config_cls._identifier_cls
 
 
-def _qualname(cls: type) -> str:
+def qualified_name(cls: type) -> str:
     """Where a class is defined: the same after its module is imported again."""
     return f"{cls.__module__}.{cls.__qualname__}"
 

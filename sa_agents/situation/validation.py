@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -29,6 +30,30 @@ def as_matrix(x: object, cols: int | None, name: str) -> np.ndarray:
     if not np.all(np.isfinite(m)):
         raise ValueError(f"{name} has non-finite entries (NaN or inf)")
     return m
+
+
+def number(name: str, v: Any, low: float | None = None, low_open: bool = True) -> float:
+    """``v`` as a finite float (> ``low``, or >= with ``low_open=False``), else ValueError."""
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a number, got {v!r}")
+    f = float(v)
+    bad = not math.isfinite(f) or (low is not None and (f <= low if low_open else f < low))
+    if bad:
+        bound = "" if low is None else f" {'>' if low_open else '>='} {low}"
+        raise ValueError(f"{name} must be finite{bound}, got {v!r}")
+    return f
+
+
+def integer(name: str, v: Any, minimum: int = 1) -> int:
+    """``v`` as an int >= ``minimum`` (an integral float is fine, a bool is not)."""
+    if (
+        isinstance(v, bool)
+        or not isinstance(v, (int, float, np.integer, np.floating))
+        or not float(v).is_integer()
+        or int(v) < minimum
+    ):
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {v!r}")
+    return int(v)
 
 
 def check_positive_finite(value: float, name: str) -> None:
